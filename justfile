@@ -1,0 +1,77 @@
+# guia: `just` lists the recipes. Every recipe sets up what it needs.
+
+set shell := ["bash", "-euo", "pipefail", "-c"]
+set positional-arguments
+
+venv := justfile_directory() / ".venv"
+py := venv / "bin/python"
+export CARGO_TARGET_DIR := env_var_or_default("CARGO_TARGET_DIR", justfile_directory() / "target")
+export PATH := venv / "bin:" + env_var("PATH")
+
+# List the recipes
+default:
+    @just --list --unsorted
+
+# Make the venv, install the pinned Python deps, generate the protobuf code (idempotent)
+setup:
+    @bash tools/setup.sh
+
+# Install the system packages some tests need (chromium, socat, espeak-ng, sox, ffmpeg, iproute2) if missing
+system-deps:
+    @bash tools/system-deps.sh
+
+# Build the Rust services (debug, or `just build release`)
+build profile="debug": setup
+    cargo build --workspace {{ if profile == "release" { "--release" } else { "" } }}
+
+# Run the whole test suite: lints, Rust tests, Python tests (unit, contract, integration, scenarios)
+test: setup system-deps build lint
+    cargo test --workspace --quiet
+    {{py}} -m pytest -q -n 2 --dist loadgroup "$@"
+
+# Lints: rustfmt, clippy -D warnings, ruff, mypy
+lint: setup
+    cargo fmt --all --check
+    cargo clippy --workspace --all-targets --quiet -- -D warnings
+    {{py}} -m ruff check .
+    {{py}} -m ruff format --check .
+    {{py}} -m mypy --no-error-summary services tools
+
+# Format Rust and Python in place
+fmt: setup
+    cargo fmt --all
+    {{py}} -m ruff format .
+    {{py}} -m ruff check --fix .
+
+# Benchmarks: `just bench NAME` (mesh, idle, planner, local, sim, sound, serial) or all
+bench *names: setup
+    cargo build --workspace --release --quiet
+    GUIA_PROFILE=release {{py}} -m guia_bench "$@"
+
+# Plan offline on a map file: just plan --map M --from X,Y --to X,Y [--radius R] [--safety S] [--max-replan N]
+plan *args: setup
+    cargo run --quiet --release -p guia-global-planner --bin guia-plan -- "$@"
+
+# Run the launcher on a manifest: just launch deploy/sim.toml [--host robot|laptop]
+launch *args: setup build
+    {{py}} -m guia_launcher.main "$@"
+
+# Run a simulated tour headless and write a JSON report (see tools/scenario/README.md)
+scenario *args: setup build
+    {{py}} -m guia_scenario.main "$@"
+
+# The simulated guided tour of the museum floor, real time, with a Rerun recording (out/demo.rrd)
+demo *args: setup build
+    {{py}} -m guia_scenario.main --demo "$@"
+
+# The remote console (TUI): just console [--connect tcp/HOST:PORT]
+console *args: setup
+    {{py}} -m guia_console.main "$@"
+
+# The map editor, served on localhost: just edit-map [PATH]
+edit-map *args: setup
+    {{py}} -m guia_map_editor.main "$@"
+
+# Make a development CA, certificates and credentials for the wifi link (deploy/secrets/)
+certs: setup
+    {{py}} -m guia_launcher.certs "$@"

@@ -1,0 +1,1 @@
+"""guia_pic_bridge."""
