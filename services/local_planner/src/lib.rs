@@ -1,1 +1,10 @@
-//! Placeholder: filled in by its issue.
+//! The local planner (the seed's "Planificador Local", chapter 4.3.5): the
+//! robot's eyes. Pure algorithms, no transport: [`search`] (grid A*),
+//! [`local_grid`] (the robot-centred grid), [`geometry`], [`planner`] (the
+//! following / dodging / blockage state machine) and [`movingai`]
+//! (benchmark files). The mesh adapter lives in the binary's `node` module.
+
+pub mod geometry;
+pub mod local_grid;
+pub mod movingai;
+pub mod search;
