@@ -1,0 +1,329 @@
+"""Differential-drive base: commands, limits, wheel encoders and odometry.
+
+The base behaves as the real low-level layer would: it follows setpoints,
+velocity or teleop commands with speed and acceleration limits, driving on
+its own odometry (the only pose the PIC knows). The true pose moves with the
+wheels; the odometry pose integrates the encoder counts, which slip with
+noise when enabled, so the reported pose drifts from the true one.
+
+Commands (last kind wins): `command_setpoints` queues points (replace
+drops the queue), `command_velocity` holds a body velocity for
+`velocity_timeout_s`, `command_teleop` holds a move for `teleop_timeout_s`,
+`stop` halts and clears everything.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+
+from .geometry import wrap_angle
+
+
+@dataclass(frozen=True)
+class RobotParams:
+    """Geometry and limits of the base (SI units)."""
+
+    radius_m: float = 0.19
+    wheel_base_m: float = 0.32
+    wheel_radius_m: float = 0.05
+    encoder_pulses_per_rev: int = 500
+    gear_ratio: float = 50.0
+    max_speed_m_s: float = 0.5
+    max_accel_m_s2: float = 0.5
+    max_angular_speed_rad_s: float = 1.5
+    max_angular_accel_rad_s2: float = 3.0
+    setpoint_tolerance_m: float = 0.05
+    setpoint_pass_m: float = 0.15
+    turn_in_place_rad: float = 0.8
+    heading_gain: float = 3.0
+    teleop_speed_m_s: float = 0.3
+    teleop_turn_rad_s: float = 0.8
+    teleop_timeout_s: float = 0.5
+    velocity_timeout_s: float = 1.0
+    # Encoder slip: std of each wheel's error after 1 m of travel (metres per sqrt(metre)).
+    odometry_noise_m_per_sqrt_m: float = 0.0
+    # Systematic left-wheel scale error (0.01: the left wheel measures 1 % long).
+    odometry_wheel_bias: float = 0.0
+
+    def validate(self) -> None:
+        for name in (
+            "radius_m",
+            "wheel_base_m",
+            "wheel_radius_m",
+            "gear_ratio",
+            "max_speed_m_s",
+            "max_accel_m_s2",
+            "max_angular_speed_rad_s",
+            "max_angular_accel_rad_s2",
+            "setpoint_tolerance_m",
+        ):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"robot parameter {name} must be > 0, got {getattr(self, name)}")
+        if self.encoder_pulses_per_rev < 1:
+            raise ValueError("robot parameter encoder_pulses_per_rev must be >= 1")
+        if self.odometry_noise_m_per_sqrt_m < 0:
+            raise ValueError("robot parameter odometry_noise_m_per_sqrt_m must be >= 0")
+
+
+class Mode(Enum):
+    IDLE = "idle"
+    SETPOINTS = "setpoints"
+    VELOCITY = "velocity"
+    TELEOP = "teleop"
+
+
+# (linear sign, angular sign) of each teleop move. Back-left reverses with the
+# rear swinging to the robot's left, as a car does: the heading turns clockwise.
+TELEOP_MOVES: dict[str, tuple[float, float]] = {
+    "stop": (0.0, 0.0),
+    "forward": (1.0, 0.0),
+    "back": (-1.0, 0.0),
+    "forward_left": (1.0, 1.0),
+    "forward_right": (1.0, -1.0),
+    "back_left": (-1.0, -1.0),
+    "back_right": (-1.0, 1.0),
+    "spin_left": (0.0, 1.0),
+    "spin_right": (0.0, -1.0),
+}
+
+
+@dataclass
+class QueuedSetpoint:
+    batch_id: int
+    index: int
+    x_m: float
+    y_m: float
+    max_speed_m_s: float
+
+
+@dataclass(frozen=True)
+class Progress:
+    batch_id: int
+    next_index: int
+    remaining: int
+    idle: bool
+
+
+@dataclass
+class Pose:
+    x_m: float
+    y_m: float
+    yaw_rad: float
+
+
+def _approach(value: float, target: float, max_change: float) -> float:
+    return value + max(-max_change, min(max_change, target - value))
+
+
+class Robot:
+    """One differential-drive base. Time advances only through `step(dt_s)`."""
+
+    def __init__(
+        self, params: RobotParams, pose: Pose, rng: np.random.Generator | None = None
+    ) -> None:
+        params.validate()
+        self.params = params
+        self.true_pose = Pose(pose.x_m, pose.y_m, pose.yaw_rad)
+        self.odom_pose = Pose(pose.x_m, pose.y_m, pose.yaw_rad)
+        self.linear_m_s = 0.0
+        self.angular_rad_s = 0.0
+        self.mode = Mode.IDLE
+        self.queue: deque[QueuedSetpoint] = deque()
+        self._hold_v = 0.0
+        self._hold_w = 0.0
+        self._hold_until_s = 0.0
+        self._time_s = 0.0
+        self._rng = rng if rng is not None else np.random.default_rng(0)
+        self._ticks_per_m = (
+            params.encoder_pulses_per_rev
+            * params.gear_ratio
+            / (2 * math.pi * params.wheel_radius_m)
+        )
+        self.encoder_ticks = [0, 0]  # left, right, cumulative
+        self._tick_residue = [0.0, 0.0]
+        self.distance_m = 0.0
+        self.last_batch_id = 0
+        self.last_next_index = 0
+
+    # ----- commands -------------------------------------------------------
+    def command_setpoints(
+        self,
+        points: list[tuple[float, float, float]],
+        *,
+        batch_id: int,
+        replace: bool,
+    ) -> None:
+        """Queue (x_m, y_m, max_speed_m_s) setpoints; max speed <= 0 means the base's max."""
+        if replace or self.mode is not Mode.SETPOINTS:
+            self.queue.clear()
+        for index, (x, y, speed) in enumerate(points):
+            self.queue.append(QueuedSetpoint(batch_id, index, x, y, speed))
+        self.last_batch_id = batch_id
+        self.last_next_index = 0
+        self.mode = Mode.SETPOINTS if self.queue else Mode.IDLE
+
+    def command_velocity(self, linear_m_s: float, angular_rad_s: float) -> None:
+        """Hold a body velocity (clamped to the limits) for `velocity_timeout_s`."""
+        p = self.params
+        self.queue.clear()
+        self._hold_v = max(-p.max_speed_m_s, min(p.max_speed_m_s, linear_m_s))
+        self._hold_w = max(
+            -p.max_angular_speed_rad_s, min(p.max_angular_speed_rad_s, angular_rad_s)
+        )
+        timeout = p.velocity_timeout_s
+        self._hold_until_s = self._time_s + timeout if timeout > 0 else math.inf
+        self.mode = Mode.VELOCITY
+
+    def command_teleop(self, move: str, speed_fraction: float = 1.0) -> None:
+        """One of `TELEOP_MOVES`, kept for `teleop_timeout_s`."""
+        if move not in TELEOP_MOVES:
+            raise ValueError(f"unknown teleop move {move!r}")
+        if move == "stop":
+            self.stop()
+            return
+        p = self.params
+        fraction = speed_fraction if 0 < speed_fraction <= 1 else 1.0
+        lin, ang = TELEOP_MOVES[move]
+        self.queue.clear()
+        self._hold_v = lin * p.teleop_speed_m_s * fraction
+        self._hold_w = ang * p.teleop_turn_rad_s * fraction
+        self._hold_until_s = self._time_s + p.teleop_timeout_s
+        self.mode = Mode.TELEOP
+
+    def stop(self) -> None:
+        """Stop now (decelerating at the limits) and clear the queue."""
+        self.queue.clear()
+        self._hold_v = self._hold_w = 0.0
+        self.mode = Mode.IDLE
+
+    def set_pose(self, pose: Pose, *, move_truth: bool) -> None:
+        """Set the odometry pose (the operator's correction); optionally teleport the body."""
+        self.odom_pose = Pose(pose.x_m, pose.y_m, pose.yaw_rad)
+        if move_truth:
+            self.true_pose = Pose(pose.x_m, pose.y_m, pose.yaw_rad)
+            self.linear_m_s = self.angular_rad_s = 0.0
+
+    def halt(self) -> None:
+        """Bumper hit: motors off at once and the queue cleared."""
+        self.stop()
+        self.linear_m_s = self.angular_rad_s = 0.0
+
+    # ----- state ----------------------------------------------------------
+    @property
+    def moving(self) -> bool:
+        return self.mode is not Mode.IDLE or self.linear_m_s != 0.0 or self.angular_rad_s != 0.0
+
+    def progress(self) -> Progress:
+        if self.queue:
+            head = self.queue[0]
+            return Progress(head.batch_id, head.index, len(self.queue), False)
+        return Progress(self.last_batch_id, self.last_next_index, 0, not self.moving)
+
+    # ----- dynamics -------------------------------------------------------
+    def desired_velocity(self) -> tuple[float, float]:
+        """What the controller wants now, before acceleration limits."""
+        if self.mode in (Mode.VELOCITY, Mode.TELEOP):
+            if self._time_s >= self._hold_until_s:
+                self.stop()
+                return 0.0, 0.0
+            return self._hold_v, self._hold_w
+        if self.mode is Mode.SETPOINTS:
+            return self._follow_setpoints()
+        return 0.0, 0.0
+
+    def _follow_setpoints(self) -> tuple[float, float]:
+        p = self.params
+        pose = self.odom_pose
+        while self.queue:
+            head = self.queue[0]
+            dist = math.hypot(head.x_m - pose.x_m, head.y_m - pose.y_m)
+            last = len(self.queue) == 1
+            if dist > (p.setpoint_tolerance_m if last else p.setpoint_pass_m):
+                break
+            self.queue.popleft()
+            self.last_batch_id = head.batch_id
+            self.last_next_index = head.index + 1
+        if not self.queue:
+            self.mode = Mode.IDLE
+            return 0.0, 0.0
+        head = self.queue[0]
+        dx, dy = head.x_m - pose.x_m, head.y_m - pose.y_m
+        dist = math.hypot(dx, dy)
+        heading_error = wrap_angle(math.atan2(dy, dx) - pose.yaw_rad)
+        w = max(
+            -p.max_angular_speed_rad_s,
+            min(p.max_angular_speed_rad_s, p.heading_gain * heading_error),
+        )
+        if abs(heading_error) > p.turn_in_place_rad:
+            return 0.0, w
+        v_limit = head.max_speed_m_s if head.max_speed_m_s > 0 else p.max_speed_m_s
+        v_limit = min(v_limit, p.max_speed_m_s)
+        # Speed allowed when reaching the head: 0 at the end of the queue, lower
+        # the sharper the next corner, so the base brakes in time (v^2 = v0^2 + 2 a d).
+        v_at_head = 0.0
+        if len(self.queue) > 1:
+            nxt = self.queue[1]
+            turn = wrap_angle(
+                math.atan2(nxt.y_m - head.y_m, nxt.x_m - head.x_m) - math.atan2(dy, dx)
+            )
+            v_at_head = v_limit * max(0.0, math.cos(turn))
+        v = min(v_limit, math.sqrt(v_at_head * v_at_head + 2 * p.max_accel_m_s2 * dist))
+        return v * math.cos(heading_error), w
+
+    def step(self, dt_s: float) -> None:
+        """Advance `dt_s`: controller, limits, wheels, true pose and odometry."""
+        self._time_s += dt_s
+        p = self.params
+        v_des, w_des = self.desired_velocity()
+        v = _approach(self.linear_m_s, v_des, p.max_accel_m_s2 * dt_s)
+        w = _approach(self.angular_rad_s, w_des, p.max_angular_accel_rad_s2 * dt_s)
+        half_base = p.wheel_base_m / 2
+        left, right = v - w * half_base, v + w * half_base
+        peak = max(abs(left), abs(right))
+        if peak > p.max_speed_m_s:
+            scale = p.max_speed_m_s / peak
+            v, w = v * scale, w * scale
+            left, right = left * scale, right * scale
+        if abs(v) < 1e-9 and abs(w) < 1e-9 and v_des == 0.0 and w_des == 0.0:
+            v = w = 0.0
+        self.linear_m_s, self.angular_rad_s = v, w
+        if v == 0.0 and w == 0.0:
+            return
+        d_left, d_right = left * dt_s, right * dt_s
+        self.distance_m += abs(v) * dt_s
+        self.true_pose = self._integrate(self.true_pose, d_left, d_right)
+        m_left, m_right = self._measure(d_left, d_right)
+        self.odom_pose = self._integrate(self.odom_pose, m_left, m_right)
+
+    def _measure(self, d_left: float, d_right: float) -> tuple[float, float]:
+        """Wheel travel as the quantised encoders count it (with slip noise)."""
+        p = self.params
+        measured = [d_left * (1.0 + p.odometry_wheel_bias), d_right]
+        if p.odometry_noise_m_per_sqrt_m > 0:
+            sigma = p.odometry_noise_m_per_sqrt_m
+            noise = self._rng.standard_normal(2)
+            measured[0] += sigma * math.sqrt(abs(d_left)) * noise[0]
+            measured[1] += sigma * math.sqrt(abs(d_right)) * noise[1]
+        out = []
+        for wheel in (0, 1):
+            exact = measured[wheel] * self._ticks_per_m + self._tick_residue[wheel]
+            ticks = math.floor(exact)
+            self._tick_residue[wheel] = exact - ticks
+            self.encoder_ticks[wheel] += ticks
+            out.append(ticks / self._ticks_per_m)
+        return out[0], out[1]
+
+    def _integrate(self, pose: Pose, d_left: float, d_right: float) -> Pose:
+        ds = (d_left + d_right) / 2
+        dyaw = (d_right - d_left) / self.params.wheel_base_m
+        mid = pose.yaw_rad + dyaw / 2
+        return Pose(
+            pose.x_m + ds * math.cos(mid),
+            pose.y_m + ds * math.sin(mid),
+            wrap_angle(pose.yaw_rad + dyaw),
+        )

@@ -1,0 +1,56 @@
+"""The static part of the world: map polygons and the wall band, ready for queries."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .geometry import box_segments, point_segments_distance, points_in_polygons, polygon_segments
+from .mapfile import MapModel
+
+
+class StaticScene:
+    """Segments of every map polygon plus the inner faces of the walls."""
+
+    def __init__(self, model: MapModel) -> None:
+        self.model = model
+        self.box = model.free_box_m()
+        polygons = [p.points_m for p in model.polygons]
+        self.polygon_segments = polygon_segments(polygons)
+        self.owners = np.repeat(np.arange(len(polygons)), [len(p) for p in polygons]).astype(
+            np.intp
+        )
+        self.polygon_count = len(polygons)
+        # What a ray or a disc meets: the polygons and the faces of the wall band.
+        self.segments = np.vstack((self.polygon_segments, box_segments(self.box)))
+
+    def clearance(self, x_m: float, y_m: float) -> float:
+        """Distance from a point to the nearest static obstacle; negative when inside one."""
+        x0, y0, x1, y1 = self.box
+        to_walls = min(x_m - x0, x1 - x_m, y_m - y0, y1 - y_m)
+        if to_walls <= 0:
+            return to_walls
+        if self.polygon_count == 0:
+            return to_walls
+        edge = float(point_segments_distance(x_m, y_m, self.polygon_segments).min())
+        inside = points_in_polygons(
+            x_m, y_m, self.polygon_segments, self.owners, self.polygon_count
+        )
+        if inside.any():
+            return -edge
+        return min(edge, to_walls)
+
+    def path_clear(
+        self, start: tuple[float, float], end: tuple[float, float], radius_m: float
+    ) -> bool:
+        """True when a disc of `radius_m` can slide straight from start to end."""
+        length = math.hypot(end[0] - start[0], end[1] - start[1])
+        samples = max(2, int(length / max(radius_m, 0.05)) + 1)
+        for i in range(samples + 1):
+            t = i / samples
+            x = start[0] + (end[0] - start[0]) * t
+            y = start[1] + (end[1] - start[1]) * t
+            if self.clearance(x, y) < radius_m:
+                return False
+        return True

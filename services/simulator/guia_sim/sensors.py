@@ -1,0 +1,180 @@
+"""The ring of range sensors and the low-level fusion into sensed obstacles.
+
+Each sensor sits on the robot's rim at a bearing, looks outwards and has a
+beam cone: it is cast as `rays_per_beam` rays across the cone and reports
+the nearest hit (an ultrasonic echo comes from the closest thing in its
+cone). Ranges are measured from the rim; Gaussian noise is added to hits.
+
+`fuse_obstacles` turns hits into obstacles as the low-level layer gives
+them: a position and an extent (the cone's width at that range), hits close
+together merged into one (up to `max_merged_radius_m`, so a wall stays a
+row of small obstacles and never becomes one disc over free space), all
+within each sensor's range of the rim.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .geometry import cast_rays_circles, cast_rays_segments
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    kind: str  # "ultrasonic" or "infrared"
+    bearing_rad: float
+    max_range_m: float
+    beam_width_rad: float
+
+
+@dataclass(frozen=True)
+class Reading:
+    index: int
+    spec: SensorSpec
+    range_m: float
+    hit: bool
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    x_m: float
+    y_m: float
+    radius_m: float
+
+
+def sensor_ring(
+    *,
+    ultrasonic_count: int,
+    ultrasonic_range_m: float,
+    ultrasonic_beam_rad: float,
+    infrared_count: int,
+    infrared_range_m: float,
+    infrared_beam_rad: float,
+) -> list[SensorSpec]:
+    """Evenly spaced ultrasonic sensors from the front, infrared ones offset by half a step."""
+    specs: list[SensorSpec] = []
+    for i in range(ultrasonic_count):
+        bearing = 2 * math.pi * i / ultrasonic_count
+        specs.append(SensorSpec("ultrasonic", bearing, ultrasonic_range_m, ultrasonic_beam_rad))
+    for i in range(infrared_count):
+        bearing = 2 * math.pi * (i + 0.5) / infrared_count
+        specs.append(SensorSpec("infrared", bearing, infrared_range_m, infrared_beam_rad))
+    for spec in specs:
+        if spec.max_range_m <= 0 or spec.beam_width_rad < 0:
+            raise ValueError(f"sensor {spec.kind}: range must be > 0 and beam width >= 0")
+    return specs
+
+
+class SensorRing:
+    """Precomputed ray fan for a list of sensors on a robot of `robot_radius_m`."""
+
+    def __init__(
+        self,
+        specs: list[SensorSpec],
+        *,
+        robot_radius_m: float,
+        rays_per_beam: int = 3,
+        noise_m: float = 0.0,
+    ) -> None:
+        self.specs = specs
+        self.robot_radius_m = robot_radius_m
+        self.noise_m = noise_m
+        rays = max(1, rays_per_beam)
+        offsets = np.linspace(-0.5, 0.5, rays) if rays > 1 else np.zeros(1)
+        self._sensor_of_ray = np.repeat(np.arange(len(specs)), rays)
+        self._bearings = np.array([s.bearing_rad for s in specs], dtype=float)
+        self._ray_angles = np.concatenate(
+            [s.bearing_rad + offsets * s.beam_width_rad for s in specs]
+        ).reshape(-1)
+        self._max_ranges = np.array([s.max_range_m for s in specs], dtype=float)
+        self._rays = rays
+
+    @property
+    def max_range_m(self) -> float:
+        return float(self._max_ranges.max()) if len(self.specs) else 0.0
+
+    def scan(
+        self,
+        x_m: float,
+        y_m: float,
+        yaw_rad: float,
+        segments: np.ndarray,
+        centers: np.ndarray,
+        radii: np.ndarray,
+        rng: np.random.Generator,
+    ) -> list[Reading]:
+        """Readings of every sensor from the true pose against segments and circles."""
+        if not self.specs:
+            return []
+        sensor_angles = self._bearings + yaw_rad
+        mounts = np.column_stack(
+            (
+                x_m + self.robot_radius_m * np.cos(sensor_angles),
+                y_m + self.robot_radius_m * np.sin(sensor_angles),
+            )
+        )
+        origins = np.repeat(mounts, self._rays, axis=0)
+        angles = self._ray_angles + yaw_rad
+        dirs = np.column_stack((np.cos(angles), np.sin(angles)))
+        dist = cast_rays_segments(origins, dirs, segments)
+        if centers.shape[0]:
+            dist = np.minimum(dist, cast_rays_circles(origins, dirs, centers, radii))
+        per_sensor = dist.reshape(len(self.specs), self._rays).min(axis=1)
+        if self.noise_m > 0:
+            per_sensor = per_sensor + rng.normal(0.0, self.noise_m, len(self.specs))
+        readings = []
+        for i, spec in enumerate(self.specs):
+            value = float(per_sensor[i])
+            hit = value <= spec.max_range_m
+            readings.append(Reading(i, spec, max(0.0, value) if hit else spec.max_range_m, hit))
+        return readings
+
+
+def fuse_obstacles(
+    readings: list[Reading],
+    *,
+    x_m: float,
+    y_m: float,
+    yaw_rad: float,
+    robot_radius_m: float,
+    min_radius_m: float = 0.05,
+    merge_gap_m: float = 0.10,
+    max_merged_radius_m: float = 0.50,
+) -> list[Obstacle]:
+    """Hits as obstacles (centre on the beam axis, radius the cone's half width), merged."""
+    found: list[Obstacle] = []
+    for reading in readings:
+        if not reading.hit:
+            continue
+        angle = yaw_rad + reading.spec.bearing_rad
+        reach = robot_radius_m + reading.range_m
+        half_width = reading.range_m * math.tan(reading.spec.beam_width_rad / 2)
+        radius = max(min_radius_m, half_width)
+        found.append(Obstacle(x_m + reach * math.cos(angle), y_m + reach * math.sin(angle), radius))
+    merged: list[Obstacle] = []
+    for obstacle in found:
+        for k, other in enumerate(merged):
+            gap = math.hypot(obstacle.x_m - other.x_m, obstacle.y_m - other.y_m)
+            if gap <= obstacle.radius_m + other.radius_m + merge_gap_m:
+                union = _enclosing(other, obstacle)
+                if union.radius_m <= max_merged_radius_m:
+                    merged[k] = union
+                    break
+        else:
+            merged.append(obstacle)
+    return merged
+
+
+def _enclosing(a: Obstacle, b: Obstacle) -> Obstacle:
+    """The smallest circle holding circles a and b."""
+    d = math.hypot(b.x_m - a.x_m, b.y_m - a.y_m)
+    if d + b.radius_m <= a.radius_m:
+        return a
+    if d + a.radius_m <= b.radius_m:
+        return b
+    radius = (d + a.radius_m + b.radius_m) / 2
+    t = (radius - a.radius_m) / d
+    return Obstacle(a.x_m + (b.x_m - a.x_m) * t, a.y_m + (b.y_m - a.y_m) * t, radius)
