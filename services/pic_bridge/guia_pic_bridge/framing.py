@@ -1,0 +1,127 @@
+"""Serial frames: start byte, length, sequence, type, payload, CRC-16.
+
+    0xA5 | len | seq | type | payload (len bytes) | crc_hi crc_lo
+
+The CRC is CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF) over len, seq,
+type and payload. There is no byte stuffing: 0xA5 may appear inside a frame,
+so after a bad CRC the decoder resumes at the byte after the start byte it
+tried, never after the whole would-be frame (a dropped byte must not cost
+the frame behind it). See proto/SERIAL.md.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+START = 0xA5
+MAX_PAYLOAD = 240
+HEADER_LEN = 4  # start, len, seq, type
+OVERHEAD = HEADER_LEN + 2
+
+
+def _crc_table() -> list[int]:
+    table = []
+    for byte in range(256):
+        crc = byte << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1021) if crc & 0x8000 else (crc << 1)
+        table.append(crc & 0xFFFF)
+    return table
+
+
+_TABLE = _crc_table()
+
+
+def crc16(data: bytes | bytearray | memoryview, crc: int = 0xFFFF) -> int:
+    """CRC-16/CCITT-FALSE.
+
+    >>> hex(crc16(b"123456789"))
+    '0x29b1'
+    """
+    for byte in data:
+        crc = ((crc << 8) & 0xFFFF) ^ _TABLE[((crc >> 8) ^ byte) & 0xFF]
+    return crc
+
+
+@dataclass(frozen=True)
+class Frame:
+    seq: int
+    type: int
+    payload: bytes = b""
+
+    def encode(self) -> bytes:
+        """The bytes on the wire.
+
+        >>> Frame(seq=1, type=0x06).encode().hex()
+        'a50001069f6b'
+        """
+        if len(self.payload) > MAX_PAYLOAD:
+            raise ValueError(f"payload of {len(self.payload)} bytes exceeds {MAX_PAYLOAD}")
+        if not (0 <= self.seq <= 255 and 0 <= self.type <= 255):
+            raise ValueError(f"seq {self.seq} or type {self.type} outside 0..255")
+        body = bytes((len(self.payload), self.seq, self.type)) + self.payload
+        crc = crc16(body)
+        return bytes((START,)) + body + bytes((crc >> 8, crc & 0xFF))
+
+
+@dataclass
+class DecoderStats:
+    frames: int = 0
+    corrupt: int = 0  # a start byte whose would-be frame failed the CRC or length
+    garbage_bytes: int = 0  # bytes skipped while looking for a start byte
+
+
+class FrameDecoder:
+    """Push bytes in, take whole CRC-checked frames out. Never raises on input.
+
+    >>> d = FrameDecoder()
+    >>> d.feed(b"\\x00junk" + Frame(seq=7, type=2, payload=b"hi").encode())
+    [Frame(seq=7, type=2, payload=b'hi')]
+    >>> d.stats.garbage_bytes
+    5
+    """
+
+    def __init__(self) -> None:
+        self._buf = bytearray()
+        self.stats = DecoderStats()
+
+    @property
+    def pending(self) -> int:
+        """Bytes held waiting for the rest of a frame."""
+        return len(self._buf)
+
+    def feed(self, data: bytes | bytearray) -> list[Frame]:
+        self._buf += data
+        frames = []
+        buf = self._buf
+        while True:
+            start = buf.find(START)
+            if start < 0:
+                self.stats.garbage_bytes += len(buf)
+                buf.clear()
+                break
+            if start:
+                self.stats.garbage_bytes += start
+                del buf[:start]
+            if len(buf) < 2:
+                break
+            length = buf[1]
+            if length > MAX_PAYLOAD:
+                self._reject(buf)
+                continue
+            total = OVERHEAD + length
+            if len(buf) < total:
+                break
+            if crc16(memoryview(buf)[1 : total - 2]) != (buf[total - 2] << 8 | buf[total - 1]):
+                self._reject(buf)
+                continue
+            frames.append(
+                Frame(seq=buf[2], type=buf[3], payload=bytes(buf[HEADER_LEN : total - 2]))
+            )
+            self.stats.frames += 1
+            del buf[:total]
+        return frames
+
+    def _reject(self, buf: bytearray) -> None:
+        self.stats.corrupt += 1
+        del buf[:1]  # resume the search right after this start byte

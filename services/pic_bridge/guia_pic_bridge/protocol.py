@@ -1,0 +1,382 @@
+"""Payloads of the serial protocol (proto/SERIAL.md): fixed-point, little-endian.
+
+Lengths: millimetres, angles: milliradians, speeds: mm/s and mrad/s. Each
+type has one dataclass with `pack()` and a `unpack(payload)` that checks the
+length and ranges and raises PayloadError: a frame with a good CRC but a
+payload that does not fit its type is dropped as corrupt, never acted on.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from dataclasses import dataclass, field
+
+# Down: host -> PIC. Sequenced (acked, resent) except HEARTBEAT.
+SYNC = 0x01
+SETPOINTS = 0x02
+VELOCITY = 0x03
+TELEOP = 0x04
+STOP = 0x05
+SET_POSE = 0x06
+HEARTBEAT = 0x07
+# Up: PIC -> host. Never acked (the next one replaces a lost one).
+ACK = 0x81
+ODOMETRY = 0x82
+PROGRESS = 0x83
+OBSTACLES = 0x84
+BATTERY = 0x85
+BUMPERS = 0x86
+HELLO = 0x87
+
+SEQUENCED = {SYNC, SETPOINTS, VELOCITY, TELEOP, STOP, SET_POSE}
+MAX_SETPOINTS_PER_FRAME = 20
+MAX_OBSTACLES_PER_FRAME = 30
+
+
+class PayloadError(ValueError):
+    pass
+
+
+def _unpack(fmt: str, payload: bytes, what: str) -> tuple:
+    if len(payload) != struct.calcsize(fmt):
+        raise PayloadError(f"{what}: {len(payload)} bytes, expected {struct.calcsize(fmt)}")
+    return struct.unpack(fmt, payload)
+
+
+def _mm(value_m: float, lo: int = -(2**31), hi: int = 2**31 - 1) -> int:
+    if not math.isfinite(value_m):
+        raise ValueError(f"{value_m} is not finite")
+    return max(lo, min(hi, round(value_m * 1000.0)))
+
+
+@dataclass(frozen=True)
+class Sync:
+    """First command after (re)connecting: the PIC drops its queue, expects seq+1 next."""
+
+    def pack(self) -> bytes:
+        return b""
+
+    @staticmethod
+    def unpack(payload: bytes) -> Sync:
+        _unpack("<", payload, "SYNC")
+        return Sync()
+
+
+@dataclass(frozen=True)
+class Setpoint:
+    x_m: float
+    y_m: float
+    max_speed_m_s: float
+
+
+@dataclass(frozen=True)
+class Setpoints:
+    batch_id: int
+    first_index: int
+    replace: bool
+    points: tuple[Setpoint, ...]
+
+    def pack(self) -> bytes:
+        if len(self.points) > MAX_SETPOINTS_PER_FRAME:
+            raise ValueError(f"{len(self.points)} setpoints > {MAX_SETPOINTS_PER_FRAME} per frame")
+        head = struct.pack(
+            "<IHBB",
+            self.batch_id & 0xFFFFFFFF,
+            self.first_index,
+            int(self.replace),
+            len(self.points),
+        )
+        body = b"".join(
+            struct.pack("<iiH", _mm(p.x_m), _mm(p.y_m), _mm(p.max_speed_m_s, 0, 0xFFFF))
+            for p in self.points
+        )
+        return head + body
+
+    @staticmethod
+    def unpack(payload: bytes) -> Setpoints:
+        if len(payload) < 8:
+            raise PayloadError(f"SETPOINTS: {len(payload)} bytes, shorter than its header")
+        batch_id, first, flags, count = struct.unpack_from("<IHBB", payload)
+        if flags > 1 or count > MAX_SETPOINTS_PER_FRAME or len(payload) != 8 + 10 * count:
+            raise PayloadError(f"SETPOINTS: flags {flags}, count {count}, {len(payload)} bytes")
+        points = tuple(
+            Setpoint(x / 1000.0, y / 1000.0, v / 1000.0)
+            for x, y, v in struct.iter_unpack("<iiH", payload[8:])
+        )
+        return Setpoints(batch_id, first, bool(flags), points)
+
+
+@dataclass(frozen=True)
+class Velocity:
+    linear_m_s: float
+    angular_rad_s: float
+
+    def pack(self) -> bytes:
+        return struct.pack(
+            "<hh", _mm(self.linear_m_s, -32768, 32767), _mm(self.angular_rad_s, -32768, 32767)
+        )
+
+    @staticmethod
+    def unpack(payload: bytes) -> Velocity:
+        v, w = _unpack("<hh", payload, "VELOCITY")
+        return Velocity(v / 1000.0, w / 1000.0)
+
+
+@dataclass(frozen=True)
+class Teleop:
+    move: int  # base.v1.TeleopMove value, 1..9
+    speed_fraction: float  # (0, 1]
+
+    def pack(self) -> bytes:
+        return struct.pack("<BB", self.move, max(1, min(255, round(self.speed_fraction * 255))))
+
+    @staticmethod
+    def unpack(payload: bytes) -> Teleop:
+        move, speed = _unpack("<BB", payload, "TELEOP")
+        if not 1 <= move <= 9 or speed == 0:
+            raise PayloadError(f"TELEOP: move {move}, speed {speed}")
+        return Teleop(move, speed / 255.0)
+
+
+@dataclass(frozen=True)
+class Stop:
+    def pack(self) -> bytes:
+        return b""
+
+    @staticmethod
+    def unpack(payload: bytes) -> Stop:
+        _unpack("<", payload, "STOP")
+        return Stop()
+
+
+@dataclass(frozen=True)
+class SetPose:
+    x_m: float
+    y_m: float
+    yaw_rad: float
+
+    def pack(self) -> bytes:
+        return struct.pack("<iii", _mm(self.x_m), _mm(self.y_m), _mm(self.yaw_rad))
+
+    @staticmethod
+    def unpack(payload: bytes) -> SetPose:
+        x, y, yaw = _unpack("<iii", payload, "SET_POSE")
+        return SetPose(x / 1000.0, y / 1000.0, yaw / 1000.0)
+
+
+@dataclass(frozen=True)
+class Heartbeat:
+    def pack(self) -> bytes:
+        return b""
+
+    @staticmethod
+    def unpack(payload: bytes) -> Heartbeat:
+        _unpack("<", payload, "HEARTBEAT")
+        return Heartbeat()
+
+
+@dataclass(frozen=True)
+class Ack:
+    """`next_expected`: every seq before it was acted on. `held`: bit i set means
+    next_expected+1+i arrived and waits for the gap. `unsynced`: the PIC wants a SYNC."""
+
+    next_expected: int
+    held: int = 0
+    unsynced: bool = False
+
+    def pack(self) -> bytes:
+        return struct.pack("<BHB", self.next_expected, self.held, int(self.unsynced))
+
+    @staticmethod
+    def unpack(payload: bytes) -> Ack:
+        nxt, held, flags = _unpack("<BHB", payload, "ACK")
+        if flags > 1:
+            raise PayloadError(f"ACK: flags {flags}")
+        return Ack(nxt, held, bool(flags))
+
+
+@dataclass(frozen=True)
+class Odometry:
+    x_m: float
+    y_m: float
+    yaw_rad: float
+    pic_time_ms: int
+
+    def pack(self) -> bytes:
+        yaw = math.remainder(self.yaw_rad, 2 * math.pi)
+        return struct.pack(
+            "<iiiI", _mm(self.x_m), _mm(self.y_m), _mm(yaw), self.pic_time_ms & 0xFFFFFFFF
+        )
+
+    @staticmethod
+    def unpack(payload: bytes) -> Odometry:
+        x, y, yaw, t = _unpack("<iiiI", payload, "ODOMETRY")
+        if abs(yaw) > 3142:
+            raise PayloadError(f"ODOMETRY: yaw {yaw} mrad outside [-pi, pi]")
+        return Odometry(x / 1000.0, y / 1000.0, yaw / 1000.0, t)
+
+
+@dataclass(frozen=True)
+class Progress:
+    batch_id: int
+    next_index: int
+    remaining: int
+    idle: bool
+
+    def pack(self) -> bytes:
+        return struct.pack(
+            "<IHHB",
+            self.batch_id & 0xFFFFFFFF,
+            self.next_index,
+            min(self.remaining, 0xFFFF),
+            int(self.idle),
+        )
+
+    @staticmethod
+    def unpack(payload: bytes) -> Progress:
+        batch, nxt, rem, idle = _unpack("<IHHB", payload, "PROGRESS")
+        if idle > 1:
+            raise PayloadError(f"PROGRESS: idle flag {idle}")
+        return Progress(batch, nxt, rem, bool(idle))
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """Robot frame: x ahead, y left."""
+
+    x_m: float
+    y_m: float
+    radius_m: float
+    track_id: int = 0
+
+
+@dataclass(frozen=True)
+class Obstacles:
+    obstacles: tuple[Obstacle, ...] = field(default_factory=tuple)
+
+    def pack(self) -> bytes:
+        items = self.obstacles[:MAX_OBSTACLES_PER_FRAME]
+        body = b"".join(
+            struct.pack(
+                "<hhHH",
+                _mm(o.x_m, -32768, 32767),
+                _mm(o.y_m, -32768, 32767),
+                _mm(o.radius_m, 0, 0xFFFF),
+                o.track_id & 0xFFFF,
+            )
+            for o in items
+        )
+        return struct.pack("<B", len(items)) + body
+
+    @staticmethod
+    def unpack(payload: bytes) -> Obstacles:
+        if (
+            not payload
+            or payload[0] > MAX_OBSTACLES_PER_FRAME
+            or len(payload) != 1 + 8 * payload[0]
+        ):
+            raise PayloadError(f"OBSTACLES: {len(payload)} bytes")
+        return Obstacles(
+            tuple(
+                Obstacle(x / 1000.0, y / 1000.0, r / 1000.0, i)
+                for x, y, r, i in struct.iter_unpack("<hhHH", payload[1:])
+            )
+        )
+
+
+@dataclass(frozen=True)
+class BatteryState:
+    fraction: float
+    voltage_v: float
+    charging: bool
+
+    def pack(self) -> bytes:
+        return struct.pack(
+            "<HHB",
+            round(max(0.0, min(1.0, self.fraction)) * 1000),
+            _mm(self.voltage_v, 0, 0xFFFF),
+            int(self.charging),
+        )
+
+    @staticmethod
+    def unpack(payload: bytes) -> BatteryState:
+        permille, mv, charging = _unpack("<HHB", payload, "BATTERY")
+        if permille > 1000 or charging > 1:
+            raise PayloadError(f"BATTERY: {permille} permille, charging {charging}")
+        return BatteryState(permille / 1000.0, mv / 1000.0, bool(charging))
+
+
+@dataclass(frozen=True)
+class BumperState:
+    pressed: tuple[bool, ...]
+
+    def pack(self) -> bytes:
+        mask = sum(1 << i for i, p in enumerate(self.pressed) if p)
+        return struct.pack("<BB", len(self.pressed), mask)
+
+    @staticmethod
+    def unpack(payload: bytes) -> BumperState:
+        count, mask = _unpack("<BB", payload, "BUMPERS")
+        if count > 8 or mask >> count:
+            raise PayloadError(f"BUMPERS: count {count}, mask {mask:#x}")
+        return BumperState(tuple(bool(mask >> i & 1) for i in range(count)))
+
+
+@dataclass(frozen=True)
+class Hello:
+    """Sent at boot: the PIC wants a SYNC before it acts on commands."""
+
+    version: int
+
+    def pack(self) -> bytes:
+        return struct.pack("<H", self.version)
+
+    @staticmethod
+    def unpack(payload: bytes) -> Hello:
+        (version,) = _unpack("<H", payload, "HELLO")
+        return Hello(version)
+
+
+Payload = (
+    Sync
+    | Setpoints
+    | Velocity
+    | Teleop
+    | Stop
+    | SetPose
+    | Heartbeat
+    | Ack
+    | Odometry
+    | Progress
+    | Obstacles
+    | BatteryState
+    | BumperState
+    | Hello
+)
+
+TYPES: dict[int, type] = {
+    SYNC: Sync,
+    SETPOINTS: Setpoints,
+    VELOCITY: Velocity,
+    TELEOP: Teleop,
+    STOP: Stop,
+    SET_POSE: SetPose,
+    HEARTBEAT: Heartbeat,
+    ACK: Ack,
+    ODOMETRY: Odometry,
+    PROGRESS: Progress,
+    OBSTACLES: Obstacles,
+    BATTERY: BatteryState,
+    BUMPERS: BumperState,
+    HELLO: Hello,
+}
+TYPE_OF: dict[type, int] = {cls: code for code, cls in TYPES.items()}
+
+
+def decode_payload(frame_type: int, payload: bytes) -> Payload:
+    """The message in a CRC-checked frame; PayloadError if it does not fit its type."""
+    cls = TYPES.get(frame_type)
+    if cls is None:
+        raise PayloadError(f"unknown frame type {frame_type:#04x}")
+    return cls.unpack(payload)
