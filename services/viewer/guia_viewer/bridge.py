@@ -1,0 +1,222 @@
+"""The bridge: which key is drawn how, throttled, on the mesh-clock timeline.
+
+`Bridge` owns a Rerun recording stream and turns (key, message) into logged
+archetypes through the pure functions of `scene`. It knows nothing of Zenoh:
+`main` subscribes each key of `STREAMS` and hands samples to `Bridge.handle`.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import partial
+from typing import Any
+
+import rerun as rr
+import rerun.blueprint as rrb
+from guia.base.v1 import base_pb2
+from guia.brain.v1 import brain_pb2
+from guia.common.v1 import common_pb2
+from guia.map.v1 import map_pb2
+from guia.nav.v1 import nav_pb2
+from guia.sim.v1 import sim_pb2
+from guia.sound.v1 import sound_pb2
+
+from guia_viewer import scene
+from guia_viewer.scene import Entry
+from guia_viewer.throttle import Throttle
+
+TIMELINE = "mesh_clock"
+
+
+@dataclass(frozen=True)
+class Stream:
+    """One subscribed key: its message, how it is drawn, its rate limit, its detail level."""
+
+    key: str
+    message: type
+    #: Name of the rate parameter (`<rate>_rate_hz`), or None for events (never throttled).
+    rate: str | None = None
+    #: Drawn only with `show_all` (the seed's `mostrar_todo`).
+    detail: bool = False
+    #: Class of the mesh subscription: "stream" (keep-last) or "event" (every sample).
+    qos: str = "event"
+
+
+STREAMS: tuple[Stream, ...] = (
+    Stream("base/pose", common_pb2.Pose2D, rate="pose", qos="stream"),
+    Stream("sim/true_pose", common_pb2.Pose2D, rate="true_pose", qos="stream"),
+    Stream("base/battery", base_pb2.Battery, rate="battery", qos="stream"),
+    Stream("base/setpoints", base_pb2.SetpointBatch, detail=True),
+    Stream("sensors/range", base_pb2.RangeScan, rate="range", detail=True, qos="stream"),
+    Stream(
+        "sensors/obstacles", base_pb2.SensedObstacles, rate="obstacles", detail=True, qos="stream"
+    ),
+    Stream("global_planner/path", nav_pb2.Path),
+    Stream("local_planner/path", nav_pb2.Polyline, rate="local_path", qos="stream"),
+    Stream("local_planner/followed", nav_pb2.Polyline, rate="local_path", qos="stream"),
+    Stream("local_planner/grid", map_pb2.Grid, rate="local_grid", detail=True, qos="stream"),
+    Stream("local_planner/status", nav_pb2.LocalStatus),
+    Stream("brain/state", brain_pb2.BrainState),
+    Stream("incidents", common_pb2.Incident),
+    Stream("sound/started", sound_pb2.SoundStarted),
+    Stream("sound/finished", sound_pb2.SoundFinished),
+    Stream("map/changed", map_pb2.MapChanged),
+    Stream("map/safety_state", map_pb2.SafetyState),
+    Stream("sim/world", sim_pb2.World, rate="world", detail=True, qos="stream"),
+    Stream("sim/stats", sim_pb2.SimStats, rate="stats", qos="stream"),
+)
+
+#: Default rate limits (Hz) of the throttled streams; 0 = unlimited.
+DEFAULT_RATES_HZ: dict[str, float] = {
+    "pose": 10.0,
+    "true_pose": 5.0,
+    "battery": 1.0,
+    "range": 5.0,
+    "obstacles": 5.0,
+    "local_path": 5.0,
+    "local_grid": 1.0,
+    "world": 5.0,
+    "stats": 1.0,
+}
+
+
+def blueprint() -> rrb.Blueprint:
+    """The layout: the map large on the left; state, incidents, sound and plots on the right."""
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial2DView(origin="/world", name="Map"),
+            rrb.Vertical(
+                rrb.TextDocumentView(origin="/now/brain", name="Brain"),
+                rrb.Horizontal(
+                    rrb.TextDocumentView(origin="/now/battery", name="Battery"),
+                    rrb.TextDocumentView(origin="/now/sound", name="Sound"),
+                ),
+                rrb.TextLogView(origin="/status", name="Events"),
+                rrb.TimeSeriesView(origin="/plots", name="Battery, safety, sim"),
+                row_shares=[1, 1, 3, 2],
+            ),
+            column_shares=[3, 2],
+        ),
+        rrb.TimePanel(timeline=TIMELINE, play_state="following"),
+        collapse_panels=True,
+    )
+
+
+class Bridge:
+    """Logs mesh messages into one Rerun recording stream; thread-safe."""
+
+    def __init__(
+        self,
+        rec: rr.RecordingStream,
+        *,
+        robot_radius_m: float,
+        sensor_radius_m: float,
+        show_all: bool = True,
+        rates_hz: dict[str, float] | None = None,
+        now_mesh_s: Callable[[], float] = time.monotonic,
+        now_wall_s: Callable[[], float] = time.monotonic,
+        wall_clock: bool = False,
+    ) -> None:
+        self.rec = rec
+        self.show_all = show_all
+        self.throttle = Throttle(rates_by_key(DEFAULT_RATES_HZ if rates_hz is None else rates_hz))
+        self._now_mesh_s = now_mesh_s
+        self._now_wall_s = now_wall_s
+        # Wall clock: epoch seconds, shown as dates; sim clock: seconds since the sim started.
+        self._wall_clock = wall_clock
+        self._lock = threading.Lock()
+        self.logged: dict[str, int] = {}
+        self.failed = 0
+        self._streams = {s.key: s for s in STREAMS}
+        self._draw: dict[str, Callable[[Any], list[Entry]]] = {
+            "base/pose": partial(
+                scene.pose, robot_radius_m=robot_radius_m, sensor_radius_m=sensor_radius_m
+            ),
+            "sim/true_pose": partial(scene.true_pose, robot_radius_m=robot_radius_m),
+            "base/battery": scene.battery,
+            "base/setpoints": scene.setpoints,
+            "sensors/range": scene.range_scan,
+            "sensors/obstacles": scene.sensed_obstacles,
+            "global_planner/path": scene.global_path,
+            "local_planner/path": scene.local_path,
+            "local_planner/followed": scene.followed,
+            "local_planner/grid": partial(scene.grid, path=f"{scene.MAP}/local_grid"),
+            "local_planner/status": scene.local_status,
+            "brain/state": scene.brain_state,
+            "incidents": scene.incident,
+            "sound/started": scene.sound_started,
+            "sound/finished": scene.sound_finished,
+            "map/changed": scene.map_changed,
+            "map/safety_state": scene.safety_state,
+            "sim/world": scene.world,
+            "sim/stats": scene.sim_stats,
+        }
+        self.rec.send_blueprint(blueprint())
+        self._log(scene.frames(), stamp_s=None)
+
+    def streams(self) -> list[Stream]:
+        """The streams to subscribe (detail streams only with `show_all`)."""
+        return [s for s in STREAMS if self.show_all or not s.detail]
+
+    def handle(self, key: str, msg: Any) -> None:
+        """Draw one message that arrived on `key` (rate-limited when the stream has a rate)."""
+        stream = self._streams[key]
+        stamp_s = self._stamp(msg)
+        with self._lock:
+            if stream.rate is not None:
+                if self.throttle.offer(key, (msg, stamp_s), self._now_wall_s()) is None:
+                    return
+            self._draw_and_log(key, msg, stamp_s)
+
+    def tick(self) -> None:
+        """Log the pending samples of throttled streams whose period has elapsed."""
+        with self._lock:
+            for key, (msg, stamp_s) in self.throttle.due(self._now_wall_s()):
+                self._draw_and_log(key, msg, stamp_s)
+
+    def log_map(self, entries: list[Entry]) -> None:
+        """Log what the map queries returned (obstacles, inflated, grid) at the current time."""
+        with self._lock:
+            self._log(entries, stamp_s=self._now_mesh_s())
+
+    def _draw_and_log(self, key: str, msg: Any, stamp_s: float) -> None:
+        try:
+            entries = self._draw[key](msg)
+        except ValueError as exc:
+            self.failed += 1
+            entries = [
+                Entry(
+                    "status/viewer",
+                    rr.TextLog(f"cannot draw {key}: {exc}", level=rr.TextLogLevel.WARN),
+                )
+            ]
+        self._log(entries, stamp_s=stamp_s)
+        self.logged[key] = self.logged.get(key, 0) + 1
+
+    def _stamp(self, msg: Any) -> float:
+        stamp = getattr(msg, "stamp_s", 0.0)
+        return stamp if stamp > 0.0 else self._now_mesh_s()
+
+    def _log(self, entries: list[Entry], *, stamp_s: float | None) -> None:
+        if stamp_s is not None:
+            if self._wall_clock:
+                self.rec.set_time(TIMELINE, timestamp=stamp_s)
+            else:
+                self.rec.set_time(TIMELINE, duration=stamp_s)
+        for entry in entries:
+            self.rec.log(entry.path, entry.archetype, static=entry.static)
+
+
+def rates_by_key(rates_hz: dict[str, float]) -> dict[str, float]:
+    """Rate per key from rate per stream name (`local_path` covers path and followed).
+
+    Raises ValueError naming an unknown stream name.
+    """
+    known = {s.rate for s in STREAMS if s.rate is not None}
+    unknown = sorted(set(rates_hz) - known)
+    if unknown:
+        raise ValueError(f"unknown rate stream(s) {unknown}; known: {sorted(known)}")
+    return {s.key: rates_hz.get(s.rate, 0.0) for s in STREAMS if s.rate is not None}

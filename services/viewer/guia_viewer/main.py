@@ -1,0 +1,190 @@
+"""guia-viewer: the viewer bridge (the seed's SalidaImagen) from the mesh to Rerun.
+
+Thin adapter: parse flags, open the recording's sinks, subscribe every key of
+`bridge.STREAMS`, fetch the map on start and on `map/changed`. Only reads the
+mesh: nothing on the robot waits for it, so its absence or death changes nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import threading
+from functools import partial
+
+import rerun as rr
+from guia_mesh import EVENT, STREAM, Node, add_mesh_args
+
+from guia_viewer.bridge import DEFAULT_RATES_HZ, Bridge
+from guia_viewer.map_fetch import fetch_map
+
+DEFAULT_VIEWER_URL = "rerun+http://127.0.0.1:9876/proxy"
+
+
+def _bool(text: str) -> bool:
+    value = text.strip().lower()
+    if value in ("true", "1", "yes"):
+        return True
+    if value in ("false", "0", "no"):
+        return False
+    raise argparse.ArgumentTypeError(f"expected true or false, got {text!r}")
+
+
+def _non_negative(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from exc
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="guia-viewer", description=__doc__.splitlines()[0])
+    add_mesh_args(parser)
+    p = parser.add_argument_group("viewer")
+    p.add_argument(
+        "--show-all",
+        type=_bool,
+        default=True,
+        help="also draw sensors, local grid, setpoints, visitors (seed mostrar_todo)",
+    )
+    p.add_argument(
+        "--sensor-radius-m",
+        type=_non_negative,
+        default=2.0,
+        help="radius of the sensor circle drawn around the robot",
+    )
+    p.add_argument("--robot-radius-m", type=_non_negative, default=0.20)
+    p.add_argument(
+        "--refresh-s",
+        type=_non_negative,
+        default=0.5,
+        help="retry period of the map queries until the map service answers",
+    )
+    p.add_argument("--record", metavar="PATH.rrd", help="write everything to this .rrd file")
+    p.add_argument("--spawn", action="store_true", help="start a local Rerun viewer and feed it")
+    p.add_argument("--spawn-port", type=int, default=9876, help="port of the spawned viewer")
+    p.add_argument(
+        "--connect-viewer",
+        metavar="URL",
+        nargs="?",
+        const=DEFAULT_VIEWER_URL,
+        help=f"stream to a running viewer (default URL {DEFAULT_VIEWER_URL})",
+    )
+    for name, rate in DEFAULT_RATES_HZ.items():
+        p.add_argument(
+            f"--{name.replace('_', '-')}-rate-hz",
+            type=_non_negative,
+            default=rate,
+            help=f"max rate drawn for the {name} stream (0: unlimited)",
+        )
+    return parser  # fmt: skip
+
+
+def open_recording(args: argparse.Namespace) -> rr.RecordingStream:
+    """A recording stream with the sinks the flags ask for (a viewer on 9876 when none)."""
+    rec = rr.RecordingStream("guia", recording_id=f"guia-{args.robot_id}")
+    sinks: list[rr.FileSink | rr.GrpcSink] = []
+    if args.record:
+        sinks.append(rr.FileSink(args.record))
+    if args.spawn:
+        rec.spawn(port=args.spawn_port, connect=False)
+        sinks.append(rr.GrpcSink(f"rerun+http://127.0.0.1:{args.spawn_port}/proxy"))
+    if args.connect_viewer:
+        sinks.append(rr.GrpcSink(args.connect_viewer))
+    if not sinks:
+        sinks.append(rr.GrpcSink(DEFAULT_VIEWER_URL))
+    rec.set_sinks(*sinks)
+    return rec
+
+
+class MapFetcher:
+    """Refetches the map on request (start, `map/changed`), retrying every `retry_s`."""
+
+    def __init__(self, node: Node, bridge: Bridge, retry_s: float) -> None:
+        self._node = node
+        self._bridge = bridge
+        self._retry_s = max(retry_s, 0.1)
+        self._wanted = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="map-fetch", daemon=True)
+
+    def start(self) -> None:
+        self._wanted.set()
+        self._thread.start()
+
+    def request(self, *_: object) -> None:
+        self._wanted.set()
+
+    def _query(self, key: str, request: object, reply_type: type) -> object:
+        return self._node.query(key, request, reply_type, timeout_s=2.0)  # type: ignore[arg-type]
+
+    def _run(self) -> None:
+        while not self._node.stopping:
+            if not self._wanted.wait(timeout=0.5):
+                continue
+            self._wanted.clear()
+            drawing = fetch_map(self._query)
+            self._bridge.log_map(drawing.entries)
+            if not drawing.complete:
+                self._node.log.warning("map not (fully) drawn, retrying", errors=drawing.errors)
+                threading.Timer(self._retry_s, self._wanted.set).start()
+
+
+def _ticker(stop: threading.Event, bridge: Bridge) -> None:
+    """Flush throttled streams' last samples (half the shortest period: at most 1.5x late)."""
+    period = bridge.throttle.shortest_period_s()
+    if period is None:
+        return
+    while not stop.wait(period / 2):
+        bridge.tick()
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    rates = {name: getattr(args, f"{name}_rate_hz") for name in DEFAULT_RATES_HZ}
+    try:
+        rec = open_recording(args)
+    except Exception as exc:  # rerun cannot write the file or spawn the viewer
+        print(f"guia-viewer: cannot open the recording: {exc}", file=sys.stderr)
+        return 2
+    try:
+        node = Node("viewer", args)
+    except Exception as exc:  # bad Zenoh config or endpoint
+        print(f"guia-viewer: cannot join the mesh: {exc}", file=sys.stderr)
+        return 1
+    wall = node.clock.sim is False
+    bridge = Bridge(
+        rec,
+        robot_radius_m=args.robot_radius_m,
+        sensor_radius_m=args.sensor_radius_m,
+        show_all=args.show_all,
+        rates_hz=rates,
+        now_mesh_s=node.clock.now,
+        wall_clock=wall,
+    )
+    fetcher = MapFetcher(node, bridge, args.refresh_s)
+    for stream in bridge.streams():
+        on_msg = partial(bridge.handle, stream.key)
+        if stream.key == "map/changed":
+            on_msg = partial(_map_changed, bridge, fetcher)
+        node.subscribe(stream.key, stream.message, on_msg,
+                       qos=STREAM if stream.qos == "stream" else EVENT)  # fmt: skip
+    fetcher.start()
+    stop = threading.Event()
+    threading.Thread(target=_ticker, args=(stop, bridge), name="throttle", daemon=True).start()
+    node.log.info("viewer bridge up", record=args.record or "", show_all=args.show_all)
+    node.run(on_stop=stop.set)
+    rec.flush(timeout_sec=5.0)
+    rec.disconnect()
+    return 0
+
+
+def _map_changed(bridge: Bridge, fetcher: MapFetcher, msg: object) -> None:
+    bridge.handle("map/changed", msg)
+    fetcher.request()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
