@@ -1,0 +1,499 @@
+"""The brain's guide, navigation, blocked and charging actions (seed §2.3.3.3-4).
+
+A mixin of `core.Brain`: the `_a_<name>` methods are actions the machine
+file names; the `alarm_<name>` methods handle the brain's timer alarms;
+`on_local_status` and `on_sound_*` turn replies into transitions.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+from .ports import (
+    PLAN_GOAL_BLOCKED,
+    PLAN_MAP_UNAVAILABLE,
+    PLAN_NO_PATH,
+    PLAN_OK,
+    PLAN_START_BLOCKED,
+    PlanOutcome,
+    PortError,
+)
+from .safety import refuse_reason
+from .timing import GoalTiming, eta_s
+from .tour import ACTIVE, PENDING, REACHED, UNREACHABLE, TourGoal, TourRun
+
+if TYPE_CHECKING:
+    from .config import BrainConfig
+    from .ports import Ports
+
+_RETRY_WITH_LESS_SAFETY = (PLAN_NO_PATH, PLAN_START_BLOCKED, PLAN_GOAL_BLOCKED)
+
+
+class NavigationActions:
+    cfg: BrainConfig
+    ports: Ports
+    pose: tuple[float, float, float] | None
+    speed_m_s: float
+    detail: str
+    _pending_command: object
+
+    def fire(self, transition: str, detail: str | None = None) -> bool:
+        raise NotImplementedError
+
+    def publish(self) -> None:
+        raise NotImplementedError
+
+    def remaining_m(self) -> float:
+        raise NotImplementedError
+
+    # --- state --------------------------------------------------------------
+
+    def init_navigation(self) -> None:
+        self.run: TourRun | None = None
+        self.timing: GoalTiming | None = None
+        self.leg_goal_id = 0
+        self.leg_goal: tuple[float, float] | None = None
+        self.leg_waypoints: list[tuple[float, float]] = []
+        self.leg_arrived = False
+        self.leave_scheduled = False
+        self.generation = 0
+        self.sound_request = 0
+        self.goal_sound_request = 0
+        self.safety_reduced = 0
+        self.safety_reductions = 0
+        self.blocked_attempts = 0
+        self.charge_attempts = 0
+        self.at_charger = False
+        self.charges = 0
+        self._pose_stamp: float | None = None
+        self._progress: tuple[float, float, float] | None = None  # x, y, t
+        self._alarms: set[str] = set()
+
+    # --- alarms (the timer service, reply on brain/alarm) ---------------------
+
+    def bump_generation(self) -> None:
+        """Forget every pending alarm: they belong to what the brain was doing."""
+        for timer_id in self._alarms:
+            self.ports.cancel_alarm(timer_id)
+        self._alarms.clear()
+        self.generation += 1
+
+    def alarm(self, name: str, period_s: float, count: int) -> None:
+        timer_id = f"{name}#{self.generation}"
+        self._alarms.add(timer_id)
+        self.ports.set_alarm(timer_id, max(period_s, 1e-3), count)
+
+    def cancel(self, name: str) -> None:
+        timer_id = f"{name}#{self.generation}"
+        if timer_id in self._alarms:
+            self._alarms.discard(timer_id)
+            self.ports.cancel_alarm(timer_id)
+
+    def on_alarm(self, timer_id: str, last: bool) -> None:
+        name, _, gen = timer_id.partition("#")
+        if gen != str(self.generation) or timer_id not in self._alarms:
+            return  # stale: from something the brain stopped doing
+        if last:
+            self._alarms.discard(timer_id)
+        handler = getattr(self, "alarm_" + name, None)
+        if handler is not None:
+            handler()
+
+    def next_sound_request(self) -> int:
+        self.sound_request += 1
+        return self.sound_request
+
+    # --- leg bookkeeping ----------------------------------------------------
+
+    def end_navigation(self) -> None:
+        self.bump_generation()
+        self.leg_goal_id += 1  # statuses of the old goal are ignored from now on
+        self.leg_goal = None
+        self.leg_waypoints = []
+        self.leg_arrived = False
+        self.leave_scheduled = False
+
+    def _restore_safety(self) -> None:
+        if self.safety_reduced:
+            self.safety_reduced = 0
+            try:
+                self.ports.restore_safety()
+            except PortError as err:
+                self.detail = f"could not restore the safety distance: {err}"
+
+    def _plan(self, goal: tuple[float, float]) -> PlanOutcome | None:
+        """Plan from the pose to `goal`, reducing the safety distance when no
+        path exists (seed chapter 6); None when no planner or map answers."""
+        assert self.pose is not None
+        start = self.pose[:2]
+        try:
+            outcome = self.ports.plan(start, goal)
+            while (
+                outcome.status in _RETRY_WITH_LESS_SAFETY
+                and self.safety_reduced < self.cfg.max_safety_reductions
+            ):
+                if not self.ports.reduce_safety(self.cfg.safety_reduce_percent):
+                    break
+                self.safety_reduced += 1
+                self.safety_reductions += 1
+                outcome = self.ports.plan(start, goal)
+        except PortError as err:
+            self.detail = f"no global planner: {err}"
+            return None
+        if outcome.status == PLAN_MAP_UNAVAILABLE:
+            self.detail = f"map unavailable: {outcome.reason}"
+            return None
+        return outcome
+
+    def _start_leg(self, goal: tuple[float, float], plan: PlanOutcome | None) -> None:
+        self.bump_generation()
+        self.leg_goal_id += 1
+        self.leg_goal = goal
+        self.leg_arrived = False
+        self.leave_scheduled = False
+        assert self.pose is not None
+        self.leg_waypoints = list(plan.waypoints) if plan else [self.pose[:2], goal]
+        self._progress = (self.pose[0], self.pose[1], self.ports.now())
+        self.ports.send_goal(self.leg_goal_id, goal, plan, self.cfg.goal_margin_m)
+        self.alarm("watchdog", self.cfg.cycle_s, 0)
+
+    def navigation_pose(self) -> None:
+        if self.leg_goal is None or self.pose is None:
+            return
+        now = self.ports.now()
+        x, y, _ = self.pose
+        if self._progress is None or math.hypot(x - self._progress[0], y - self._progress[1]) > 0.1:
+            self._progress = (x, y, now)
+        t = self.timing
+        if not self.leg_arrived and t is not None and t.starts_before_arrival:
+            if t.due_before_arrival(eta_s(self.remaining_m(), self.speed_m_s)):
+                self.fire("action_due")
+
+    def alarm_watchdog(self) -> None:
+        if self.leg_goal is None or self.leg_arrived or self._progress is None:
+            return
+        still_s = self.ports.now() - self._progress[2]
+        if still_s > self.cfg.stuck_timeout_s:
+            self.fire("blocked", detail=f"not moving for {still_s:.1f} s")
+
+    def on_local_status(self, goal_id: int, state: str, detail: str) -> None:
+        if goal_id != self.leg_goal_id or self.leg_goal is None:
+            return
+        if state == "arrived" and not self.leg_arrived:
+            self.leg_arrived = True
+            self.fire("arrived", detail=f"arrived at {self._goal_name()}")
+        elif state == "blocked":
+            self.fire("blocked", detail=detail or "local planner blocked")
+
+    def _goal_name(self) -> str:
+        if self.state_name() == "charging":
+            return "the charging station"
+        goal = self.run.current if self.run else None
+        return goal.id if goal else "goal"
+
+    def state_name(self) -> str:
+        raise NotImplementedError
+
+    # --- guide ----------------------------------------------------------------
+
+    def _a_load_tour(self) -> None:
+        cmd = self._pending_command
+        path = getattr(cmd, "tour_path", "") if cmd is not None else ""
+        try:
+            tour = self.ports.fetch_tour(path)
+        except PortError as err:
+            self.run = TourRun("", [], failed=f"cannot load the tour: {err}")
+            return
+        goals = [
+            TourGoal(
+                g.id,
+                g.x_m,
+                g.y_m,
+                g.sound_id,
+                g.kind,
+                g.action_time_s or self.cfg.action_time_start_s,
+                g.leave_time_s or self.cfg.action_time_end_s,
+            )
+            for g in tour.goals
+        ]
+        self.run = TourRun(tour.id, goals, failed="" if goals else "the tour has no goals")
+
+    def _a_set_goal(self) -> None:
+        cmd = self._pending_command
+        goal = getattr(cmd, "goal", None)
+        use_map = bool(getattr(cmd, "use_map", True))
+        if goal is None:
+            return
+        self.run = TourRun("navigate_to", [TourGoal("goal", goal[0], goal[1])], use_map=use_map)
+
+    def _a_next_goal(self) -> None:
+        self.end_navigation()
+        run = self.run
+        if run is None or run.finished:
+            self.fire("tour_done")
+            return
+        if run.failed:
+            self.ports.incident("tour", run.failed, severity="error", where=None, code=410)
+            run.finished = True
+            self.fire("tour_failed", detail=run.failed)
+            return
+        if self.pose is None:
+            run.failed = "no pose from the base yet"
+            run.finished = True
+            self.fire("tour_failed", detail=run.failed)
+            return
+        run.skip_reached(self.pose[0], self.pose[1], self.cfg.goal_margin_m)
+        goal = run.current
+        if goal is None:
+            self.fire("tour_done")
+            return
+        self.fire("goal_ready" if run.use_map else "goal_free", detail=f"to {goal.id}")
+
+    def _begin_goal(self) -> TourGoal | None:
+        run = self.run
+        goal = run.current if run else None
+        if goal is None or self.pose is None:
+            return None
+        assert run is not None
+        run.record.status = ACTIVE
+        self.timing = GoalTiming(
+            goal.action_time_s, goal.leave_time_s, self.cfg.arrival_estimate_error_s
+        )
+        return goal
+
+    def _a_navigate_with_map(self) -> None:
+        goal = self._begin_goal()
+        if goal is None:
+            self.fire("fault", detail="navigation without a goal or a pose")
+            return
+        plan = self._plan((goal.x_m, goal.y_m))
+        if plan is None:
+            self.fire("no_map")
+            return
+        if plan.status != PLAN_OK:
+            self.detail = f"{goal.id}: {plan.status} {plan.reason}".strip()
+            self.fire("unreachable")
+            return
+        self._start_leg((goal.x_m, goal.y_m), plan)
+
+    def _a_navigate_free(self) -> None:
+        goal = self._begin_goal()
+        if goal is None:
+            self.fire("fault", detail="navigation without a goal or a pose")
+            return
+        self._start_leg((goal.x_m, goal.y_m), None)
+
+    def _a_start_goal_action(self) -> None:
+        t = self.timing
+        run = self.run
+        if t is None or run is None or run.current is None or t.action_started_s is not None:
+            return
+        now = self.ports.now()
+        t.started(now)
+        run.record.action_started_s = now
+        goal = run.current
+        if goal.sound_id:
+            self.goal_sound_request = self.next_sound_request()
+            self.ports.play_sound(self.goal_sound_request, goal.sound_id)
+            self.alarm("sound_timeout", self.cfg.sound_timeout_s, 1)
+        else:
+            t.duration_s = 0.0
+            run.record.action_s = 0.0
+        self._schedule_leave()
+
+    def on_sound_duration(self, request_id: int, duration_s: float, error: str) -> None:
+        t = self.timing
+        if request_id != self.goal_sound_request or t is None or t.duration_s is not None:
+            return
+        self.cancel("sound_timeout")
+        t.duration_s = max(0.0, duration_s)
+        if self.run and self.run.current:
+            self.run.record.action_s = t.duration_s
+        if error:
+            self.detail = f"sound: {error}"
+        self._schedule_leave()
+
+    def alarm_sound_timeout(self) -> None:
+        self.on_sound_duration(self.goal_sound_request, 0.0, "no duration from the sound service")
+
+    def _a_at_goal(self) -> None:
+        t = self.timing
+        if t is None or self.run is None:
+            return
+        now = self.ports.now()
+        t.arrived(now)
+        self.run.record.arrived_s = now
+        self.cancel("watchdog")
+        start_at = t.action_start_at()
+        if start_at is not None:
+            if start_at <= now + 1e-9:
+                self.fire("action_due")
+            else:
+                self.alarm("action_due", start_at - now, 1)
+        self._schedule_leave()
+
+    def alarm_action_due(self) -> None:
+        self.fire("action_due")
+
+    def _schedule_leave(self) -> None:
+        t = self.timing
+        if t is None or self.leave_scheduled:
+            return
+        leave_at = t.leave_at()
+        if leave_at is None:
+            return
+        self.leave_scheduled = True
+        now = self.ports.now()
+        if leave_at <= now + 1e-9:
+            self.fire("leave")
+        else:
+            self.alarm("leave", leave_at - now, 1)
+
+    def alarm_leave(self) -> None:
+        self.fire("leave")
+
+    def _a_leave_goal(self) -> None:
+        if self.run and self.run.current:
+            self.run.close_current(REACHED, self.ports.now())
+        self._after_goal()
+
+    def _after_goal(self) -> None:
+        self._restore_safety()
+        self.blocked_attempts = 0
+        self.timing = None
+
+    def _a_skip_goal(self) -> None:
+        goal = self.run.current if self.run else None
+        if goal is not None and self.run is not None:
+            self.ports.incident(
+                "unreachable",
+                f"goal '{goal.id}' unreachable ({self.detail}); going on with the next one",
+                severity="warning",
+                where=(goal.x_m, goal.y_m),
+                code=420,
+            )
+            self.run.close_current(UNREACHABLE)
+        self._after_goal()
+
+    def _a_give_up_goal(self) -> None:
+        goal = self.run.current if self.run else None
+        if goal is not None and self.run is not None:
+            self.ports.incident(
+                "blocked",
+                f"blocked on the way to '{goal.id}' ({self.detail}); skipping it",
+                severity="warning",
+                where=self.pose[:2] if self.pose else None,
+                code=421,
+            )
+            self.run.close_current(UNREACHABLE)
+        self._after_goal()
+
+    def _a_finish_tour(self) -> None:
+        run = self.run
+        if run is None:
+            return
+        run.finished = True
+        reached = sum(r.status == REACHED for r in run.records)
+        self.detail = f"tour {run.tour_id} finished: {reached}/{len(run.records)} reached"
+
+    # --- blocked --------------------------------------------------------------
+
+    def _a_ask_to_pass(self) -> None:
+        self.bump_generation()
+        self.leg_goal = None
+        self.ports.stop_base("blocked")
+        self.blocked_attempts += 1
+        if self.blocked_attempts > self.cfg.max_blocked_attempts:
+            self.fire("give_up")
+            return
+        if self.cfg.blocked_sound:
+            self.ports.play_sound(self.next_sound_request(), self.cfg.blocked_sound)
+        self.alarm("blocked_wait", self.cfg.blocked_wait_s, 1)
+
+    def alarm_blocked_wait(self) -> None:
+        self.fire("escape")
+
+    def _a_escape(self) -> None:
+        move = "back"
+        if self.pose is not None:
+            x, y, yaw = self.pose
+            why = refuse_reason(
+                "back",
+                x_m=x,
+                y_m=y,
+                yaw_rad=yaw,
+                obstacles=getattr(self, "obstacles", []),
+                robot_radius_m=self.cfg.robot_radius_m,
+                min_clearance_m=self.cfg.teleop_min_clearance_m,
+                cone_rad=self.cfg.teleop_cone_rad,
+            )
+            if why is not None:
+                move = "spin_left"
+        self._escape_move = move
+        self.ports.teleop(move, 0.5)
+        self.alarm("escape_tick", max(0.05, self.cfg.teleop_timeout_s / 2), 0)
+        self.alarm("escape_done", self.cfg.escape_s, 1)
+
+    def alarm_escape_tick(self) -> None:
+        self.ports.teleop(self._escape_move, 0.5)
+
+    def alarm_escape_done(self) -> None:
+        self.cancel("escape_tick")
+        self.ports.teleop("stop", 1.0)
+        use_map = self.run.use_map if self.run else True
+        self.fire("retry" if use_map else "retry_free", detail="retrying after blocked")
+
+    # --- battery and charging ---------------------------------------------------
+
+    def _a_suspend_tour(self) -> None:
+        self.ports.preempt("charge", "battery low")
+        self.ports.stop_base("battery low")
+        self.end_navigation()
+        if self.run and self.run.current and self.run.record.status == ACTIVE:
+            rec = self.run.record
+            rec.status = PENDING
+            rec.arrived_s = rec.action_started_s = rec.action_s = None
+        self._restore_safety()
+        self.timing = None
+        self.charge_attempts = 0
+
+    def _a_go_charge(self) -> None:
+        self.bump_generation()
+        self.at_charger = False
+        self.charge_attempts += 1
+        if self.pose is None or self.charge_attempts > self.cfg.max_blocked_attempts + 1:
+            self.detail = "cannot reach the charging station"
+            self.fire("unreachable")
+            return
+        charger = (self.cfg.charger_x_m, self.cfg.charger_y_m)
+        if math.dist(self.pose[:2], charger) <= self.cfg.goal_margin_m:
+            self.leg_goal = charger
+            self.fire("arrived")
+            return
+        plan = self._plan(charger)
+        if plan is None or plan.status != PLAN_OK:
+            why = plan.status if plan else self.detail
+            self.ports.incident(
+                "charger_unreachable",
+                f"no path to the charging station: {why}",
+                severity="error",
+                where=charger,
+                code=430,
+            )
+            self.detail = "no path to the charging station"
+            self.fire("unreachable")
+            return
+        self._start_leg(charger, plan)
+
+    def _a_charge(self) -> None:
+        self.bump_generation()
+        self.leg_goal = None
+        self.at_charger = True
+        self.ports.stop_base("charging")
+        self._restore_safety()
+        self.detail = "charging"
+
+    def _a_resume_tour(self) -> None:
+        self.charge_attempts = 0
+        self.detail = "charged; resuming the tour"

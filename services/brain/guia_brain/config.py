@@ -1,0 +1,83 @@
+"""The brain's parameters (seed Appendix B "cerebro" plus ours), SI units."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+from .machine import DEFAULT_MACHINE
+from .presentation import DEFAULT_PRESENTATIONS
+
+
+@dataclass
+class BrainConfig:
+    # Seed `tiempo_accion_i` / `tiempo_accion_f`: the action and leave times of a
+    # goal whose tour entry gives 0.
+    action_time_start_s: float = 0.0
+    action_time_end_s: float = 0.0
+    goal_margin_m: float = 0.20
+    arrival_estimate_error_s: float = 1.0
+    # Seed `tiempo_ciclo`: period of the brain's watchdog check while navigating.
+    cycle_s: float = 0.5
+    battery_low_fraction: float = 0.25
+    battery_full_fraction: float = 0.95
+    charger_x_m: float = 1.0
+    charger_y_m: float = 1.0
+    teleop_timeout_s: float = 0.5
+    robot_radius_m: float = 0.20
+    teleop_min_clearance_m: float = 0.30
+    teleop_cone_rad: float = math.radians(60)
+    blocked_sound: str = "permiso"
+    blocked_wait_s: float = 3.0
+    max_blocked_attempts: int = 2
+    escape_s: float = 1.5
+    escape_speed_m_s: float = 0.10
+    escape_spin_rad_s: float = 0.8
+    stuck_timeout_s: float = 20.0
+    safety_reduce_percent: int = 50
+    max_safety_reductions: int = 2
+    sound_timeout_s: float = 2.0
+    machine: str = str(DEFAULT_MACHINE)
+    presentations: str = str(DEFAULT_PRESENTATIONS)
+
+    def validate(self) -> None:
+        for name in ("goal_margin_m", "cycle_s", "teleop_timeout_s", "robot_radius_m"):
+            if getattr(self, name) <= 0:
+                raise ValueError(
+                    f"--{name.replace('_', '-')} must be > 0 (got {getattr(self, name)})"
+                )
+        if not 0 <= self.battery_low_fraction < self.battery_full_fraction <= 1:
+            raise ValueError(
+                "need 0 <= --battery-low-fraction < --battery-full-fraction <= 1 "
+                f"(got {self.battery_low_fraction}, {self.battery_full_fraction})"
+            )
+        if self.safety_reduce_percent not in (10, 20, 50, 75):
+            raise ValueError(
+                "--safety-reduce-percent must be 10, 20, 50 or 75 "
+                f"(got {self.safety_reduce_percent})"
+            )
+        for name in ("machine", "presentations"):
+            if not Path(getattr(self, name)).is_file():
+                raise ValueError(f"--{name}: no such file: {getattr(self, name)}")
+
+
+def add_brain_args(parser: argparse.ArgumentParser) -> None:
+    defaults = BrainConfig()
+    for f in fields(BrainConfig):
+        value = getattr(defaults, f.name)
+        kind = type(value)
+        parser.add_argument(
+            "--" + f.name.replace("_", "-"),
+            dest=f.name,
+            type=kind,
+            default=value,
+            help=f"default {value}",
+        )
+
+
+def config_from_args(args: argparse.Namespace) -> BrainConfig:
+    cfg = BrainConfig(**{f.name: getattr(args, f.name) for f in fields(BrainConfig)})
+    cfg.validate()
+    return cfg
