@@ -1,0 +1,247 @@
+"""The simulator's parameters (flags, SI units) and its optional scenario file.
+
+Every parameter is a flag `--name=value` (the manifest's `[services.base.params]`
+entries, underscores as dashes). `build_world` turns them into a `World`.
+
+Scenario file (TOML, optional `--scenario`): scripted carts and surprises.
+
+    [[cart]]
+    path = [[1.0, 1.0], [6.0, 1.0]]   # metres, map frame
+    speed_m_s = 0.4
+    radius_m = 0.35
+    loop = true
+
+    [[surprise]]
+    x_m = 3.0
+    y_m = 1.0
+    radius_m = 0.3
+    appear_s = 5.0      # sim time; optional, default 0
+    vanish_s = 60.0     # optional, default never
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .battery import BatteryParams
+from .mapfile import load_map
+from .robot import Pose, RobotParams
+from .scene import StaticScene
+from .visitors import RandomMode, WalkerParams
+from .world import SensorParams, World, WorldParams
+
+
+def _bool(text: str) -> bool:
+    if text.lower() in ("true", "1", "yes"):
+        return True
+    if text.lower() in ("false", "0", "no"):
+        return False
+    raise argparse.ArgumentTypeError(f"expected true or false, got {text!r}")
+
+
+@dataclass(frozen=True)
+class Param:
+    name: str
+    type: Any
+    default: Any
+    help: str
+
+
+PARAMS: tuple[Param, ...] = (
+    Param("map", str, None, "seed-format map XML (required)"),
+    Param("scenario", str, "", "TOML file of scripted carts and surprises"),
+    Param("seed", int, 1, "seed of every random draw (same seed + inputs = same run)"),
+    Param("speedup", float, 1.0, "sim seconds per wall second (tests run at 10 or more)"),
+    Param("paused", _bool, False, "start paused (resume or step with sim/control)"),
+    Param("dt_s", float, 0.01, "fixed physics step, sim seconds"),
+    Param("start_x_m", float, 1.0, "start pose x"),
+    Param("start_y_m", float, 1.0, "start pose y"),
+    Param("start_yaw_rad", float, 0.0, "start heading"),
+    Param("robot_radius_m", float, 0.19, "body radius (the seed's robot: 19 cm)"),
+    Param("wheel_base_m", float, 0.32, "distance between the wheels"),
+    Param("wheel_radius_m", float, 0.05, "wheel radius"),
+    Param("encoder_pulses_per_rev", int, 500, "encoder pulses per motor turn"),
+    Param("gear_ratio", float, 50.0, "motor turns per wheel turn"),
+    Param("max_speed_m_s", float, 0.5, "linear (and wheel) speed limit"),
+    Param("max_accel_m_s2", float, 0.5, "linear acceleration limit"),
+    Param("max_angular_speed_rad_s", float, 1.5, "turn rate limit"),
+    Param("max_angular_accel_rad_s2", float, 3.0, "turn acceleration limit"),
+    Param("setpoint_tolerance_m", float, 0.05, "last setpoint reached within this"),
+    Param("setpoint_pass_m", float, 0.15, "intermediate setpoints passed within this"),
+    Param("teleop_speed_m_s", float, 0.3, "teleop linear speed at fraction 1"),
+    Param("teleop_turn_rad_s", float, 0.8, "teleop turn rate at fraction 1"),
+    Param("teleop_timeout_s", float, 0.5, "a teleop move lasts this, then the base stops"),
+    Param("velocity_timeout_s", float, 1.0, "a velocity command lasts this (0: until replaced)"),
+    Param("odometry_noise_m_per_sqrt_m", float, 0.0, "encoder slip: wheel error std after 1 m"),
+    Param("odometry_wheel_bias", float, 0.0, "systematic left wheel scale error (fraction)"),
+    Param("set_pose_moves_truth", _bool, True, "base/set_pose also places the body"),
+    Param("sensor_range_m", float, 2.0, "ultrasonic range (seed radio_sensores 200 cm)"),
+    Param("ultrasonic_count", int, 8, "ultrasonic sensors in the ring"),
+    Param("ultrasonic_beam_rad", float, 0.35, "ultrasonic cone width"),
+    Param("infrared_count", int, 8, "infrared sensors in the ring"),
+    Param("infrared_range_m", float, 0.8, "infrared range"),
+    Param("infrared_beam_rad", float, 0.05, "infrared beam width"),
+    Param("rays_per_beam", int, 3, "rays cast across each beam"),
+    Param("range_noise_m", float, 0.0, "Gaussian noise std on each range hit"),
+    Param("sensor_period_s", float, 0.1, "sensor scan period while something moves (sim s)"),
+    Param("pose_period_s", float, 0.1, "base/pose and sim/true_pose period (sim s)"),
+    Param("clock_period_s", float, 0.05, "clock message period (wall s)"),
+    Param("idle_period_s", float, 1.0, "republish period of unchanged streams (wall s)"),
+    Param("visitors", int, 0, "visitors on seeded random walks"),
+    Param("visitor_radius_m", float, 0.25, "visitor body radius"),
+    Param("visitor_speed_m_s", float, 0.5, "visitor walking speed"),
+    Param("visitor_dwell_s", float, 8.0, "mean time a visitor stops at an exhibit"),
+    Param("random_obstacle_probability", float, 0.0, "seed mode: chance per period (0: off)"),
+    Param("random_obstacle_period_s", float, 1.0, "seed mode: period (seed tiempo 1 s)"),
+    Param("random_obstacle_lifetime_s", float, 10.0, "seed mode: how long one stays"),
+    Param("random_obstacle_inside_fraction", float, 0.1, "share appearing inside the robot"),
+    Param("random_obstacle_surround_fraction", float, 0.05, "share that surround the robot"),
+    Param("battery_initial_fraction", float, 1.0, "state of charge at start"),
+    Param("battery_drain_per_s", float, 1.0e-4, "fraction lost per second"),
+    Param("battery_drain_per_m", float, 5.0e-4, "fraction lost per metre driven"),
+    Param("battery_charge_per_s", float, 1.0e-3, "fraction gained per second at the charger"),
+    Param("charger_x_m", float, 1.0, "charging station x"),
+    Param("charger_y_m", float, 1.0, "charging station y"),
+    Param("charger_radius_m", float, 0.3, "it charges within this distance of the station"),
+)
+
+
+def add_sim_args(parser: argparse.ArgumentParser) -> None:
+    for p in PARAMS:
+        flag = "--" + p.name.replace("_", "-")
+        unit = f" (default {p.default})" if p.default not in (None, "") else ""
+        parser.add_argument(
+            flag,
+            dest=p.name,
+            type=p.type,
+            default=p.default,
+            help=p.help + unit,
+            required=p.default is None,
+        )
+
+
+def world_params(args: argparse.Namespace) -> WorldParams:
+    a = args
+    for name in ("speedup", "dt_s", "sensor_period_s", "pose_period_s", "clock_period_s"):
+        value = getattr(a, name, 1.0)
+        if not (value > 0 and math.isfinite(value)):
+            raise ValueError(f"--{name.replace('_', '-')} must be a finite number > 0, got {value}")
+    return WorldParams(
+        dt_s=a.dt_s,
+        seed=a.seed,
+        start=Pose(a.start_x_m, a.start_y_m, a.start_yaw_rad),
+        robot=RobotParams(
+            radius_m=a.robot_radius_m,
+            wheel_base_m=a.wheel_base_m,
+            wheel_radius_m=a.wheel_radius_m,
+            encoder_pulses_per_rev=a.encoder_pulses_per_rev,
+            gear_ratio=a.gear_ratio,
+            max_speed_m_s=a.max_speed_m_s,
+            max_accel_m_s2=a.max_accel_m_s2,
+            max_angular_speed_rad_s=a.max_angular_speed_rad_s,
+            max_angular_accel_rad_s2=a.max_angular_accel_rad_s2,
+            setpoint_tolerance_m=a.setpoint_tolerance_m,
+            setpoint_pass_m=a.setpoint_pass_m,
+            teleop_speed_m_s=a.teleop_speed_m_s,
+            teleop_turn_rad_s=a.teleop_turn_rad_s,
+            teleop_timeout_s=a.teleop_timeout_s,
+            velocity_timeout_s=a.velocity_timeout_s,
+            odometry_noise_m_per_sqrt_m=a.odometry_noise_m_per_sqrt_m,
+            odometry_wheel_bias=a.odometry_wheel_bias,
+        ),
+        battery=BatteryParams(
+            initial_fraction=a.battery_initial_fraction,
+            drain_per_s=a.battery_drain_per_s,
+            drain_per_m=a.battery_drain_per_m,
+            charge_per_s=a.battery_charge_per_s,
+            charger_x_m=a.charger_x_m,
+            charger_y_m=a.charger_y_m,
+            charger_radius_m=a.charger_radius_m,
+        ),
+        sensors=SensorParams(
+            ultrasonic_count=a.ultrasonic_count,
+            ultrasonic_range_m=a.sensor_range_m,
+            ultrasonic_beam_rad=a.ultrasonic_beam_rad,
+            infrared_count=a.infrared_count,
+            infrared_range_m=a.infrared_range_m,
+            infrared_beam_rad=a.infrared_beam_rad,
+            rays_per_beam=a.rays_per_beam,
+            noise_m=a.range_noise_m,
+        ),
+        walkers=a.visitors,
+        walker=WalkerParams(
+            radius_m=a.visitor_radius_m, speed_m_s=a.visitor_speed_m_s, dwell_s=a.visitor_dwell_s
+        ),
+        random_mode=RandomMode(
+            probability=a.random_obstacle_probability,
+            period_s=a.random_obstacle_period_s,
+            lifetime_s=a.random_obstacle_lifetime_s,
+            inside_fraction=a.random_obstacle_inside_fraction,
+            surround_fraction=a.random_obstacle_surround_fraction,
+            range_m=a.sensor_range_m,
+        ),
+        set_pose_moves_truth=a.set_pose_moves_truth,
+    )
+
+
+def _number(table: dict, key: str, where: str, default: float | None = None) -> float:
+    value = table.get(key, default)
+    if value is None:
+        raise ValueError(f"{where}: missing '{key}'")
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ValueError(f"{where}: '{key}' must be a number, got {value!r}")
+    return float(value)
+
+
+def load_scenario(path: str | Path, world: World) -> None:
+    """Add the carts and surprises of a scenario file to `world`."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read scenario: {exc.strerror}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{path}: malformed TOML: {exc}") from None
+    unknown = set(data) - {"cart", "surprise"}
+    if unknown:
+        raise ValueError(f"{path}: unknown section(s) {sorted(unknown)} (expected cart, surprise)")
+    for i, cart in enumerate(data.get("cart", [])):
+        where = f"{path}: cart {i + 1}"
+        path_points = cart.get("path")
+        if not isinstance(path_points, list) or len(path_points) < 2:
+            raise ValueError(f"{where}: 'path' must be a list of at least 2 [x, y] points")
+        points = []
+        for k, point in enumerate(path_points):
+            if not (isinstance(point, list) and len(point) == 2):
+                raise ValueError(f"{where}: path point {k + 1} must be [x_m, y_m]")
+            points.append(
+                (_number({"x": point[0]}, "x", where), _number({"y": point[1]}, "y", where))
+            )
+        world.crowd.add_cart(
+            points,
+            speed_m_s=_number(cart, "speed_m_s", where, 0.4),
+            radius_m=_number(cart, "radius_m", where, 0.35),
+            loop=bool(cart.get("loop", True)),
+        )
+    for i, surprise in enumerate(data.get("surprise", [])):
+        where = f"{path}: surprise {i + 1}"
+        world.crowd.add_surprise(
+            _number(surprise, "x_m", where),
+            _number(surprise, "y_m", where),
+            radius_m=_number(surprise, "radius_m", where, 0.3),
+            appear_s=_number(surprise, "appear_s", where, 0.0),
+            vanish_s=_number(surprise, "vanish_s", where, math.inf),
+        )
+
+
+def build_world(args: argparse.Namespace) -> World:
+    """Map, parameters and scenario into a ready world; ValueError/MapError say what is wrong."""
+    world = World(StaticScene(load_map(args.map)), world_params(args))
+    if args.scenario:
+        load_scenario(args.scenario, world)
+    return world

@@ -1,0 +1,52 @@
+"""guia-sim: the simulated base and world on the mesh (stands in for the PIC bridge)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from guia_mesh import Node, add_mesh_args
+
+from .config import add_sim_args, build_world
+from .mapfile import MapError
+from .service import SimService
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="guia-sim", description=__doc__)
+    add_mesh_args(parser)
+    add_sim_args(parser)
+    args = parser.parse_args(argv)
+    try:
+        world = build_world(args)
+    except (MapError, ValueError) as exc:
+        print(f"guia-sim: {exc}", file=sys.stderr)
+        return 2
+    # The simulator is the clock's source: it never follows `clock` itself.
+    args.clock = "wall"
+    node = Node("simulator", args)
+    service = SimService(
+        node,
+        world,
+        speedup=args.speedup,
+        paused=args.paused,
+        pose_period_s=args.pose_period_s,
+        sensor_period_s=args.sensor_period_s,
+        clock_period_s=args.clock_period_s,
+        idle_period_s=args.idle_period_s,
+    )
+    service.start()
+    node.log.info(
+        "simulating",
+        map=args.map,
+        seed=args.seed,
+        speedup=args.speedup,
+        visitors=args.visitors,
+        sensors=len(world.sensors.specs),
+    )
+    node.run(on_stop=service.close)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

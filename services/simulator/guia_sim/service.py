@@ -1,0 +1,374 @@
+"""The mesh adapter: commands in, world stepped in pace, readings and clock out.
+
+One loop thread steps the world to where the pacer says sim time should be,
+then sleeps (a condition wait, woken by commands and control) until the next
+output is due: a pose or a scan on the sim-time cadence, a clock message on
+the wall-time one. A command first catches the world up to now, so it acts
+at the sim time it arrived. When nothing moves, only the clock and a slow
+republish of unchanged readings go out, and nothing is ray-cast again.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Callable
+
+from guia.base.v1 import base_pb2
+from guia.common.v1 import common_pb2
+from guia.nav.v1 import nav_pb2
+from guia.sim.v1 import sim_pb2
+from guia_mesh import EVENT, STREAM, Node
+
+from . import convert
+from .pacer import Pacer
+from .world import World
+
+SOURCE = "simulator"
+# Error codes (simulator range 800-899).
+ERR_BAD_ACTION = 801
+ERR_BAD_STEP = 802
+ERR_BAD_SPEEDUP = 803
+ERR_REJECTED_COMMAND = 810
+ERR_COLLISION = 820
+MAX_STEP_S = 3600.0
+
+
+class SimService:
+    def __init__(
+        self,
+        node: Node,
+        world: World,
+        *,
+        speedup: float,
+        paused: bool,
+        pose_period_s: float,
+        sensor_period_s: float,
+        clock_period_s: float,
+        idle_period_s: float,
+        monotonic: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.node = node
+        self.world = world
+        self.log = node.log
+        self._now = monotonic
+        self._cond = threading.Condition()
+        self._stop = False
+        self.pacer = Pacer(speedup=speedup, paused=paused, wall_s=monotonic(), sim_s=world.time_s)
+        self.pose_period_s = pose_period_s
+        self.sensor_period_s = sensor_period_s
+        self.clock_period_s = clock_period_s
+        self.idle_period_s = idle_period_s
+        self._clock_seq = 0
+        self._incident_seq = 0
+        self._next_pose_s = 0.0
+        self._next_sensor_s = 0.0
+        self._next_clock_wall = 0.0
+        self._next_slow_wall = 0.0
+        self._last_pose: tuple | None = None
+        self._last_scan_version: tuple | None = None
+        self._last_world_version = -1
+        self._last_progress: object = None
+        self._last_bumpers: tuple | None = None
+        self._lag_warned = False
+        pub = node.publisher
+        self.pub_clock = pub("clock", common_pb2.Clock, STREAM)
+        self.pub_pose = pub("base/pose", common_pb2.Pose2D, STREAM)
+        self.pub_true = pub("sim/true_pose", common_pb2.Pose2D, STREAM)
+        self.pub_range = pub("sensors/range", base_pb2.RangeScan, STREAM)
+        self.pub_obstacles = pub("sensors/obstacles", base_pb2.SensedObstacles, STREAM)
+        self.pub_battery = pub("base/battery", base_pb2.Battery, STREAM)
+        self.pub_progress = pub("base/progress", base_pb2.SetpointProgress, STREAM)
+        self.pub_bumpers = pub("base/bumpers", base_pb2.Bumpers, EVENT)
+        self.pub_world = pub("sim/world", sim_pb2.World, STREAM)
+        self.pub_stats = pub("sim/stats", sim_pb2.SimStats, STREAM)
+        self.pub_incident = pub("incidents", common_pb2.Incident, EVENT)
+        sub = node.subscribe
+        sub("base/setpoints", base_pb2.SetpointBatch, self._on_setpoints)
+        sub("base/velocity", base_pb2.VelocityCommand, self._on_velocity)
+        sub("base/teleop", base_pb2.TeleopCommand, self._on_teleop)
+        sub("base/stop", base_pb2.StopCommand, self._on_stop)
+        sub("base/set_pose", common_pb2.Pose2D, self._on_set_pose)
+        sub("brain/preempt", nav_pb2.Preempt, self._on_preempt)
+        node.queryable("sim/control", sim_pb2.SimControl, sim_pb2.SimControlReply, self._on_control)
+        self._thread = threading.Thread(target=self._loop, name="sim-loop", daemon=True)
+
+    # ----- lifetime -------------------------------------------------------
+    def start(self) -> None:
+        with self._cond:
+            self._publish_all()
+            self._publish_clock()
+        self._thread.start()
+
+    def close(self) -> None:
+        with self._cond:
+            self._stop = True
+            self._cond.notify_all()
+        if self._thread.is_alive():
+            self._thread.join(timeout=2.0)
+
+    def _loop(self) -> None:
+        with self._cond:
+            while not self._stop:
+                now = self._now()
+                self._catch_up(now)
+                self._wall_outputs(now)
+                timeout = self._next_wake() - self._now()
+                if timeout > 0:
+                    self._cond.wait(timeout)
+
+    def _next_wake(self) -> float:
+        wake = min(self._next_clock_wall, self._next_slow_wall)
+        if not self.world.quiet:
+            due = min(self._next_pose_s, self._next_sensor_s)
+            due = max(due, self.world.time_s + self.world.params.dt_s)
+            wake = min(wake, self.pacer.wall_at(due))
+        return wake
+
+    # ----- stepping -------------------------------------------------------
+    def _catch_up(self, now: float) -> None:
+        """Step the world to the pacer's target; never more than ~50 ms of wall at once."""
+        world = self.world
+        dt = world.params.dt_s
+        target = self.pacer.target(now)
+        started = self._now()
+        count = 0
+        while world.time_s + dt <= target + 1e-9:
+            world.step()
+            self._sim_outputs()
+            count += 1
+            if count % 64 == 0 and self._now() - started > 0.05:
+                break
+        behind = target - world.time_s
+        if behind > max(0.5, 0.5 * self.pacer.speedup):
+            # Slower than the speedup asks: carry on from here rather than race to catch up.
+            if not self._lag_warned:
+                self.log.warning("cannot keep up with the speedup", behind_s=round(behind, 3))
+                self._lag_warned = True
+            self.pacer.rebase(self._now(), world.time_s)
+
+    def _run_steps(self, count: int) -> None:
+        for _ in range(count):
+            self.world.step()
+            self._sim_outputs()
+
+    # ----- outputs --------------------------------------------------------
+    def _sim_outputs(self) -> None:
+        """After each step: events now, readings when their sim-time period is due."""
+        world = self.world
+        t = world.time_s
+        for hit in world.drain_collisions():
+            self._incident(
+                "collision",
+                f"robot hit a {hit.what} at ({hit.x_m:.2f}, {hit.y_m:.2f})",
+                where=(hit.x_m, hit.y_m),
+                severity=common_pb2.SEVERITY_ERROR,
+                code=ERR_COLLISION,
+            )
+            self._publish_stats()
+        if world.bumpers != self._last_bumpers:
+            self._publish_bumpers()
+        if world.battery_changed:
+            world.battery_changed = False
+            self._publish_battery()
+        eps = 1e-9
+        if t + eps >= self._next_pose_s:
+            self._next_pose_s = t + self.pose_period_s
+            pose = world.true_pose
+            key = (pose.x_m, pose.y_m, pose.yaw_rad, world.odometry_pose.x_m)
+            if key != self._last_pose:
+                self._publish_pose()
+            self._publish_progress(only_changed=True)
+        if t + eps >= self._next_sensor_s:
+            self._next_sensor_s = t + self.sensor_period_s
+            if world.scan_version != self._last_scan_version:
+                self._publish_sensors()
+            if world.crowd.version != self._last_world_version:
+                self._publish_world()
+
+    def _wall_outputs(self, now: float) -> None:
+        if now >= self._next_clock_wall:
+            self._publish_clock()
+        if now >= self._next_slow_wall:
+            self._next_slow_wall = now + self.idle_period_s
+            self._publish_all()
+
+    def _publish_all(self) -> None:
+        self._publish_pose()
+        self._publish_sensors()
+        self._publish_world()
+        self._publish_battery()
+        self._publish_progress(only_changed=False)
+        self._publish_bumpers()
+        self._publish_stats()
+
+    def _publish_clock(self) -> common_pb2.Clock:
+        self._clock_seq += 1
+        msg = common_pb2.Clock(
+            sim_time_s=self.world.time_s,
+            rate=self.pacer.rate,
+            paused=self.pacer.paused,
+            seq=self._clock_seq,
+        )
+        self.pub_clock.put(msg)
+        self._next_clock_wall = self._now() + self.clock_period_s
+        return msg
+
+    def _publish_pose(self) -> None:
+        world, t = self.world, self.world.time_s
+        pose = world.true_pose
+        self._last_pose = (pose.x_m, pose.y_m, pose.yaw_rad, world.odometry_pose.x_m)
+        self.pub_pose.put(convert.pose_to_proto(world.odometry_pose, t))
+        self.pub_true.put(convert.pose_to_proto(pose, t))
+
+    def _publish_sensors(self) -> None:
+        world, t = self.world, self.world.time_s
+        readings = world.scan()
+        self._last_scan_version = world.scan_version
+        odom = world.odometry_pose
+        self.pub_range.put(convert.scan_to_proto(readings, odom, t))
+        self.pub_obstacles.put(
+            convert.obstacles_to_proto(world.sensed_obstacles(), odom, world.sensors.max_range_m, t)
+        )
+
+    def _publish_world(self) -> None:
+        self._last_world_version = self.world.crowd.version
+        self.pub_world.put(convert.world_to_proto(self.world.crowd.active(), self.world.time_s))
+
+    def _publish_battery(self) -> None:
+        b = self.world.battery
+        self.pub_battery.put(
+            base_pb2.Battery(
+                fraction=b.fraction,
+                voltage_v=b.voltage_v,
+                charging=b.charging,
+                stamp_s=self.world.time_s,
+            )
+        )
+
+    def _publish_progress(self, *, only_changed: bool) -> None:
+        progress = self.world.robot.progress()
+        if only_changed and progress == self._last_progress:
+            return
+        self._last_progress = progress
+        self.pub_progress.put(convert.progress_to_proto(progress, self.world.time_s))
+
+    def _publish_bumpers(self) -> None:
+        self._last_bumpers = self.world.bumpers
+        self.pub_bumpers.put(
+            base_pb2.Bumpers(pressed=list(self.world.bumpers), stamp_s=self.world.time_s)
+        )
+
+    def _publish_stats(self) -> None:
+        w = self.world
+        self.pub_stats.put(
+            sim_pb2.SimStats(
+                collisions=w.collisions,
+                min_clearance_m=w.min_clearance_m if math.isfinite(w.min_clearance_m) else 0.0,
+                distance_m=w.robot.distance_m,
+                stamp_s=w.time_s,
+                charges=w.battery.charges,
+            )
+        )
+
+    def _incident(self, kind: str, detail: str, *, where=None, severity, code: int) -> None:
+        self._incident_seq += 1
+        msg = common_pb2.Incident(
+            kind=kind,
+            detail=detail,
+            source=SOURCE,
+            stamp_s=self.world.time_s,
+            severity=severity,
+            seq=self._incident_seq,
+            error=common_pb2.Error(code=code, reason=detail),
+        )
+        if where is not None:
+            msg.where.x_m, msg.where.y_m = where
+        self.log.warning("incident", kind=kind, detail=detail)
+        self.pub_incident.put(msg)
+
+    # ----- commands -------------------------------------------------------
+    def _command(self, what: str, apply: Callable[[], None]) -> None:
+        with self._cond:
+            self._catch_up(self._now())
+            try:
+                apply()
+            except (convert.BadCommand, ValueError) as exc:
+                self._incident(
+                    "rejected_command",
+                    f"{what}: {exc}",
+                    severity=common_pb2.SEVERITY_WARNING,
+                    code=ERR_REJECTED_COMMAND,
+                )
+                return
+            self._publish_progress(only_changed=True)
+            self._cond.notify_all()
+
+    def _on_setpoints(self, msg: base_pb2.SetpointBatch) -> None:
+        def apply() -> None:
+            points = convert.setpoints_from_proto(msg)
+            self.world.robot.command_setpoints(points, batch_id=msg.batch_id, replace=msg.replace)
+
+        self._command("base/setpoints", apply)
+
+    def _on_velocity(self, msg: base_pb2.VelocityCommand) -> None:
+        self._command(
+            "base/velocity",
+            lambda: self.world.robot.command_velocity(*convert.velocity_from_proto(msg)),
+        )
+
+    def _on_teleop(self, msg: base_pb2.TeleopCommand) -> None:
+        self._command(
+            "base/teleop", lambda: self.world.robot.command_teleop(*convert.teleop_from_proto(msg))
+        )
+
+    def _on_stop(self, _msg: base_pb2.StopCommand) -> None:
+        self._command("base/stop", self.world.robot.stop)
+
+    def _on_preempt(self, _msg: nav_pb2.Preempt) -> None:
+        self._command("brain/preempt", self.world.robot.stop)
+
+    def _on_set_pose(self, msg: common_pb2.Pose2D) -> None:
+        def apply() -> None:
+            self.world.set_pose(convert.pose_from_proto(msg))
+            self._publish_pose()
+            self._publish_sensors()
+
+        self._command("base/set_pose", apply)
+
+    # ----- control --------------------------------------------------------
+    def _on_control(self, req: sim_pb2.SimControl) -> sim_pb2.SimControlReply:
+        with self._cond:
+            now = self._now()
+            self._catch_up(now)
+            error = None
+            if req.action == sim_pb2.SIM_ACTION_PAUSE:
+                self.pacer.pause(now, self.world.time_s)
+            elif req.action == sim_pb2.SIM_ACTION_RESUME:
+                self.pacer.resume(now, self.world.time_s)
+            elif req.action == sim_pb2.SIM_ACTION_SET_SPEEDUP:
+                if req.speedup > 0 and math.isfinite(req.speedup):
+                    self.pacer.set_speedup(req.speedup, now, self.world.time_s)
+                else:
+                    error = (
+                        ERR_BAD_SPEEDUP,
+                        f"speedup must be a finite number > 0, got {req.speedup}",
+                    )
+            elif req.action == sim_pb2.SIM_ACTION_STEP:
+                if 0 < req.step_s <= MAX_STEP_S:
+                    self.pacer.pause(now, self.world.time_s)
+                    self._run_steps(round(req.step_s / self.world.params.dt_s))
+                    self.pacer.pause(self._now(), self.world.time_s)
+                    self._publish_pose()
+                    self._publish_progress(only_changed=True)
+                else:
+                    error = (ERR_BAD_STEP, f"step_s must be in (0, {MAX_STEP_S}], got {req.step_s}")
+            else:
+                error = (ERR_BAD_ACTION, f"SimControl.action {req.action} is not an action")
+            clock = self._publish_clock()
+            self._cond.notify_all()
+        reply = sim_pb2.SimControlReply(clock=clock)
+        if error is not None:
+            reply.error.code, reply.error.reason = error
+        return reply

@@ -1,0 +1,286 @@
+"""Contract tests of guia-sim: the real binary on an isolated mesh, black box."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from guia.base.v1 import base_pb2
+from guia.common.v1 import common_pb2
+from guia.nav.v1 import nav_pb2
+from guia.sim.v1 import sim_pb2
+
+# 8 m x 4 m room (1 unit = 1 cm), 10 cm walls, one exhibit case, and a wall
+# panel across the room at x = 6.0..6.2 m, y = 1.0..3.0 m.
+MAP_XML = """<mapa id="contract" ancho="800" alto="400" pxcm="1" pared="10">
+  <objetivos>
+    <objetivo id="Vitrina1">
+      <punto x="300" y="300"/> <punto x="360" y="300"/> <punto x="360" y="360"/> <punto x="300" y="360"/>
+    </objetivo>
+  </objetivos>
+  <obstaculos>
+    <obstaculo> <punto x="600" y="100"/> <punto x="620" y="100"/> <punto x="620" y="300"/> <punto x="600" y="300"/> </obstaculo>
+  </obstaculos>
+</mapa>
+"""
+MAX_SPEED = 0.4
+MAX_ACCEL = 0.5
+ROBOT_RADIUS = 0.19
+
+
+@pytest.fixture
+def map_path(tmp_path: Path) -> Path:
+    path = tmp_path / "map.xml"
+    path.write_text(MAP_XML)
+    return path
+
+
+def sim_flags(map_path: Path, *extra: str) -> list[str]:
+    return [
+        f"--map={map_path}",
+        "--start-x-m=1.0",
+        "--start-y-m=2.0",
+        "--start-yaw-rad=0.0",
+        f"--max-speed-m-s={MAX_SPEED}",
+        f"--max-accel-m-s2={MAX_ACCEL}",
+        f"--robot-radius-m={ROBOT_RADIUS}",
+        "--charger-x-m=1.0",
+        "--charger-y-m=1.0",
+        *extra,
+    ]
+
+
+def control(probe, action, **fields) -> sim_pb2.SimControlReply:
+    return probe.query_until(
+        "sim/control", sim_pb2.SimControl(action=action, **fields), sim_pb2.SimControlReply
+    )
+
+
+def batch(points, *, batch_id=1, replace=True, speed=0.0) -> base_pb2.SetpointBatch:
+    msg = base_pb2.SetpointBatch(batch_id=batch_id, replace=replace, frame="map")
+    for x, y in points:
+        msg.setpoints.add(point=common_pb2.Point2(x_m=x, y_m=y), max_speed_m_s=speed)
+    return msg
+
+
+def test_setpoints_converge_within_limits(service, probe, map_path):
+    service("guia-sim", *sim_flags(map_path, "--speedup=10"))
+    truth = probe.collect("sim/true_pose", common_pb2.Pose2D)
+    progress = probe.collect("base/progress", base_pb2.SetpointProgress)
+    probe.publish("base/setpoints", batch([(2.0, 2.0), (3.0, 1.5), (4.0, 1.5)], batch_id=7))
+    progress.wait(lambda p: p.batch_id == 7 and not p.idle, timeout_s=5)
+    final = truth.wait(lambda p: math.hypot(p.x_m - 4.0, p.y_m - 1.5) < 0.06, timeout_s=20)
+    done = progress.wait(lambda p: p.batch_id == 7 and p.idle and p.remaining == 0, timeout_s=5)
+    assert done.next_index == 3
+    assert math.hypot(final.x_m - 4.0, final.y_m - 1.5) < 0.06
+    poses = sorted(truth.messages, key=lambda p: p.stamp_s)
+    speeds = []
+    for a, b in zip(poses, poses[1:], strict=False):
+        dt = b.stamp_s - a.stamp_s
+        if dt > 0.05:
+            speeds.append((b.stamp_s, math.hypot(b.x_m - a.x_m, b.y_m - a.y_m) / dt))
+    assert speeds, "no pose pairs to judge the speed"
+    assert max(s for _, s in speeds) <= MAX_SPEED * 1.02
+    assert max(s for _, s in speeds) > MAX_SPEED * 0.5, "it never got going"
+    for (t0, v0), (t1, v1) in zip(speeds, speeds[1:], strict=False):
+        assert abs(v1 - v0) / (t1 - t0) <= MAX_ACCEL * 1.6, f"acceleration too high at {t1:.2f} s"
+
+
+def test_replace_and_preempt_clear_the_queue(service, probe, map_path):
+    service("guia-sim", *sim_flags(map_path, "--speedup=10"))
+    progress = probe.collect("base/progress", base_pb2.SetpointProgress)
+    probe.publish("base/setpoints", batch([(5.0, 2.0)], batch_id=1))
+    probe.publish("base/setpoints", batch([(1.5, 3.0), (2.0, 3.0)], batch_id=2, replace=False))
+    progress.wait(lambda p: p.batch_id == 1 and p.remaining == 3, timeout_s=5)
+    probe.publish("base/setpoints", batch([(2.0, 2.5)], batch_id=3, replace=True))
+    progress.wait(lambda p: p.batch_id == 3 and p.remaining == 1, timeout_s=5)
+    probe.publish("brain/preempt", nav_pb2.Preempt(detail="user took control"))
+    progress.wait(lambda p: p.remaining == 0 and p.idle, timeout_s=5)
+
+
+def test_teleop_moves_then_stops_after_timeout(service, probe, map_path):
+    service(
+        "guia-sim",
+        *sim_flags(map_path, "--speedup=5", "--teleop-timeout-s=0.5", "--teleop-speed-m-s=0.3"),
+    )
+    truth = probe.collect("sim/true_pose", common_pb2.Pose2D)
+    start = truth.wait(timeout_s=5)
+    probe.publish(
+        "base/teleop",
+        base_pb2.TeleopCommand(
+            move=base_pb2.TELEOP_MOVE_FORWARD, speed_fraction=1.0, source="test"
+        ),
+    )
+    moved = truth.wait(lambda p: p.x_m > start.x_m + 0.02, timeout_s=5)
+    assert abs(moved.y_m - start.y_m) < 0.01, "forward went sideways"
+    # With no new command the move ends: 0.5 s at <= 0.3 m/s plus braking, < 0.25 m.
+    stats = probe.collect("sim/stats", sim_pb2.SimStats)
+    still = truth.wait(lambda p: p.stamp_s > moved.stamp_s + 2.0, timeout_s=5)
+    assert 0.02 < still.x_m - start.x_m < 0.25
+    later = truth.wait(lambda p: p.stamp_s > still.stamp_s + 1.0, timeout_s=5)
+    assert later.x_m == pytest.approx(still.x_m, abs=1e-9)
+    probe.publish("base/teleop", base_pb2.TeleopCommand(move=base_pb2.TELEOP_MOVE_SPIN_LEFT))
+    spun = truth.wait(lambda p: p.yaw_rad > 0.1, timeout_s=5)
+    assert math.hypot(spun.x_m - later.x_m, spun.y_m - later.y_m) < 0.01, "spin moved the centre"
+    assert stats.wait(timeout_s=5).collisions == 0
+
+
+def test_obstacle_in_front_gives_range_at_the_right_distance(service, probe, map_path):
+    # Facing the panel at x = 6.0 from x = 4.0: the front sensor (on the 0.19 m rim)
+    # is 1.81 m from it, inside the 2 m ultrasonic range.
+    service("guia-sim", *sim_flags(map_path, "--start-x-m=4.0", "--range-noise-m=0.01"))
+    scan = probe.expect("sensors/range", base_pb2.RangeScan, timeout_s=5)
+    front = next(
+        r
+        for r in scan.readings
+        if r.kind == base_pb2.SENSOR_KIND_ULTRASONIC and abs(r.bearing_rad) < 1e-9
+    )
+    assert front.hit
+    assert front.range_m == pytest.approx(6.0 - 4.0 - ROBOT_RADIUS, abs=0.05)
+    back = next(
+        r
+        for r in scan.readings
+        if r.kind == base_pb2.SENSOR_KIND_ULTRASONIC and abs(r.bearing_rad - math.pi) < 1e-9
+    )
+    assert not back.hit and back.range_m == pytest.approx(back.max_range_m)
+    sensed = probe.expect("sensors/obstacles", base_pb2.SensedObstacles, timeout_s=5)
+    ahead = [o for o in sensed.obstacles if abs(o.center.y_m - 2.0) < 0.3]
+    assert ahead and ahead[0].center.x_m == pytest.approx(6.0, abs=0.06)
+    for o in sensed.obstacles:
+        gap = math.hypot(o.center.x_m - 4.0, o.center.y_m - 2.0) - ROBOT_RADIUS
+        assert gap <= sensed.sensor_range_m + 0.06, "an obstacle beyond sensor range"
+
+
+def test_collision_is_an_incident(service, probe, map_path):
+    service("guia-sim", *sim_flags(map_path, "--start-x-m=5.0", "--speedup=5"))
+    incidents = probe.collect("incidents", common_pb2.Incident)
+    bumpers = probe.collect("base/bumpers", base_pb2.Bumpers)
+    truth = probe.collect("sim/true_pose", common_pb2.Pose2D)
+    for _ in range(30):
+        probe.publish("base/velocity", base_pb2.VelocityCommand(linear_m_s=0.3))
+        if incidents.messages:
+            break
+        truth.wait(lambda p: True, timeout_s=2, after=len(truth.messages))
+    hit = incidents.wait(lambda i: i.kind == "collision", timeout_s=10)
+    assert hit.source == "simulator" and hit.severity == common_pb2.SEVERITY_ERROR
+    assert hit.where.x_m == pytest.approx(6.0 - ROBOT_RADIUS, abs=0.02)
+    pressed = bumpers.wait(lambda b: any(b.pressed), timeout_s=5)
+    assert pressed.pressed[0], "the front bumper is the first one"
+    stats = probe.expect("sim/stats", sim_pb2.SimStats, lambda s: s.collisions >= 1, timeout_s=5)
+    assert stats.collisions == 1
+    last = truth.wait(lambda p: p.stamp_s >= hit.stamp_s, timeout_s=5)
+    assert last.x_m <= 6.0 - ROBOT_RADIUS + 1e-6, "the body went into the panel"
+
+
+def stepped_pose_log(service, probe, map_path) -> dict[float, tuple[float, float, float]]:
+    svc = service(
+        "guia-sim",
+        *sim_flags(
+            map_path,
+            "--paused=true",
+            "--seed=42",
+            "--visitors=4",
+            "--odometry-noise-m-per-sqrt-m=0.01",
+            "--range-noise-m=0.02",
+        ),
+    )
+    poses = probe.collect("base/pose", common_pb2.Pose2D)
+    control(probe, sim_pb2.SIM_ACTION_STEP, step_s=0.5)
+    probe.publish("base/setpoints", batch([(2.5, 2.5), (4.5, 1.5), (5.0, 3.0)], batch_id=1))
+    for _ in range(40):
+        reply = control(probe, sim_pb2.SIM_ACTION_STEP, step_s=0.5)
+        assert reply.clock.paused and not reply.HasField("error") or reply.error.code == 0
+    final_time = reply.clock.sim_time_s
+    poses.wait(lambda p: p.stamp_s >= final_time - 1e-6, timeout_s=5)
+    svc.stop()
+    return {round(p.stamp_s, 6): (p.x_m, p.y_m, p.yaw_rad) for p in poses.messages}
+
+
+def test_same_seed_same_pose_log(service, probe, map_path):
+    first = stepped_pose_log(service, probe, map_path)
+    second = stepped_pose_log(service, probe, map_path)
+    # base/pose is a stream (it may drop under load): compare every stamp both runs have.
+    common = sorted(set(first) & set(second))
+    assert len(common) >= 0.9 * max(len(first), len(second)) and len(common) > 100
+    assert common[-1] == pytest.approx(20.5)
+    x, y, _ = first[common[-1]]
+    assert math.hypot(x - 1.0, y - 2.0) > 2.0, "the robot did not drive"
+    assert [first[t] for t in common] == [second[t] for t in common]
+
+
+def test_control_pause_resume_speedup(service, probe, map_path):
+    service("guia-sim", *sim_flags(map_path, "--speedup=2"))
+    clocks = probe.collect("clock", common_pb2.Clock)
+    running = clocks.wait(lambda c: c.rate == 2.0 and not c.paused, timeout_s=5)
+    paused = control(probe, sim_pb2.SIM_ACTION_PAUSE).clock
+    assert paused.paused and paused.rate == 0.0 and paused.sim_time_s >= running.sim_time_s
+    after = clocks.wait(lambda c: c.seq > paused.seq + 3, timeout_s=5)
+    assert after.sim_time_s == paused.sim_time_s and after.paused
+    stepped = control(probe, sim_pb2.SIM_ACTION_STEP, step_s=1.5).clock
+    assert stepped.sim_time_s == pytest.approx(paused.sim_time_s + 1.5, abs=1e-6)
+    fast = control(probe, sim_pb2.SIM_ACTION_SET_SPEEDUP, speedup=20.0).clock
+    assert fast.rate == 0.0, "a speed change keeps a paused clock paused"
+    resumed = control(probe, sim_pb2.SIM_ACTION_RESUME).clock
+    assert resumed.rate == 20.0 and not resumed.paused
+    bad = control(probe, sim_pb2.SIM_ACTION_SET_SPEEDUP, speedup=-1.0)
+    assert bad.error.code == 803 and "speedup" in bad.error.reason
+    bad = control(probe, sim_pb2.SIM_ACTION_UNSPECIFIED)
+    assert bad.error.code == 801
+
+
+def test_battery_charges_at_the_station_and_drains_away(service, probe, map_path):
+    service(
+        "guia-sim",
+        *sim_flags(
+            map_path,
+            "--start-x-m=1.0",
+            "--start-y-m=1.0",
+            "--battery-initial-fraction=0.5",
+            "--speedup=10",
+            "--battery-charge-per-s=0.01",
+        ),
+    )
+    battery = probe.collect("base/battery", base_pb2.Battery)
+    first = battery.wait(lambda b: b.charging, timeout_s=5)
+    later = battery.wait(lambda b: b.stamp_s > first.stamp_s + 2.0, timeout_s=10)
+    assert later.fraction > first.fraction + 0.015
+    probe.publish("base/setpoints", batch([(2.5, 1.0)]))
+    away = battery.wait(lambda b: not b.charging and b.stamp_s > later.stamp_s, timeout_s=10)
+    gone = battery.wait(lambda b: b.stamp_s > away.stamp_s + 1.0, timeout_s=10)
+    assert gone.fraction < away.fraction
+    stats = probe.expect("sim/stats", sim_pb2.SimStats, timeout_s=5)
+    assert stats.charges == 1
+
+
+def test_bad_commands_are_rejected_with_an_incident(service, probe, map_path):
+    service("guia-sim", *sim_flags(map_path))
+    incidents = probe.collect("incidents", common_pb2.Incident)
+    probe.publish("base/teleop", base_pb2.TeleopCommand(move=base_pb2.TELEOP_MOVE_UNSPECIFIED))
+    rejected = incidents.wait(lambda i: i.kind == "rejected_command", timeout_s=5)
+    assert "TeleopCommand.move" in rejected.detail and rejected.error.code == 810
+    probe.publish("base/setpoints", batch([(math.nan, 1.0)], batch_id=9))
+    rejected = incidents.wait(lambda i: "x_m" in i.detail, timeout_s=5)
+    probe.publish_raw(
+        "base/velocity",
+        b"\xff\xff garbage",
+        encoding="application/protobuf;guia.base.v1.VelocityCommand",
+    )
+    truth = probe.expect("sim/true_pose", common_pb2.Pose2D, timeout_s=5)
+    assert (truth.x_m, truth.y_m) == (1.0, 2.0)
+
+
+def test_malformed_map_is_a_clear_error(tmp_path):
+    bad = tmp_path / "bad.xml"
+    bad.write_text(
+        '<mapa id="x" ancho="800" alto="400" pxcm="1" pared="10">\n'
+        '  <obstaculos>\n    <obstaculo> <punto x="1" y="1"/> </obstaculo>\n'
+        "</mapa>\n"
+    )
+    exe = Path(sys.executable).parent / "guia-sim"
+    out = subprocess.run([str(exe), f"--map={bad}"], capture_output=True, text=True, timeout=30)
+    assert out.returncode == 2
+    assert f"{bad}:4" in out.stderr and "malformed XML" in out.stderr
