@@ -1,1 +1,20 @@
-//! Placeholder: filled in by its issue.
+//! guia-map: the map model (seed "LectorMapa") and its mesh adapter.
+//!
+//! The model ([`geom`], [`model`], [`inflate`], [`grid`], [`safety`],
+//! [`local`], [`state`]) is plain Rust over metres and never touches the
+//! transport; [`service`] converts protobuf messages and talks to the mesh.
+
+pub mod geom;
+pub mod grid;
+pub mod inflate;
+pub mod local;
+pub mod model;
+pub mod safety;
+pub mod service;
+pub mod state;
+pub mod xml;
+
+pub use geom::Point;
+pub use inflate::{inflate, Circle, Inflation, InflatedPolygon};
+pub use model::{load_map, load_tour, Map, Obstacle, ObstacleKind, Tour, TourGoal};
+pub use xml::{FileError, Warning};

@@ -1,1 +1,2 @@
+//! Placeholder entry point until guia-mesh lands.
 fn main() {}

@@ -1,0 +1,275 @@
+//! A small element tree read with quick-xml, keeping the line of every
+//! element so errors name file, line and element. Only what the seed's map
+//! and tour files use: elements and attributes (text, comments, the DOCTYPE
+//! and the XML declaration are skipped).
+
+use quick_xml::events::{BytesStart, Event};
+use quick_xml::Reader;
+
+/// A problem in an input file, named by file, line and element.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{file}:{line}: <{element}>: {message}")]
+pub struct FileError {
+    pub file: String,
+    pub line: usize,
+    pub element: String,
+    pub message: String,
+}
+
+/// A non-fatal remark about an input file (unknown element or attribute).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Warning {
+    pub file: String,
+    pub line: usize,
+    pub element: String,
+    pub message: String,
+}
+
+impl std::fmt::Display for Warning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}:{}: <{}>: {}", self.file, self.line, self.element, self.message)
+    }
+}
+
+/// One element: its name, line (1-based), attributes in file order, children.
+#[derive(Debug, Clone)]
+pub struct Element {
+    pub name: String,
+    pub line: usize,
+    pub attrs: Vec<(String, String)>,
+    pub children: Vec<Element>,
+}
+
+struct Lines {
+    starts: Vec<usize>,
+}
+
+impl Lines {
+    fn new(text: &str) -> Self {
+        let mut starts = vec![0];
+        starts.extend(text.match_indices('\n').map(|(i, _)| i + 1));
+        Lines { starts }
+    }
+    fn line_of(&self, offset: usize) -> usize {
+        match self.starts.binary_search(&offset) {
+            Ok(i) => i + 1,
+            Err(i) => i,
+        }
+    }
+}
+
+/// Parses `text` (from `file`) into its root element.
+pub fn parse(text: &str, file: &str) -> Result<Element, FileError> {
+    let lines = Lines::new(text);
+    let mut reader = Reader::from_str(text);
+    // We check end names ourselves to say which element was left open and where.
+    reader.config_mut().check_end_names = false;
+    let err = |line: usize, element: &str, message: String| FileError {
+        file: file.to_string(),
+        line,
+        element: element.to_string(),
+        message,
+    };
+    let mut stack: Vec<Element> = Vec::new();
+    let mut root: Option<Element> = None;
+    loop {
+        let before = reader.buffer_position() as usize;
+        let event = reader.read_event().map_err(|e| {
+            let at = reader.error_position() as usize;
+            let open = stack.last().map_or("document", |e| e.name.as_str());
+            err(lines.line_of(at), open, format!("malformed XML: {e}"))
+        })?;
+        let after = reader.buffer_position() as usize;
+        let tag_at = text[before..after.min(text.len())]
+            .find('<')
+            .map_or(before, |i| before + i);
+        let line = lines.line_of(tag_at);
+        match event {
+            Event::Start(ref start) | Event::Empty(ref start) => {
+                let is_empty = matches!(event, Event::Empty(_));
+                let element = element_of(start, line, file)?;
+                if root.is_some() && stack.is_empty() {
+                    return Err(err(line, &element.name, "a second root element".into()));
+                }
+                if is_empty {
+                    attach(&mut stack, &mut root, element);
+                } else {
+                    stack.push(element);
+                }
+            }
+            Event::End(end) => {
+                let name = String::from_utf8_lossy(end.name().as_ref()).into_owned();
+                let Some(open) = stack.pop() else {
+                    return Err(err(line, &name, format!("</{name}> closes nothing")));
+                };
+                if open.name != name {
+                    return Err(err(
+                        line,
+                        &name,
+                        format!(
+                            "malformed XML: </{name}> found while <{}> (opened at line {}) is \
+                             still open; a closing </{}> is missing",
+                            open.name, open.line, open.name
+                        ),
+                    ));
+                }
+                attach(&mut stack, &mut root, open);
+            }
+            Event::Eof => break,
+            Event::Text(t) => {
+                let content = String::from_utf8_lossy(t.as_ref()).trim().to_string();
+                if !content.is_empty() && stack.is_empty() {
+                    return Err(err(line, "document", format!("text outside the root: {content:?}")));
+                }
+            }
+            _ => {}
+        }
+    }
+    if let Some(open) = stack.last() {
+        return Err(err(
+            open.line,
+            &open.name,
+            format!("malformed XML: <{}> is never closed (file ends first)", open.name),
+        ));
+    }
+    root.ok_or_else(|| err(1, "document", "no root element".into()))
+}
+
+fn attach(stack: &mut [Element], root: &mut Option<Element>, element: Element) {
+    match stack.last_mut() {
+        Some(parent) => parent.children.push(element),
+        None => *root = Some(element),
+    }
+}
+
+fn element_of(start: &BytesStart<'_>, line: usize, file: &str) -> Result<Element, FileError> {
+    let name = String::from_utf8_lossy(start.name().as_ref()).into_owned();
+    let mut attrs = Vec::new();
+    for attr in start.attributes() {
+        let attr = attr.map_err(|e| FileError {
+            file: file.to_string(),
+            line,
+            element: name.clone(),
+            message: format!("malformed attribute: {e}"),
+        })?;
+        let key = String::from_utf8_lossy(attr.key.as_ref()).into_owned();
+        let value = attr
+            .unescape_value()
+            .map(|v| v.into_owned())
+            .unwrap_or_else(|_| String::from_utf8_lossy(&attr.value).into_owned());
+        attrs.push((key, value));
+    }
+    Ok(Element {
+        name,
+        line,
+        attrs,
+        children: Vec::new(),
+    })
+}
+
+impl Element {
+    /// The attribute's value, if present.
+    pub fn attr(&self, key: &str) -> Option<&str> {
+        self.attrs
+            .iter()
+            .find(|(k, _)| k == key)
+            .map(|(_, v)| v.as_str())
+    }
+
+    fn error(&self, file: &str, message: String) -> FileError {
+        FileError {
+            file: file.to_string(),
+            line: self.line,
+            element: self.name.clone(),
+            message,
+        }
+    }
+
+    /// A required number attribute.
+    pub fn number(&self, key: &str, file: &str) -> Result<f64, FileError> {
+        let raw = self
+            .attr(key)
+            .ok_or_else(|| self.error(file, format!("missing attribute `{key}`")))?;
+        parse_number(raw).ok_or_else(|| {
+            self.error(file, format!("attribute `{key}`=\"{raw}\" is not a number"))
+        })
+    }
+
+    /// An optional number attribute with its default.
+    pub fn number_or(&self, key: &str, default: f64, file: &str) -> Result<f64, FileError> {
+        match self.attr(key) {
+            None => Ok(default),
+            Some(_) => self.number(key, file),
+        }
+    }
+
+    /// An error about this element.
+    pub fn fail(&self, file: &str, message: impl Into<String>) -> FileError {
+        self.error(file, message.into())
+    }
+
+    /// Warnings for attributes not in `known`.
+    pub fn unknown_attrs(&self, known: &[&str], file: &str, out: &mut Vec<Warning>) {
+        for (k, _) in &self.attrs {
+            if !known.contains(&k.as_str()) {
+                out.push(Warning {
+                    file: file.to_string(),
+                    line: self.line,
+                    element: self.name.clone(),
+                    message: format!("unknown attribute `{k}` ignored"),
+                });
+            }
+        }
+    }
+
+    /// A warning for this element being unknown where it stands.
+    pub fn unknown(&self, parent: &str, file: &str) -> Warning {
+        Warning {
+            file: file.to_string(),
+            line: self.line,
+            element: self.name.clone(),
+            message: format!("unknown element inside <{parent}> ignored"),
+        }
+    }
+}
+
+fn parse_number(raw: &str) -> Option<f64> {
+    raw.trim().parse::<f64>().ok().filter(|v| v.is_finite())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lines_and_nesting() {
+        let text = "<?xml version=\"1.0\"?>\n<a x=\"1\">\n  <b/>\n  <c>\n  </c>\n</a>\n";
+        let root = parse(text, "t.xml").unwrap();
+        assert_eq!(root.name, "a");
+        assert_eq!(root.line, 2);
+        assert_eq!(root.children.len(), 2);
+        assert_eq!(root.children[1].line, 4);
+    }
+
+    #[test]
+    fn missing_close_names_the_open_element() {
+        let text = "<a>\n<b>\n<c/>\n</a>\n";
+        let e = parse(text, "t.xml").unwrap_err();
+        assert_eq!(e.line, 4);
+        assert!(e.message.contains("<b> (opened at line 2)"), "{e}");
+    }
+
+    #[test]
+    fn unclosed_at_eof() {
+        let e = parse("<a>\n<b>\n", "t.xml").unwrap_err();
+        assert!(e.message.contains("never closed"), "{e}");
+    }
+
+    #[test]
+    fn non_numeric_attribute() {
+        let root = parse("<a x=\"abc\"/>", "t.xml").unwrap();
+        let e = root.number("x", "t.xml").unwrap_err();
+        assert!(e.to_string().contains("`x`=\"abc\" is not a number"));
+        assert!(root.number("y", "t.xml").unwrap_err().message.contains("missing"));
+    }
+}
