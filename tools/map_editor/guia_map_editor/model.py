@@ -1,0 +1,195 @@
+"""The editor's domain types: a map and a tour in the seed's units, and their JSON form.
+
+Coordinates stay in map units (``pxcm`` units per centimetre) exactly as the files hold
+them; only the reachability check converts to metres for the planner. The JSON form is
+what the browser edits and sends back; :func:`map_from_json` and :func:`tour_from_json`
+validate it once at the boundary and name the field that is wrong.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+Point = tuple[float, float]
+
+
+class DocumentError(ValueError):
+    """A JSON document from the browser that does not describe a map or a tour."""
+
+
+@dataclass
+class Case:
+    """An exhibit case (the seed's ``objetivo``): an obstacle with an id tours refer to."""
+
+    id: str
+    points: list[Point]
+
+
+@dataclass
+class Obstacle:
+    """A plain obstacle (the seed's ``obstaculo``)."""
+
+    points: list[Point]
+
+
+@dataclass
+class MapDoc:
+    """A map file: its attributes, exhibit cases and obstacles."""
+
+    id: str = "mapa"
+    ruta: str = ""
+    ancho: float = 8000.0
+    alto: float = 5000.0
+    pxcm: float = 10.0
+    pared: float = 20.0
+    cases: list[Case] = field(default_factory=list)
+    obstacles: list[Obstacle] = field(default_factory=list)
+    # System id of a `<!DOCTYPE mapa SYSTEM "...">` line, kept so a round trip keeps it.
+    doctype: str | None = None
+
+    def units_per_m(self) -> float:
+        return self.pxcm * 100.0
+
+    def wall_units(self) -> float:
+        """The wall band (``pared``, in cm) in map units."""
+        return self.pared * self.pxcm
+
+
+@dataclass
+class TourGoal:
+    """One goal of a tour file, visited in file order; times in seconds."""
+
+    id: str
+    x: float
+    y: float
+    sonido: str = ""
+    tipo: str = "paso"
+    tiempo_accion: float = 0.0
+    tiempo_salida: float = 0.0
+
+
+@dataclass
+class Tour:
+    id: str = "recorrido1"
+    goals: list[TourGoal] = field(default_factory=list)
+
+
+def _number(value: Any, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise DocumentError(f"{where}: expected a number, got {value!r}")
+    if not math.isfinite(value):
+        raise DocumentError(f"{where}: expected a finite number, got {value!r}")
+    return float(value)
+
+
+def _text(value: Any, where: str) -> str:
+    if not isinstance(value, str):
+        raise DocumentError(f"{where}: expected a string, got {value!r}")
+    return value
+
+
+def _object(value: Any, where: str) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise DocumentError(f"{where}: expected an object, got {type(value).__name__}")
+    return value
+
+
+def _list(value: Any, where: str) -> list[Any]:
+    if not isinstance(value, list):
+        raise DocumentError(f"{where}: expected a list, got {type(value).__name__}")
+    return value
+
+
+def _points(value: Any, where: str) -> list[Point]:
+    points: list[Point] = []
+    for i, p in enumerate(_list(value, where)):
+        pair = _list(p, f"{where}[{i}]")
+        if len(pair) != 2:
+            raise DocumentError(f"{where}[{i}]: expected [x, y], got {pair!r}")
+        points.append((_number(pair[0], f"{where}[{i}].x"), _number(pair[1], f"{where}[{i}].y")))
+    return points
+
+
+def map_to_json(doc: MapDoc) -> dict[str, Any]:
+    return {
+        "id": doc.id,
+        "ruta": doc.ruta,
+        "ancho": doc.ancho,
+        "alto": doc.alto,
+        "pxcm": doc.pxcm,
+        "pared": doc.pared,
+        "doctype": doc.doctype,
+        "cases": [{"id": c.id, "points": [list(p) for p in c.points]} for c in doc.cases],
+        "obstacles": [{"points": [list(p) for p in o.points]} for o in doc.obstacles],
+    }
+
+
+def map_from_json(value: Any) -> MapDoc:
+    obj = _object(value, "map")
+    doctype = obj.get("doctype")
+    cases = [
+        Case(
+            id=_text(_object(c, f"map.cases[{i}]").get("id"), f"map.cases[{i}].id"),
+            points=_points(c.get("points"), f"map.cases[{i}].points"),
+        )
+        for i, c in enumerate(_list(obj.get("cases", []), "map.cases"))
+    ]
+    obstacles = [
+        Obstacle(
+            points=_points(
+                _object(o, f"map.obstacles[{i}]").get("points"), f"map.obstacles[{i}].points"
+            )
+        )
+        for i, o in enumerate(_list(obj.get("obstacles", []), "map.obstacles"))
+    ]
+    return MapDoc(
+        id=_text(obj.get("id"), "map.id"),
+        ruta=_text(obj.get("ruta", ""), "map.ruta"),
+        ancho=_number(obj.get("ancho"), "map.ancho"),
+        alto=_number(obj.get("alto"), "map.alto"),
+        pxcm=_number(obj.get("pxcm"), "map.pxcm"),
+        pared=_number(obj.get("pared"), "map.pared"),
+        cases=cases,
+        obstacles=obstacles,
+        doctype=None if doctype is None else _text(doctype, "map.doctype"),
+    )
+
+
+def tour_to_json(tour: Tour) -> dict[str, Any]:
+    return {
+        "id": tour.id,
+        "goals": [
+            {
+                "id": g.id,
+                "x": g.x,
+                "y": g.y,
+                "sonido": g.sonido,
+                "tipo": g.tipo,
+                "tiempo_accion": g.tiempo_accion,
+                "tiempo_salida": g.tiempo_salida,
+            }
+            for g in tour.goals
+        ],
+    }
+
+
+def tour_from_json(value: Any) -> Tour:
+    obj = _object(value, "tour")
+    goals = []
+    for i, g in enumerate(_list(obj.get("goals", []), "tour.goals")):
+        where = f"tour.goals[{i}]"
+        g = _object(g, where)
+        goals.append(
+            TourGoal(
+                id=_text(g.get("id"), f"{where}.id"),
+                x=_number(g.get("x"), f"{where}.x"),
+                y=_number(g.get("y"), f"{where}.y"),
+                sonido=_text(g.get("sonido", ""), f"{where}.sonido"),
+                tipo=_text(g.get("tipo", "paso"), f"{where}.tipo"),
+                tiempo_accion=_number(g.get("tiempo_accion", 0.0), f"{where}.tiempo_accion"),
+                tiempo_salida=_number(g.get("tiempo_salida", 0.0), f"{where}.tiempo_salida"),
+            )
+        )
+    return Tour(id=_text(obj.get("id"), "tour.id"), goals=goals)

@@ -1,0 +1,127 @@
+"""A small XML tree with line numbers, read with expat, so every error can name its line.
+
+``xml.etree`` forgets where elements were; the seed's files are hand-edited, and the
+person fixing one needs "line 44: <obstaculos> opened on line 19 is not closed", not
+"mismatched tag".
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from xml.parsers import expat
+
+
+class XmlFileError(ValueError):
+    """A file that cannot be loaded, with the file, line and element at fault."""
+
+    def __init__(self, path: str, line: int | None, message: str, element: str | None = None):
+        self.path = path
+        self.line = line
+        self.element = element
+        self.reason = message
+        where = path if line is None else f"{path}:{line}"
+        what = f"<{element}>: " if element else ""
+        super().__init__(f"{where}: {what}{message}")
+
+
+@dataclass
+class Element:
+    tag: str
+    attrs: dict[str, str]
+    line: int
+    children: list[Element] = field(default_factory=list)
+    text: str = ""
+
+
+@dataclass
+class Document:
+    root: Element
+    # System id of the DOCTYPE declaration, if any ("mapa.dtd" in the seed's files).
+    doctype_system: str | None = None
+    has_internal_subset: bool = False
+    comment_lines: list[int] = field(default_factory=list)
+
+
+def parse_document(data: bytes, path: str) -> Document:
+    """Parse ``data`` (the bytes of ``path``) into a line-numbered tree, or raise XmlFileError."""
+    parser = expat.ParserCreate()
+    stack: list[Element] = []
+    roots: list[Element] = []
+    doc_info: dict[str, object] = {"system": None, "internal": False}
+    comments: list[int] = []
+
+    def start(tag: str, attrs: dict[str, str]) -> None:
+        element = Element(tag, dict(attrs), parser.CurrentLineNumber)
+        if stack:
+            stack[-1].children.append(element)
+        else:
+            roots.append(element)
+        stack.append(element)
+
+    def end(_tag: str) -> None:
+        stack.pop()
+
+    def text(data: str) -> None:
+        if stack:
+            stack[-1].text += data
+
+    def doctype(_name: str, system_id: str | None, _public_id: str | None, internal: int) -> None:
+        doc_info["system"] = system_id
+        doc_info["internal"] = bool(internal)
+
+    def comment(_data: str) -> None:
+        comments.append(parser.CurrentLineNumber)
+
+    parser.StartElementHandler = start
+    parser.EndElementHandler = end
+    parser.CharacterDataHandler = text
+    parser.StartDoctypeDeclHandler = doctype
+    parser.CommentHandler = comment
+    try:
+        parser.Parse(data, True)
+    except expat.ExpatError as err:
+        reason = expat.errors.messages[err.code]
+        if stack and err.code in (
+            expat.errors.codes[expat.errors.XML_ERROR_TAG_MISMATCH],
+            expat.errors.codes[expat.errors.XML_ERROR_NO_ELEMENTS],
+        ):
+            open_element = stack[-1]
+            raise XmlFileError(
+                path,
+                err.lineno,
+                f"malformed XML ({reason}): <{open_element.tag}> opened on line "
+                f"{open_element.line} is not closed here",
+                element=open_element.tag,
+            ) from None
+        raise XmlFileError(
+            path, err.lineno, f"malformed XML ({reason}, column {err.offset + 1})"
+        ) from None
+    if not roots:
+        raise XmlFileError(path, None, "no XML element in the file")
+    system = doc_info["system"]
+    return Document(
+        root=roots[0],
+        doctype_system=system if isinstance(system, str) else None,
+        has_internal_subset=bool(doc_info["internal"]),
+        comment_lines=comments,
+    )
+
+
+def escape_attr(value: str) -> str:
+    """Escape an attribute value for double quotes, keeping tabs and newlines exact."""
+    return (
+        value.replace("&", "&amp;")
+        .replace("<", "&lt;")
+        .replace(">", "&gt;")
+        .replace('"', "&quot;")
+        .replace("\t", "&#9;")
+        .replace("\n", "&#10;")
+        .replace("\r", "&#13;")
+    )
+
+
+def format_number(value: float) -> str:
+    """Integers without a decimal point (the seed writes `x="5150"`), others shortest exact."""
+    if value.is_integer() and abs(value) < 1e15:
+        return str(int(value))
+    return repr(value)
