@@ -179,6 +179,10 @@ class Brain(NavigationActions):
         self.ports.ack(cmd.console_id, cmd.seq, accepted, reason, code)
 
     def _command(self, cmd: Command) -> tuple[bool, str, int]:
+        if cmd.kind == "empty":
+            return False, "empty command (no command field set)", E_REFUSED
+        if cmd.kind == "bad_mode":
+            return False, "set_mode without a mode (MODE_UNSPECIFIED)", E_REFUSED
         if cmd.kind == "set_mode":
             transition = "user_mode" if cmd.user_mode else "auto_mode"
         elif cmd.kind == "navigate_to":

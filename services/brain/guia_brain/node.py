@@ -1,0 +1,368 @@
+"""The brain's mesh adapter: protobuf in and out, `Ports` for the core.
+
+Every callback (Zenoh threads, the clock) only queues an event; one worker
+thread runs the core, so the core is single-threaded and may make blocking
+queries (tour, plan, safety) without holding a Zenoh callback.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+from collections.abc import Callable
+from typing import Any
+
+from guia.base.v1 import base_pb2
+from guia.brain.v1 import brain_pb2
+from guia.common.v1 import common_pb2
+from guia.map.v1 import map_pb2
+from guia.nav.v1 import nav_pb2
+from guia.sound.v1 import sound_pb2
+from guia.timer.v1 import timer_pb2
+from guia_mesh import EVENT, STREAM, MeshError, Node
+
+from .config import BrainConfig
+from .core import Brain, Command
+from .machine import Machine
+from .ports import PLAN_OK, PlanOutcome, PortError, StateReport, Tour
+from .safety import Obstacle
+from .tour import TourGoal
+
+_SEVERITY = {
+    "info": common_pb2.SEVERITY_INFO,
+    "warning": common_pb2.SEVERITY_WARNING,
+    "error": common_pb2.SEVERITY_ERROR,
+}
+_PREEMPT = {
+    "user_takeover": nav_pb2.PREEMPT_REASON_USER_TAKEOVER,
+    "stop": nav_pb2.PREEMPT_REASON_STOP,
+    "charge": nav_pb2.PREEMPT_REASON_CHARGE,
+    "new_goal": nav_pb2.PREEMPT_REASON_NEW_GOAL,
+}
+_LOCAL_STATES = {
+    nav_pb2.LOCAL_STATE_IDLE: "idle",
+    nav_pb2.LOCAL_STATE_FOLLOWING: "following",
+    nav_pb2.LOCAL_STATE_DODGING: "dodging",
+    nav_pb2.LOCAL_STATE_REPLANNING: "replanning",
+    nav_pb2.LOCAL_STATE_ARRIVED: "arrived",
+    nav_pb2.LOCAL_STATE_BLOCKED: "blocked",
+    nav_pb2.LOCAL_STATE_STOPPED: "stopped",
+}
+
+
+def move_name(move: int) -> str:
+    """base.v1.TeleopMove -> "forward", ... ("" for UNSPECIFIED or unknown)."""
+    if move == base_pb2.TELEOP_MOVE_UNSPECIFIED:
+        return ""
+    try:
+        return base_pb2.TeleopMove.Name(move).removeprefix("TELEOP_MOVE_").lower()
+    except ValueError:
+        return ""
+
+
+def command_from_proto(msg: brain_pb2.Command) -> Command:
+    kind = msg.WhichOneof("command") or ""
+    cmd = Command(msg.console_id, msg.seq, kind)
+    if kind == "set_mode":
+        if msg.set_mode.mode == brain_pb2.MODE_UNSPECIFIED:
+            cmd.kind = "bad_mode"
+        cmd.user_mode = msg.set_mode.mode == brain_pb2.MODE_USER
+    elif kind == "set_pose":
+        if msg.set_pose.HasField("pose"):
+            p = msg.set_pose.pose
+            cmd.pose = (p.x_m, p.y_m, p.yaw_rad)
+    elif kind == "start_guide":
+        cmd.tour_path = msg.start_guide.tour_path
+    elif kind == "start_presentation":
+        cmd.name = msg.start_presentation.name
+    elif kind == "navigate_to":
+        if msg.navigate_to.HasField("goal"):
+            cmd.goal = (msg.navigate_to.goal.x_m, msg.navigate_to.goal.y_m)
+        cmd.use_map = msg.navigate_to.use_map
+    elif kind == "stop":
+        cmd.reason = msg.stop.reason
+    elif kind == "teleop":
+        cmd.move = move_name(msg.teleop.move) or f"unspecified ({msg.teleop.move})"
+        cmd.speed_fraction = msg.teleop.speed_fraction or 1.0
+    elif not kind:
+        cmd.kind = "empty"
+    return cmd
+
+
+def tour_from_proto(tour: map_pb2.Tour) -> Tour:
+    return Tour(
+        tour.id,
+        [
+            TourGoal(
+                g.id,
+                g.position.x_m,
+                g.position.y_m,
+                g.sound_id,
+                g.kind,
+                g.action_time_s,
+                g.leave_time_s,
+            )
+            for g in tour.goals
+        ],
+    )
+
+
+def state_to_proto(r: StateReport, stamp_s: float) -> brain_pb2.BrainState:
+    msg = brain_pb2.BrainState(
+        state=r.state,
+        mode=brain_pb2.MODE_USER if r.user_mode else brain_pb2.MODE_AUTOMATIC,
+        tour_id=r.tour_id,
+        current_goal_id=r.goal_id,
+        goal_index=r.goal_index,
+        goal_count=r.goal_count,
+        detail=r.detail,
+        stamp_s=stamp_s,
+        tour_finished=r.tour_finished,
+        tour_completed=r.tour_completed,
+    )
+    for rec in r.records:
+        msg.goals.add(
+            id=rec.id,
+            status=rec.status,
+            arrived_s=rec.arrived_s or 0.0,
+            action_started_s=rec.action_started_s or 0.0,
+            action_s=rec.action_s or 0.0,
+            left_s=rec.left_s or 0.0,
+        )
+    return msg
+
+
+class MeshPorts:
+    """`Ports` over the mesh."""
+
+    def __init__(self, node: Node, *, query_timeout_s: float, use_sensors: bool) -> None:
+        self.node = node
+        self.query_timeout_s = query_timeout_s
+        self.use_sensors = use_sensors
+        self._plan_id = 0
+        pub = node.publisher
+        self.state_pub = pub("brain/state", brain_pb2.BrainState, EVENT)
+        self.ack_pub = pub("brain/command_ack", brain_pb2.CommandAck, EVENT)
+        self.preempt_pub = pub("brain/preempt", nav_pb2.Preempt, EVENT)
+        self.goal_pub = pub("local_planner/goal", nav_pb2.NavGoal, EVENT)
+        self.teleop_pub = pub("base/teleop", base_pb2.TeleopCommand, EVENT)
+        self.stop_pub = pub("base/stop", base_pb2.StopCommand, EVENT)
+        self.velocity_pub = pub("base/velocity", base_pb2.VelocityCommand, EVENT)
+        self.set_pose_pub = pub("base/set_pose", common_pb2.Pose2D, EVENT)
+        self.play_pub = pub("sound/play", sound_pb2.SoundRequest, EVENT)
+        self.sound_stop_pub = pub("sound/stop", sound_pb2.SoundStop, EVENT)
+        self.timer_pub = pub("timer/request", timer_pb2.TimerRequest, EVENT)
+        self.timer_cancel_pub = pub("timer/cancel", timer_pb2.TimerCancel, EVENT)
+
+    def now(self) -> float:
+        return self.node.clock.now()
+
+    def log(self, message: str) -> None:
+        self.node.log.info(message)
+
+    def publish_state(self, report: StateReport) -> None:
+        self.state_pub.put(state_to_proto(report, self.now()))
+
+    def ack(self, console_id: str, seq: int, accepted: bool, reason: str, code: int) -> None:
+        msg = brain_pb2.CommandAck(console_id=console_id, seq=seq, accepted=accepted, reason=reason)
+        if code:
+            msg.error.code, msg.error.reason = code, reason
+        if not accepted:
+            self.node.log.info("command refused", console=console_id, seq=seq, reason=reason)
+        self.ack_pub.put(msg)
+
+    def incident(self, kind: str, detail: str, *, severity: str, where: Any, code: int) -> None:
+        self.node.incident(kind, detail, severity=_SEVERITY[severity], where=where, code=code)
+
+    def fetch_tour(self, path: str) -> Tour:
+        try:
+            reply = self.node.query(
+                "map/tour",
+                map_pb2.TourRequest(path=path),
+                map_pb2.TourReply,
+                timeout_s=self.query_timeout_s,
+            )
+        except MeshError as err:
+            raise PortError(str(err)) from err
+        if reply.error.code:
+            raise PortError(f"map/tour: {reply.error.reason} (code {reply.error.code})")
+        return tour_from_proto(reply.tour)
+
+    def plan(self, start: tuple[float, float], goal: tuple[float, float]) -> PlanOutcome:
+        self._plan_id += 1
+        req = nav_pb2.PlanRequest(request_id=self._plan_id, requester="brain")
+        req.start.x_m, req.start.y_m = start
+        req.goal.x_m, req.goal.y_m = goal
+        try:
+            res = self.node.query(
+                "global_planner/plan", req, nav_pb2.PlanResult, timeout_s=self.query_timeout_s
+            )
+        except MeshError as err:
+            raise PortError(str(err)) from err
+        status = nav_pb2.PlanStatus.Name(res.status).removeprefix("PLAN_STATUS_").lower()
+        if status == PLAN_OK:
+            points = [(p.x_m, p.y_m) for p in res.path.waypoints]
+            return PlanOutcome(PLAN_OK, points, res.path.cost_m, path=res.path)
+        return PlanOutcome(status, reason=res.error.reason)
+
+    def _safety(self, change: int, percent: int) -> map_pb2.SafetyState:
+        req = map_pb2.SafetyRequest(
+            scope=map_pb2.SAFETY_SCOPE_GLOBAL, change=change, percent=percent
+        )
+        try:
+            return self.node.query(
+                "map/safety", req, map_pb2.SafetyState, timeout_s=self.query_timeout_s
+            )
+        except MeshError as err:
+            raise PortError(str(err)) from err
+
+    def reduce_safety(self, percent: int) -> bool:
+        before = self._safety(map_pb2.SAFETY_CHANGE_REDUCE, percent)
+        self.node.log.info(
+            "reduced the global safety distance",
+            to_m=before.global_safety_m,
+            clamped=before.clamped,
+        )
+        return not before.error.code and not before.clamped
+
+    def restore_safety(self) -> None:
+        self._safety(map_pb2.SAFETY_CHANGE_RESTORE, 0)
+
+    def send_goal(
+        self, goal_id: int, goal: tuple[float, float], plan: PlanOutcome | None, margin_m: float
+    ) -> None:
+        msg = nav_pb2.NavGoal(goal_id=goal_id, use_sensors=self.use_sensors, goal_margin_m=margin_m)
+        msg.goal.x_m, msg.goal.y_m = goal
+        if plan is not None and isinstance(plan.path, nav_pb2.Path):
+            msg.path.CopyFrom(plan.path)
+        self.goal_pub.put(msg)
+
+    def preempt(self, reason: str, detail: str) -> None:
+        self.preempt_pub.put(
+            nav_pb2.Preempt(
+                reason=_PREEMPT.get(reason, nav_pb2.PREEMPT_REASON_STOP),
+                detail=detail,
+                stamp_s=self.now(),
+            )
+        )
+
+    def stop_base(self, reason: str) -> None:
+        self.stop_pub.put(base_pb2.StopCommand(reason=reason, stamp_s=self.now()))
+
+    def teleop(self, move: str, speed_fraction: float) -> None:
+        value = base_pb2.TeleopMove.Value("TELEOP_MOVE_" + move.upper())
+        self.teleop_pub.put(
+            base_pb2.TeleopCommand(
+                move=value, speed_fraction=speed_fraction, stamp_s=self.now(), source="brain"
+            )
+        )
+
+    def velocity(self, linear_m_s: float, angular_rad_s: float) -> None:
+        self.velocity_pub.put(
+            base_pb2.VelocityCommand(
+                linear_m_s=linear_m_s, angular_rad_s=angular_rad_s, stamp_s=self.now()
+            )
+        )
+
+    def set_pose(self, x_m: float, y_m: float, yaw_rad: float) -> None:
+        self.set_pose_pub.put(
+            common_pb2.Pose2D(x_m=x_m, y_m=y_m, yaw_rad=yaw_rad, stamp_s=self.now(), frame="map")
+        )
+
+    def play_sound(self, request_id: int, sound_id: str) -> None:
+        self.play_pub.put(
+            sound_pb2.SoundRequest(request_id=request_id, sound_id=sound_id, requester="brain")
+        )
+
+    def stop_sound(self, reason: str) -> None:
+        self.sound_stop_pub.put(sound_pb2.SoundStop(reason=reason))
+
+    def set_alarm(self, timer_id: str, period_s: float, count: int) -> None:
+        self.timer_pub.put(
+            timer_pb2.TimerRequest(
+                timer_id=timer_id,
+                requester="brain",
+                period_s=period_s,
+                count=count,
+                reply_key="brain/alarm",
+            )
+        )
+
+    def cancel_alarm(self, timer_id: str) -> None:
+        self.timer_cancel_pub.put(timer_pb2.TimerCancel(timer_id=timer_id, requester="brain"))
+
+
+class BrainNode:
+    """Wires the core to the mesh; `run()` blocks until SIGINT/SIGTERM."""
+
+    def __init__(
+        self,
+        node: Node,
+        cfg: BrainConfig,
+        *,
+        machine: Machine | None = None,
+        query_timeout_s: float = 3.0,
+        use_sensors: bool = True,
+    ) -> None:
+        self.node = node
+        self.ports = MeshPorts(node, query_timeout_s=query_timeout_s, use_sensors=use_sensors)
+        self._events: queue.Queue[Callable[[], None] | None] = queue.Queue()
+        self.brain = Brain(cfg, self.ports, machine)
+        self._worker = threading.Thread(target=self._work, name="brain", daemon=True)
+        sub = node.subscribe
+        sub("brain/command", brain_pb2.Command, self._queue(self._command), qos=EVENT)
+        sub("base/pose", common_pb2.Pose2D, self._queue(self._pose), qos=STREAM)
+        sub("sensors/obstacles", base_pb2.SensedObstacles, self._queue(self._obstacles), qos=STREAM)
+        sub("local_planner/status", nav_pb2.LocalStatus, self._queue(self._status), qos=EVENT)
+        sub("sound/duration", sound_pb2.SoundDuration, self._queue(self._duration), qos=EVENT)
+        sub("brain/alarm", timer_pb2.TimerAlarm, self._queue(self._alarm), qos=EVENT)
+        sub("base/battery", base_pb2.Battery, self._queue(self._battery), qos=STREAM)
+        sub("incidents", common_pb2.Incident, self._incident, qos=EVENT)
+
+    def _queue(self, handler: Callable[[Any], None]) -> Callable[[Any], None]:
+        return lambda msg: self._events.put(lambda: handler(msg))
+
+    def _work(self) -> None:
+        while (event := self._events.get()) is not None:
+            try:
+                event()
+            except Exception as exc:  # a bug in one event must not kill the brain
+                self.node.log.error("event failed", error=f"{type(exc).__name__}: {exc}")
+                import traceback
+
+                traceback.print_exception(exc)
+
+    def _command(self, msg: brain_pb2.Command) -> None:
+        self.brain.on_command(command_from_proto(msg))
+
+    def _pose(self, msg: common_pb2.Pose2D) -> None:
+        self.brain.on_pose(msg.x_m, msg.y_m, msg.yaw_rad, msg.stamp_s or self.ports.now())
+
+    def _obstacles(self, msg: base_pb2.SensedObstacles) -> None:
+        self.brain.on_obstacles(
+            [Obstacle(o.center.x_m, o.center.y_m, o.radius_m) for o in msg.obstacles]
+        )
+
+    def _status(self, msg: nav_pb2.LocalStatus) -> None:
+        self.brain.on_local_status(msg.goal_id, _LOCAL_STATES.get(msg.state, ""), msg.detail)
+
+    def _duration(self, msg: sound_pb2.SoundDuration) -> None:
+        self.brain.on_sound_duration(msg.request_id, msg.duration_s, msg.error.reason)
+
+    def _alarm(self, msg: timer_pb2.TimerAlarm) -> None:
+        self.brain.on_alarm(msg.timer_id, msg.last)
+
+    def _battery(self, msg: base_pb2.Battery) -> None:
+        self.brain.on_battery(msg.fraction, msg.charging)
+
+    def _incident(self, msg: common_pb2.Incident) -> None:
+        if msg.source != "brain":
+            self.node.log.info("incident", source=msg.source, kind=msg.kind, detail=msg.detail)
+
+    def run(self) -> None:
+        self._worker.start()
+        self.node.run(on_stop=self._stop)
+
+    def _stop(self) -> None:
+        self._events.put(None)
+        self._worker.join(timeout=2.0)
