@@ -8,7 +8,6 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from guia.base.v1 import base_pb2
 from guia.common.v1 import common_pb2
 from guia.nav.v1 import nav_pb2
@@ -19,11 +18,15 @@ from guia.sim.v1 import sim_pb2
 MAP_XML = """<mapa id="contract" ancho="800" alto="400" pxcm="1" pared="10">
   <objetivos>
     <objetivo id="Vitrina1">
-      <punto x="300" y="300"/> <punto x="360" y="300"/> <punto x="360" y="360"/> <punto x="300" y="360"/>
+      <punto x="300" y="300"/> <punto x="360" y="300"/>
+      <punto x="360" y="360"/> <punto x="300" y="360"/>
     </objetivo>
   </objetivos>
   <obstaculos>
-    <obstaculo> <punto x="600" y="100"/> <punto x="620" y="100"/> <punto x="620" y="300"/> <punto x="600" y="300"/> </obstaculo>
+    <obstaculo>
+      <punto x="600" y="100"/> <punto x="620" y="100"/>
+      <punto x="620" y="300"/> <punto x="600" y="300"/>
+    </obstaculo>
   </obstaculos>
 </mapa>
 """

@@ -190,9 +190,11 @@ def world_params(args: argparse.Namespace) -> WorldParams:
 
 
 def _number(table: dict, key: str, where: str, default: float | None = None) -> float:
-    value = table.get(key, default)
-    if value is None:
-        raise ValueError(f"{where}: missing '{key}'")
+    if key not in table:
+        if default is None:
+            raise ValueError(f"{where}: missing '{key}'")
+        return default
+    value = table[key]
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
         raise ValueError(f"{where}: '{key}' must be a number, got {value!r}")
     return float(value)

@@ -279,16 +279,14 @@ class Robot:
         """Advance `dt_s`: controller, limits, wheels, true pose and odometry."""
         self._time_s += dt_s
         p = self.params
-        v_des, w_des = self.desired_velocity()
+        v_des, w_des = self._within_wheel_limit(*self.desired_velocity())
         v = _approach(self.linear_m_s, v_des, p.max_accel_m_s2 * dt_s)
         w = _approach(self.angular_rad_s, w_des, p.max_angular_accel_rad_s2 * dt_s)
+        # Both targets and the present state respect the wheel limit, so this only
+        # trims the rounding of a simultaneous speed and turn change.
+        v, w = self._within_wheel_limit(v, w)
         half_base = p.wheel_base_m / 2
         left, right = v - w * half_base, v + w * half_base
-        peak = max(abs(left), abs(right))
-        if peak > p.max_speed_m_s:
-            scale = p.max_speed_m_s / peak
-            v, w = v * scale, w * scale
-            left, right = left * scale, right * scale
         if abs(v) < 1e-9 and abs(w) < 1e-9 and v_des == 0.0 and w_des == 0.0:
             v = w = 0.0
         self.linear_m_s, self.angular_rad_s = v, w
@@ -299,6 +297,15 @@ class Robot:
         self.true_pose = self._integrate(self.true_pose, d_left, d_right)
         m_left, m_right = self._measure(d_left, d_right)
         self.odom_pose = self._integrate(self.odom_pose, m_left, m_right)
+
+    def _within_wheel_limit(self, v: float, w: float) -> tuple[float, float]:
+        """Scale (v, w) together so that neither wheel exceeds the speed limit."""
+        p = self.params
+        peak = abs(v) + abs(w) * p.wheel_base_m / 2
+        if peak > p.max_speed_m_s:
+            scale = p.max_speed_m_s / peak
+            return v * scale, w * scale
+        return v, w
 
     def _measure(self, d_left: float, d_right: float) -> tuple[float, float]:
         """Wheel travel as the quantised encoders count it (with slip noise)."""

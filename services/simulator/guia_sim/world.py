@@ -114,6 +114,7 @@ class World:
         self._scan_key: tuple | None = None
         self._scan: list[Reading] = []
         self._clearance_key: tuple | None = None
+        self._clearance_value: tuple[float, str, float] = (math.inf, "", 0.0)
         self.battery_changed = False
 
     # ----- time -----------------------------------------------------------

@@ -1,0 +1,76 @@
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from guia_sim.sensors import Reading, SensorRing, SensorSpec, fuse_obstacles, sensor_ring
+
+RNG = np.random.default_rng(0)
+
+
+def ring(noise=0.0, beam=0.0, rays=1):
+    specs = sensor_ring(
+        ultrasonic_count=4,
+        ultrasonic_range_m=2.0,
+        ultrasonic_beam_rad=beam,
+        infrared_count=4,
+        infrared_range_m=0.5,
+        infrared_beam_rad=0.0,
+    )
+    return SensorRing(specs, robot_radius_m=0.2, rays_per_beam=rays, noise_m=noise)
+
+
+WALL = np.array([[1.5, -5.0, 1.5, 5.0]])  # a wall at x = 1.5
+
+
+def test_ranges_are_measured_from_the_rim_and_limited():
+    readings = ring().scan(0.0, 0.0, 0.0, WALL, np.zeros((0, 2)), np.zeros(0), RNG)
+    front = readings[0]
+    assert front.spec.kind == "ultrasonic" and front.hit
+    assert front.range_m == pytest.approx(1.3)
+    assert not readings[1].hit and readings[1].range_m == 2.0  # the left one sees nothing
+    # Facing away (yaw pi): the back sensor sees the wall.
+    readings = ring().scan(0.0, 0.0, math.pi, WALL, np.zeros((0, 2)), np.zeros(0), RNG)
+    assert readings[2].hit and readings[2].range_m == pytest.approx(1.3)
+    # Infrared at 45 deg: 1.3/cos(45) - from its rim mount, beyond 0.5 m: no hit.
+    assert not readings[4].hit
+
+
+def test_a_wide_beam_sees_what_a_narrow_one_misses():
+    post = (np.array([[1.5, 0.4]]), np.array([0.1]))
+    narrow = ring(beam=0.0).scan(0.0, 0.0, 0.0, np.zeros((0, 4)), *post, RNG)
+    wide = ring(beam=0.6, rays=5).scan(0.0, 0.0, 0.0, np.zeros((0, 4)), *post, RNG)
+    assert not narrow[0].hit
+    assert wide[0].hit and wide[0].range_m < 1.5
+
+
+def test_noise_spreads_readings_around_the_truth():
+    noisy = ring(noise=0.02)
+    rng = np.random.default_rng(1)
+    values = [
+        noisy.scan(0.0, 0.0, 0.0, WALL, np.zeros((0, 2)), np.zeros(0), rng)[0].range_m
+        for _ in range(200)
+    ]
+    assert np.mean(values) == pytest.approx(1.3, abs=0.01)
+    assert 0.01 < np.std(values) < 0.03
+
+
+def test_fusion_places_hits_in_the_map_and_merges_neighbours():
+    spec = SensorSpec("ultrasonic", 0.0, 2.0, 0.3)
+    side = SensorSpec("ultrasonic", 0.2, 2.0, 0.3)
+    far = SensorSpec("ultrasonic", math.pi / 2, 2.0, 0.3)
+    readings = [
+        Reading(0, spec, 1.0, True),
+        Reading(1, side, 1.0, True),
+        Reading(2, far, 1.5, True),
+        Reading(3, far, 2.0, False),
+    ]
+    found = fuse_obstacles(readings, x_m=1.0, y_m=1.0, yaw_rad=0.0, robot_radius_m=0.2)
+    assert len(found) == 2
+    merged, left = found
+    assert merged.x_m == pytest.approx(2.2, abs=0.05) and merged.y_m == pytest.approx(
+        1.12, abs=0.05
+    )
+    assert merged.radius_m > 1.0 * math.tan(0.15)
+    assert (left.x_m, left.y_m) == pytest.approx((1.0, 2.7))

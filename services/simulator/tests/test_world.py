@@ -1,0 +1,189 @@
+from __future__ import annotations
+
+import math
+
+import pytest
+from guia_sim.robot import Pose
+from guia_sim.visitors import RandomMode
+from guia_sim.world import World, WorldParams
+
+
+def make(room, **kw) -> World:
+    return World(room, WorldParams(**kw))
+
+
+def test_driving_into_a_wall_is_one_collision_and_the_body_stays_out(room):
+    world = make(room, start=Pose(9.0, 3.0, 0.0))  # inner wall face at x = 9.9
+    for _ in range(20):
+        world.robot.command_velocity(0.3, 0.0)
+        world.advance(0.5)
+    assert world.collisions == 1
+    [hit] = world.drain_collisions()
+    assert hit.what == "wall" and hit.x_m == pytest.approx(9.9 - 0.19, abs=0.01)
+    assert world.true_pose.x_m <= 9.9 - 0.19
+    assert world.bumpers == (True, False, False, False)  # front
+    # Backing off releases the bumper and ends the contact; a second push is a second hit.
+    world.robot.command_velocity(-0.2, 0.0)
+    world.advance(1.0)
+    assert world.bumpers == (False,) * 4 and not world.in_contact
+    for _ in range(6):
+        world.robot.command_velocity(0.3, 0.0)
+        world.advance(0.5)
+    assert world.collisions == 2
+    assert world.min_clearance_m == pytest.approx(0.0, abs=0.01)
+
+
+def test_backing_into_an_exhibit_presses_the_back_bumper(room):
+    world = make(room, start=Pose(5.3, 3.0, 0.0))  # exhibit V1 spans x 4..5
+    for _ in range(6):
+        world.robot.command_velocity(-0.2, 0.0)
+        world.advance(0.5)
+    assert world.collisions == 1 and world.drain_collisions()[0].what == "obstacle"
+    assert world.bumpers == (False, False, True, False)
+
+
+def test_start_inside_an_obstacle_is_refused(room):
+    with pytest.raises(ValueError, match="inside an obstacle"):
+        make(room, start=Pose(4.5, 3.0, 0.0))
+
+
+def pose_log(room, seed: int) -> list[tuple[float, float, float]]:
+    world = make(
+        room,
+        seed=seed,
+        walkers=6,
+        start=Pose(1.0, 1.0, 0.0),
+        random_mode=RandomMode(probability=0.5, period_s=1.0),
+    )
+    log = []
+    world.robot.command_setpoints(
+        [(3.0, 1.0, 0.0), (3.0, 5.0, 0.0), (9.0, 5.0, 0.0)], batch_id=1, replace=True
+    )
+    for _ in range(300):
+        world.advance(0.1)
+        p = world.true_pose
+        log.append((p.x_m, p.y_m, p.yaw_rad))
+        log.extend((e.x_m, e.y_m, e.radius_m) for e in world.crowd.active())
+    return log
+
+
+def test_same_seed_same_trajectory_other_seed_other_crowd(room):
+    first, second, other = pose_log(room, 7), pose_log(room, 7), pose_log(room, 8)
+    assert first == second
+    assert first != other
+
+
+def test_noisy_odometry_is_deterministic_per_seed(room):
+    from guia_sim.robot import RobotParams
+
+    def run(seed):
+        world = make(room, seed=seed, robot=RobotParams(odometry_noise_m_per_sqrt_m=0.02))
+        world.robot.command_setpoints([(6.0, 1.0, 0.0)], batch_id=1, replace=True)
+        world.advance(20.0)
+        return world.true_pose, world.odometry_pose
+
+    assert run(3) == run(3)
+    assert run(3) != run(4)
+
+
+def test_scan_sees_visitors_and_is_not_recast_while_still(room):
+    world = make(room, start=Pose(1.0, 3.0, 0.0))
+    world.crowd.add_surprise(2.0, 3.0, radius_m=0.3)
+    world.advance(0.1)
+    readings = world.scan()
+    assert readings[0].hit and readings[0].range_m == pytest.approx(2.0 - 0.3 - 1.0 - 0.19)
+    assert world.scan() is readings  # cached: nothing moved
+    sensed = world.sensed_obstacles()
+    assert any(abs(o.x_m - 1.7) < 0.1 and abs(o.y_m - 3.0) < 0.1 for o in sensed)
+    assert world.quiet
+
+
+def test_a_surprise_waits_until_the_robot_is_clear(room):
+    world = make(room, start=Pose(1.0, 3.0, 0.0))
+    surprise = world.crowd.add_surprise(1.1, 3.0, radius_m=0.3, appear_s=0.5)
+    world.advance(1.0)
+    assert not surprise.active and world.collisions == 0
+    world.robot.command_setpoints([(2.5, 3.0, 0.0)], batch_id=1, replace=True)
+    world.advance(8.0)
+    assert surprise.active and world.collisions == 0
+
+
+def test_random_mode_nasty_cases(room):
+    # Inside the robot: a phantom the sensors report, never a collision.
+    world = make(
+        room,
+        start=Pose(2.0, 2.0, 0.0),
+        random_mode=RandomMode(
+            probability=1.0,
+            period_s=1.0,
+            lifetime_s=2.5,
+            inside_fraction=1.0,
+            surround_fraction=0.0,
+        ),
+    )
+    world.advance(1.05)
+    sensed = world.sensed_obstacles()
+    assert any(math.hypot(o.x_m - 2.0, o.y_m - 2.0) < 0.01 for o in sensed)
+    assert world.collisions == 0
+    world.advance(3.0)
+    assert len(world.crowd.phantoms()) <= 3  # they expire after their lifetime
+    # Surrounded: a ring of bodies the robot cannot leave without touching one.
+    world = make(
+        room,
+        start=Pose(2.0, 2.0, 0.0),
+        random_mode=RandomMode(
+            probability=1.0,
+            period_s=100.0,
+            lifetime_s=50.0,
+            inside_fraction=0.0,
+            surround_fraction=1.0,
+        ),
+    )
+    world.advance(100.05)
+    ring = world.crowd.active()
+    assert len(ring) == 6 and world.collisions == 0
+    assert all(math.hypot(e.x_m - 2.0, e.y_m - 2.0) - e.radius_m > 0.19 for e in ring)
+    world.robot.command_velocity(0.3, 0.0)
+    world.advance(2.0)
+    assert world.collisions == 1
+
+
+def test_visitors_walk_stop_at_exhibits_and_never_into_the_robot(room):
+    world = make(room, seed=5, walkers=8, start=Pose(1.0, 1.0, 0.0))
+    start = [(e.x_m, e.y_m) for e in world.crowd.entities]
+    dwelt = set()
+    for _ in range(1200):
+        world.advance(0.1)
+        for e in world.crowd.entities:
+            assert room.clearance(e.x_m, e.y_m) >= e.radius_m - 1e-6, "walked into the map"
+            if world.time_s < e.dwell_until_s and e.target_is_exhibit:
+                dwelt.add(e.id)
+    moved = [
+        math.hypot(e.x_m - x, e.y_m - y) > 0.5 for e, (x, y) in zip(world.crowd.entities, start)
+    ]
+    assert sum(moved) >= 6
+    assert dwelt, "nobody stopped at the exhibit"
+    assert world.collisions == 0  # the robot stood still: any contact would be theirs
+
+
+def test_battery_drains_with_distance_and_charges_at_the_station(room):
+    from guia_sim.battery import BatteryParams
+
+    params = BatteryParams(
+        initial_fraction=0.5,
+        charger_x_m=1.0,
+        charger_y_m=1.0,
+        charge_per_s=0.01,
+        drain_per_s=0.001,
+        drain_per_m=0.01,
+    )
+    world = make(room, start=Pose(1.0, 1.0, 0.0), battery=params)
+    world.advance(10.0)
+    assert world.battery.charging and world.battery.fraction == pytest.approx(0.6)
+    world.robot.command_setpoints([(4.0, 1.0, 0.0)], batch_id=1, replace=True)
+    world.advance(15.0)
+    assert not world.battery.charging
+    # 3 m driven and ~15 s: 0.03 + <= 0.015 (minus the few charging steps at the start)
+    assert 0.55 < world.battery.fraction < 0.6 - 0.03
+    assert world.battery.charges == 1
+    assert 10.0 < world.battery.voltage_v < 14.0
