@@ -15,7 +15,9 @@ ROOM_XML = """<mapa id="room" ancho="1000" alto="600" pxcm="1" pared="10">
     </objetivo>
   </objetivos>
   <obstaculos>
-    <obstaculo> <punto x="700" y="100"/> <punto x="800" y="100"/> <punto x="750" y="200"/> </obstaculo>
+    <obstaculo>
+      <punto x="700" y="100"/> <punto x="800" y="100"/> <punto x="750" y="200"/>
+    </obstaculo>
   </obstaculos>
 </mapa>
 """

@@ -13,7 +13,8 @@ def test_units_convert_to_metres():
         <punto x="5150" y="1070"/><punto x="5500" y="1070"/><punto x="5500" y="1400"/>
       </objetivo></objetivos>
       <obstaculos><obstaculo>
-        <punto x="540" y="20"/><punto x="900" y="20"/><punto x="900" y="300"/><punto x="540" y="20"/>
+        <punto x="540" y="20"/><punto x="900" y="20"/>
+        <punto x="900" y="300"/><punto x="540" y="20"/>
       </obstaculo></obstaculos></mapa>"""
     model = parse_map(xml)
     assert (model.map_id, model.width_m, model.height_m, model.wall_m) == ("mapaEjemplo", 8, 5, 0.2)
@@ -45,11 +46,13 @@ def test_units_convert_to_metres():
         ),
         (
             '<mapa ancho="10" alto="10" pxcm="1"><objetivos><objetivo>'
-            '<punto x="1" y="1"/><punto x="2" y="1"/><punto x="2" y="2"/></objetivo></objetivos></mapa>',
+            '<punto x="1" y="1"/><punto x="2" y="1"/><punto x="2" y="2"/>'
+            "</objetivo></objetivos></mapa>",
             "<objetivo> without an 'id'",
         ),
         (
-            '<mapa ancho="10" alto="10" pxcm="1"><obstaculos>\n<objetivo id="a"/></obstaculos></mapa>',
+            '<mapa ancho="10" alto="10" pxcm="1"><obstaculos>\n'
+            '<objetivo id="a"/></obstaculos></mapa>',
             "m.xml:2: unexpected <objetivo> in <obstaculos>",
         ),
         (

@@ -159,7 +159,8 @@ def test_visitors_walk_stop_at_exhibits_and_never_into_the_robot(room):
             if world.time_s < e.dwell_until_s and e.target_is_exhibit:
                 dwelt.add(e.id)
     moved = [
-        math.hypot(e.x_m - x, e.y_m - y) > 0.5 for e, (x, y) in zip(world.crowd.entities, start)
+        math.hypot(e.x_m - x, e.y_m - y) > 0.5
+        for e, (x, y) in zip(world.crowd.entities, start, strict=True)
     ]
     assert sum(moved) >= 6
     assert dwelt, "nobody stopped at the exhibit"
