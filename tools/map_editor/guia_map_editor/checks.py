@@ -12,7 +12,7 @@ from collections import Counter
 from dataclasses import dataclass, field
 from typing import Any
 
-from .geometry import Where, locate, self_crossings, signed_area
+from .geometry import Where, cross, locate, self_crossings, signed_area
 from .model import MapDoc, Point, Tour
 from .xmltree import format_number
 
@@ -51,6 +51,12 @@ def _edge(i: int, n: int) -> str:
     return f"{i + 1}-{(i + 1) % n + 1}"
 
 
+def _collinear(points: list[Point]) -> bool:
+    a = points[0]
+    b = next((p for p in points if p != a), None)
+    return b is None or all(cross(a, b, p) == 0 for p in points)
+
+
 def _polygon_issues(
     points: list[Point], doc: MapDoc, name: str, kind: str, index: int
 ) -> list[Issue]:
@@ -66,6 +72,9 @@ def _polygon_issues(
             f"has {n} point{'s' if n != 1 else ''}; a polygon needs at least 3",
             list(points),
         )
+        return issues
+    if _collinear(points):
+        add("zero_area", "has no area (all its points lie on one line)", list(points))
         return issues
     seen: dict[Point, int] = {}
     for i, p in enumerate(points):
@@ -91,7 +100,7 @@ def _polygon_issues(
             [hit],
         )
     if signed_area(points) == 0 and not issues:
-        add("zero_area", "has no area (all its points lie on one line)", list(points))
+        add("zero_area", "has no area (its parts cancel out)", list(points))
     outside = [
         (i, p)
         for i, p in enumerate(points)
@@ -146,7 +155,8 @@ def check_map(doc: MapDoc) -> list[Issue]:
             )
         issues.extend(_polygon_issues(case.points, doc, name, "case", i))
     for i, obstacle in enumerate(doc.obstacles):
-        issues.extend(_polygon_issues(obstacle.points, doc, f"obstacle {i + 1}", "obstacle", i))
+        name = f"obstacle {i + 1}" + (f" '{obstacle.id}'" if obstacle.id else "")
+        issues.extend(_polygon_issues(obstacle.points, doc, name, "obstacle", i))
     return issues
 
 
@@ -157,7 +167,8 @@ def check_tour(tour: Tour, doc: MapDoc, *, sound_ids: list[str] | None = None) -
     goal_ids = Counter(g.id for g in tour.goals)
     wall = doc.wall_units()
     polygons = [(f"case '{c.id}'", c.points) for c in doc.cases] + [
-        (f"obstacle {i + 1}", o.points) for i, o in enumerate(doc.obstacles)
+        (f"obstacle {i + 1}" + (f" '{o.id}'" if o.id else ""), o.points)
+        for i, o in enumerate(doc.obstacles)
     ]
     for i, goal in enumerate(tour.goals):
         name = f"tour goal {i + 1} '{goal.id}'"

@@ -297,7 +297,7 @@ export function finishDraft() {
       S.map.cases.push({ id: nextCaseId(), points });
       S.selection = { kind, index: S.map.cases.length - 1 };
     } else {
-      S.map.obstacles.push({ points });
+      S.map.obstacles.push({ id: "", points });
       S.selection = { kind, index: S.map.obstacles.length - 1 };
     }
   });

@@ -121,17 +121,14 @@ function buildPolygonPanel(body, sel) {
   body.appendChild(head);
   const grid = document.createElement("div");
   grid.className = "grid2";
-  if (sel.kind === "case") {
-    grid.appendChild(field("case id", "sel-case-id"));
-  }
+  const idField = field(sel.kind === "case" ? "case id" : "id (optional)", "sel-poly-id");
+  grid.appendChild(idField);
   body.appendChild(grid);
-  const caseId = grid.querySelector("#sel-case-id");
-  if (caseId) {
-    caseId.addEventListener("change", () => {
-      const v = caseId.value.trim();
-      edit(() => { selectionItem().id = v; });
-    });
-  }
+  const idInput = idField.querySelector("input");
+  idInput.addEventListener("change", () => {
+    const v = idInput.value.trim();
+    edit(() => { selectionItem().id = v; });
+  });
   const ta = document.createElement("textarea");
   ta.id = "sel-points";
   ta.rows = 6;
@@ -153,7 +150,7 @@ function buildPolygonPanel(body, sel) {
         const item = selectionItem();
         if (s.kind === "case") {
           S.map.cases.splice(s.index, 1);
-          S.map.obstacles.push({ points: item.points });
+          S.map.obstacles.push({ id: "", points: item.points });
           S.selection = { kind: "obstacle", index: S.map.obstacles.length - 1 };
         } else {
           S.map.obstacles.splice(s.index, 1);
@@ -224,10 +221,10 @@ function renderSelection() {
       (u > 0 ? ` at (${(item.x / u).toFixed(2)} m, ${(item.y / u).toFixed(2)} m)` : "");
     for (const [name, type] of GOAL_FIELDS) setValue($(`sel-goal-${name}`), type === "number" ? fmt(item[name]) : item[name]);
   } else {
-    const what = sel.kind === "case" ? `Case '${item.id}'` : `Obstacle ${sel.index + 1}`;
+    const what = sel.kind === "case" ? `Case '${item.id}'` : `Obstacle ${sel.index + 1}${item.id ? ` '${item.id}'` : ""}`;
     const area = u > 0 ? `, ${(polygonArea(item.points) / (u * u)).toFixed(2)} m²` : "";
     $("sel-summary").textContent = `${what}: ${item.points.length} vertices${area}`;
-    if (sel.kind === "case") setValue($("sel-case-id"), item.id);
+    setValue($("sel-poly-id"), item.id || "");
     setValue($("sel-points"), item.points.map((p) => `${fmt(p[0])}, ${fmt(p[1])}`).join("\n"));
   }
 }
@@ -343,7 +340,7 @@ export function bindPanels() {
         S.map.cases.push({ id: $("typed-case-id").value.trim() || `Vitrina${S.map.cases.length + 1}`, points: parsed.points });
         S.selection = { kind, index: S.map.cases.length - 1 };
       } else {
-        S.map.obstacles.push({ points: parsed.points });
+        S.map.obstacles.push({ id: "", points: parsed.points });
         S.selection = { kind, index: S.map.obstacles.length - 1 };
       }
     });

@@ -113,8 +113,10 @@ def parse_map(data: bytes, path: str) -> tuple[MapDoc, list[str]]:
                 if child.tag != "obstaculo":
                     reader.warn(child, "unknown element inside <obstaculos> is not kept on save")
                     continue
-                reader.known_attrs(child, ())
-                doc.obstacles.append(Obstacle(points=reader.points(child)))
+                reader.known_attrs(child, ("id",))
+                doc.obstacles.append(
+                    Obstacle(points=reader.points(child), id=reader.text(child, "id", ""))
+                )
         else:
             reader.warn(section, "unknown element inside <mapa> is not kept on save")
     return doc, reader.warnings
@@ -184,7 +186,9 @@ def write_map(doc: MapDoc) -> bytes:
     lines.append("  </objetivos>")
     lines.append("  <obstaculos>")
     for obstacle in doc.obstacles:
-        lines.append("    <obstaculo>")
+        lines.append(
+            f'    <obstaculo id="{escape_attr(obstacle.id)}">' if obstacle.id else "    <obstaculo>"
+        )
         lines.extend(_points_xml(obstacle.points, "      "))
         lines.append("    </obstaculo>")
     lines.append("  </obstaculos>")

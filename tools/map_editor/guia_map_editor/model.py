@@ -29,9 +29,10 @@ class Case:
 
 @dataclass
 class Obstacle:
-    """A plain obstacle (the seed's ``obstaculo``)."""
+    """A plain obstacle (the seed's ``obstaculo``); the id is optional, the map service keeps it."""
 
     points: list[Point]
+    id: str = ""
 
 
 @dataclass
@@ -122,7 +123,7 @@ def map_to_json(doc: MapDoc) -> dict[str, Any]:
         "pared": doc.pared,
         "doctype": doc.doctype,
         "cases": [{"id": c.id, "points": [list(p) for p in c.points]} for c in doc.cases],
-        "obstacles": [{"points": [list(p) for p in o.points]} for o in doc.obstacles],
+        "obstacles": [{"id": o.id, "points": [list(p) for p in o.points]} for o in doc.obstacles],
     }
 
 
@@ -140,7 +141,8 @@ def map_from_json(value: Any) -> MapDoc:
         Obstacle(
             points=_points(
                 _object(o, f"map.obstacles[{i}]").get("points"), f"map.obstacles[{i}].points"
-            )
+            ),
+            id=_text(o.get("id", ""), f"map.obstacles[{i}].id"),
         )
         for i, o in enumerate(_list(obj.get("obstacles", []), "map.obstacles"))
     ]

@@ -122,6 +122,7 @@ def escape_attr(value: str) -> str:
 
 def format_number(value: float) -> str:
     """Integers without a decimal point (the seed writes `x="5150"`), others shortest exact."""
+    value = float(value)
     if value.is_integer() and abs(value) < 1e15:
         return str(int(value))
     return repr(value)

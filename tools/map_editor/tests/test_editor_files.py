@@ -1,0 +1,191 @@
+"""Reading and writing the seed's map and tour XML: errors name the line, round trips keep maps."""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+from guia_map_editor.fileformats import (
+    parse_map,
+    parse_sound_ids,
+    parse_tour,
+    write_map,
+    write_tour,
+)
+from guia_map_editor.model import MapDoc, Obstacle, map_from_json, map_to_json
+from guia_map_editor.xmltree import XmlFileError
+
+DATA = Path(__file__).parent / "data"
+REPO = Path(__file__).resolve().parents[3]
+
+
+def test_fig37_loads_with_its_cases_and_obstacles():
+    doc, warnings = parse_map((DATA / "fig37.xml").read_bytes(), "fig37.xml")
+    assert warnings == []
+    assert (doc.id, doc.ancho, doc.alto, doc.pxcm, doc.pared) == ("mapaEjemplo", 8000, 5000, 10, 20)
+    assert [c.id for c in doc.cases] == ["Vitrina1", "puerta"]
+    assert doc.cases[0].points == [(5150, 1070), (6200, 1110), (6140, 1420), (5440, 1410)]
+    assert len(doc.obstacles) == 4
+    assert doc.obstacles[3].points[1] == (7060, 4250)
+    assert doc.doctype == "mapa.dtd"
+
+
+def test_fig37_as_printed_names_the_unclosed_element_and_both_lines():
+    with pytest.raises(XmlFileError) as err:
+        parse_map((DATA / "fig37_broken.xml").read_bytes(), "fig37_broken.xml")
+    assert err.value.line == 44
+    assert err.value.element == "obstaculos"
+    assert "opened on line 19" in str(err.value)
+    assert str(err.value).startswith("fig37_broken.xml:44:")
+
+
+@pytest.mark.parametrize(
+    ("text", "line", "needle"),
+    [
+        ('<mapa id="m" ancho="10" alto="10" pxcm="1">\n<obstaculos>\n', 3, "not closed"),
+        ('<mapa id="m" ancho="diez" alto="10" pxcm="1"/>', 1, 'ancho="diez" is not a number'),
+        ('<mapa id="m" ancho="10" pxcm="1"/>', 1, "missing attribute alto"),
+        ('<mapa id="m" ancho="nan" alto="10" pxcm="1"/>', 1, "not a finite number"),
+        ('<map id="m"/>', 1, "root element must be <mapa>"),
+        (
+            '<mapa id="m" ancho="10" alto="10" pxcm="1">\n<obstaculos>\n<obstaculo>\n'
+            '<punto x="1"/>\n</obstaculo></obstaculos></mapa>',
+            4,
+            "missing attribute y",
+        ),
+        ('<mapa id="m" ancho="10" alto="10" pxcm="1"><objetivos><objetivo>', 1, "not closed"),
+        ("", 1, "malformed XML"),
+        ('<mapa id="m" ancho="10" alto="10" pxcm="1"></mapa><mapa/>', 1, "junk after"),
+    ],
+)
+def test_bad_maps_are_refused_with_line_and_reason(text, line, needle):
+    with pytest.raises(XmlFileError) as err:
+        parse_map(text.encode(), "bad.xml")
+    assert err.value.line == line
+    assert needle in str(err.value)
+
+
+def test_objetivo_without_id_names_its_line():
+    text = b'<mapa id="m" ancho="10" alto="10" pxcm="1">\n<objetivos>\n<objetivo>\n</objetivo>'
+    text += b"</objetivos></mapa>"
+    with pytest.raises(XmlFileError) as err:
+        parse_map(text, "m.xml")
+    assert (err.value.line, err.value.element) == (3, "objetivo")
+    assert "missing attribute id" in str(err.value)
+
+
+def test_unknown_parts_and_comments_are_warnings_naming_the_line():
+    text = (
+        b'<mapa id="m" ancho="10" alto="10" pxcm="1" pared="0" color="red">\n'
+        b"<!-- a note -->\n"
+        b"<puertas/>\n"
+        b"<obstaculos><obstaculo><punto x='1' y='1' z='0'/><punto x='2' y='1'/>"
+        b"<punto x='2' y='2'/></obstaculo></obstaculos>\n</mapa>"
+    )
+    doc, warnings = parse_map(text, "w.xml")
+    assert len(doc.obstacles) == 1
+    joined = "\n".join(warnings)
+    assert 'w.xml:1: <mapa>: unknown attribute color="red"' in joined
+    assert "w.xml:3: <puertas>: unknown element" in joined
+    assert 'w.xml:4: <punto>: unknown attribute z="0"' in joined
+    assert "comments (line 2)" in joined
+
+
+def test_missing_pared_defaults_to_zero_with_a_warning():
+    doc, warnings = parse_map(b'<mapa id="m" ancho="10" alto="10" pxcm="1"/>', "p.xml")
+    assert doc.pared == 0
+    assert any("pared" in w for w in warnings)
+
+
+def test_degenerate_polygons_still_load_so_they_can_be_fixed():
+    text = (
+        b'<mapa id="m" ancho="100" alto="100" pxcm="1" pared="0"><obstaculos>'
+        b"<obstaculo><punto x='1' y='1'/><punto x='5' y='5'/></obstaculo>"
+        b"</obstaculos></mapa>"
+    )
+    doc, _ = parse_map(text, "d.xml")
+    assert doc.obstacles[0].points == [(1, 1), (5, 5)]
+
+
+def _equivalent(a: MapDoc, b: MapDoc) -> None:
+    assert map_to_json(a) == map_to_json(b)
+
+
+def _shipped_maps() -> list[Path]:
+    return sorted(p for p in (REPO / "maps").glob("*/*.xml") if p.name.startswith("map"))
+
+
+@pytest.mark.parametrize(
+    "path", [DATA / "fig37.xml", *_shipped_maps()], ids=lambda p: p.parent.name
+)
+def test_round_trip_keeps_every_polygon_and_goal(path):
+    original, _ = parse_map(path.read_bytes(), str(path))
+    written = write_map(original)
+    again, warnings = parse_map(written, "written.xml")
+    _equivalent(original, again)
+    assert warnings == []
+    # The written file is the same text when written twice (stable, diff-friendly).
+    assert write_map(again) == written
+    # An independent reader sees the same polygons.
+    root = ET.fromstring(written)
+    cases = [
+        (o.get("id"), [(float(p.get("x")), float(p.get("y"))) for p in o])
+        for o in root.iter("objetivo")
+    ]
+    assert cases == [(c.id, c.points) for c in original.cases]
+    assert len(list(root.iter("obstaculo"))) == len(original.obstacles)
+
+
+def test_shipped_tours_round_trip():
+    tours = sorted((REPO / "maps").glob("*/tour*.xml")) + [DATA / "fig37_tour.xml"]
+    for path in tours:
+        tour, _ = parse_tour(path.read_bytes(), str(path))
+        again, warnings = parse_tour(write_tour(tour), "t.xml")
+        assert again == tour, path
+        assert warnings == []
+
+
+def test_written_map_matches_the_seed_layout():
+    doc = map_from_json(
+        {
+            "id": "sala & <1>",
+            "ancho": 6000,
+            "alto": 2000.5,
+            "pxcm": 10,
+            "pared": 0,
+            "cases": [{"id": 'V"1', "points": [[1, 2], [3.25, 2], [3, 4]]}],
+            "obstacles": [{"points": [[800, 500], [5200, 500], [5200, 1500]]}],
+        }
+    )
+    text = write_map(doc).decode()
+    assert text.splitlines()[:5] == [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        '<mapa id="sala &amp; &lt;1&gt;" ruta="" ancho="6000" alto="2000.5" pxcm="10" pared="0">',
+        "  <objetivos>",
+        '    <objetivo id="V&quot;1">',
+        '      <punto x="1" y="2"/>',
+    ]
+    assert '<punto x="3.25" y="2"/>' in text
+    back, _ = parse_map(text.encode(), "x.xml")
+    assert back.id == "sala & <1>" and back.cases[0].id == 'V"1'
+
+
+def test_obstacle_ids_are_kept():
+    doc = MapDoc(obstacles=[Obstacle(points=[(0, 0), (1, 0), (1, 1)], id="columna")])
+    back, warnings = parse_map(write_map(doc), "o.xml")
+    assert back.obstacles[0].id == "columna" and warnings == []
+
+
+def test_tour_defaults_and_errors():
+    tour, _ = parse_tour(b'<guia id="r"><objetivo id="a" x="1" y="2"/></guia>', "t.xml")
+    goal = tour.goals[0]
+    assert (goal.sonido, goal.tipo, goal.tiempo_accion, goal.tiempo_salida) == ("", "paso", 0, 0)
+    with pytest.raises(XmlFileError) as err:
+        parse_tour(b'<guia id="r">\n<objetivo id="a" x="1" y="dos"/></guia>', "t.xml")
+    assert err.value.line == 2 and 'y="dos"' in str(err.value)
+
+
+def test_sound_ids():
+    text = b'<sonidos><sonido id="a" ruta="a.wav"/><sonido id="b" ruta="b.ogg"/></sonidos>'
+    assert parse_sound_ids(text, "s.xml") == ["a", "b"]
