@@ -86,9 +86,8 @@ class SensorRing:
         offsets = np.linspace(-0.5, 0.5, rays) if rays > 1 else np.zeros(1)
         self._sensor_of_ray = np.repeat(np.arange(len(specs)), rays)
         self._bearings = np.array([s.bearing_rad for s in specs], dtype=float)
-        self._ray_angles = np.concatenate(
-            [s.bearing_rad + offsets * s.beam_width_rad for s in specs]
-        ).reshape(-1)
+        fans = [s.bearing_rad + offsets * s.beam_width_rad for s in specs]
+        self._ray_angles = np.concatenate(fans) if fans else np.zeros(0)
         self._max_ranges = np.array([s.max_range_m for s in specs], dtype=float)
         self._rays = rays
 

@@ -74,3 +74,9 @@ def test_fusion_places_hits_in_the_map_and_merges_neighbours():
     )
     assert merged.radius_m > 1.0 * math.tan(0.15)
     assert (left.x_m, left.y_m) == pytest.approx((1.0, 2.7))
+
+
+def test_a_robot_without_sensors_senses_nothing():
+    empty = SensorRing([], robot_radius_m=0.2)
+    assert empty.scan(0.0, 0.0, 0.0, WALL, np.zeros((0, 2)), np.zeros(0), RNG) == []
+    assert empty.max_range_m == 0.0
