@@ -16,7 +16,10 @@ impl Point {
     }
     /// The point a fraction `t` of the way to `other`.
     pub fn lerp(self, other: Point, t: f64) -> Point {
-        Point::new(self.x + (other.x - self.x) * t, self.y + (other.y - self.y) * t)
+        Point::new(
+            self.x + (other.x - self.x) * t,
+            self.y + (other.y - self.y) * t,
+        )
     }
     pub fn is_finite(self) -> bool {
         self.x.is_finite() && self.y.is_finite()
@@ -39,7 +42,15 @@ pub fn split_segment(a: Point, b: Point, spacing_m: f64) -> Vec<Point> {
         return Vec::new();
     }
     let steps = (length / spacing_m - 1e-9).ceil().max(1.0) as usize;
-    (1..=steps).map(|k| if k == steps { b } else { a.lerp(b, k as f64 / steps as f64) }).collect()
+    (1..=steps)
+        .map(|k| {
+            if k == steps {
+                b
+            } else {
+                a.lerp(b, k as f64 / steps as f64)
+            }
+        })
+        .collect()
 }
 
 /// Distance from `p` to the segment `a -> b`.
@@ -58,7 +69,10 @@ pub fn distance_to_polyline(p: Point, line: &[Point]) -> f64 {
     match line {
         [] => f64::INFINITY,
         [only] => p.distance(*only),
-        _ => line.windows(2).map(|w| distance_to_segment(p, w[0], w[1])).fold(f64::INFINITY, f64::min),
+        _ => line
+            .windows(2)
+            .map(|w| distance_to_segment(p, w[0], w[1]))
+            .fold(f64::INFINITY, f64::min),
     }
 }
 
@@ -99,12 +113,19 @@ mod tests {
 
     #[test]
     fn distances_and_cut_point() {
-        let line = [Point::new(0.0, 0.0), Point::new(4.0, 0.0), Point::new(4.0, 4.0)];
+        let line = [
+            Point::new(0.0, 0.0),
+            Point::new(4.0, 0.0),
+            Point::new(4.0, 4.0),
+        ];
         assert!((distance_to_polyline(Point::new(2.0, 1.5), &line) - 1.5).abs() < 1e-12);
         assert!((distance_to_polyline(Point::new(5.0, 2.0), &line) - 1.0).abs() < 1e-12);
         assert!((polyline_length(&line) - 8.0).abs() < 1e-12);
         let cut = toward(Point::new(0.0, 0.0), Point::new(6.0, 8.0), 3.0);
         assert!((cut.x - 1.8).abs() < 1e-12 && (cut.y - 2.4).abs() < 1e-12);
-        assert_eq!(toward(Point::new(0.0, 0.0), Point::new(1.0, 0.0), 3.0), Point::new(1.0, 0.0));
+        assert_eq!(
+            toward(Point::new(0.0, 0.0), Point::new(1.0, 0.0), 3.0),
+            Point::new(1.0, 0.0)
+        );
     }
 }

@@ -4,7 +4,9 @@
 //! following / dodging / blockage state machine) and [`movingai`]
 //! (benchmark files). The mesh adapter lives in the binary's `node` module.
 
+pub mod config;
 pub mod geometry;
 pub mod local_grid;
 pub mod movingai;
+pub mod planner;
 pub mod search;

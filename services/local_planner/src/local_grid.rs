@@ -117,8 +117,12 @@ impl LocalGrid {
 
     fn stamp_disc(&mut self, disc: &Disc) {
         let r = disc.radius_m.max(0.0);
-        let lo_c = ((disc.center.x - r - self.origin.x) / self.cell_m).floor().max(0.0) as usize;
-        let lo_r = ((disc.center.y - r - self.origin.y) / self.cell_m).floor().max(0.0) as usize;
+        let lo_c = ((disc.center.x - r - self.origin.x) / self.cell_m)
+            .floor()
+            .max(0.0) as usize;
+        let lo_r = ((disc.center.y - r - self.origin.y) / self.cell_m)
+            .floor()
+            .max(0.0) as usize;
         let hi_c = ((disc.center.x + r - self.origin.x) / self.cell_m).floor();
         let hi_r = ((disc.center.y + r - self.origin.y) / self.cell_m).floor();
         if hi_c < 0.0 || hi_r < 0.0 {
@@ -225,7 +229,9 @@ impl LocalGrid {
     /// Distance from `p` to the nearest obstacle in the grid (infinite when
     /// none or when `p` is outside the grid).
     pub fn obstacle_distance(&self, p: Point) -> f64 {
-        self.cell_of(p).map_or(f64::INFINITY, |(c, r)| self.distance_m[r * self.size + c] as f64)
+        self.cell_of(p).map_or(f64::INFINITY, |(c, r)| {
+            self.distance_m[r * self.size + c] as f64
+        })
     }
 
     /// True when the robot's centre may not be at `p`. Outside the grid is
@@ -238,7 +244,9 @@ impl LocalGrid {
     /// cell), or None when it is all free.
     pub fn first_blocked(&self, a: Point, b: Point) -> Option<Point> {
         let steps = (a.distance(b) / (self.cell_m * 0.5)).ceil().max(1.0) as usize;
-        (0..=steps).map(|k| a.lerp(b, k as f64 / steps as f64)).find(|&p| self.is_blocked(p))
+        (0..=steps)
+            .map(|k| a.lerp(b, k as f64 / steps as f64))
+            .find(|&p| self.is_blocked(p))
     }
 
     /// The nearest free cell to `cell` within `max_cells` (rings outwards),
@@ -263,7 +271,11 @@ impl LocalGrid {
         (0..self.size * self.size)
             .map(|i| {
                 let local = self.nearest[i] != NONE && self.source[self.nearest[i] as usize] == 2;
-                match (self.source[i], (self.distance_m[i] as f64) < self.inflation_m, local) {
+                match (
+                    self.source[i],
+                    (self.distance_m[i] as f64) < self.inflation_m,
+                    local,
+                ) {
                     (1, _, _) => cell::OBSTACLE,
                     (2, _, _) => cell::LOCAL_OBSTACLE,
                     (_, true, true) => cell::LOCAL_SAFETY,
@@ -293,12 +305,23 @@ mod tests {
     use super::*;
 
     fn disc(x: f64, y: f64, r: f64) -> Disc {
-        Disc { center: Point::new(x, y), radius_m: r, id: 0 }
+        Disc {
+            center: Point::new(x, y),
+            radius_m: r,
+            id: 0,
+        }
     }
 
     #[test]
     fn distance_transform_is_close_to_euclidean() {
-        let grid = LocalGrid::build(Point::new(0.0, 0.0), 1.0, 0.02, 0.3, None, &[disc(0.3, -0.2, 0.1)]);
+        let grid = LocalGrid::build(
+            Point::new(0.0, 0.0),
+            1.0,
+            0.02,
+            0.3,
+            None,
+            &[disc(0.3, -0.2, 0.1)],
+        );
         for (x, y) in [(-0.8, 0.7), (0.9, 0.9), (0.3, 0.5), (-0.5, -0.9)] {
             let p = Point::new(x, y);
             let exact = (p.distance(Point::new(0.3, -0.2)) - 0.1).max(0.0);
@@ -314,15 +337,39 @@ mod tests {
             cell_m: 0.1,
             width: 40,
             height: 40,
-            cells: (0..1600).map(|i| if i % 40 < 5 { cell::OBSTACLE } else { cell::FREE }).collect(),
+            cells: (0..1600)
+                .map(|i| {
+                    if i % 40 < 5 {
+                        cell::OBSTACLE
+                    } else {
+                        cell::FREE
+                    }
+                })
+                .collect(),
             map_width_m: 4.0,
             map_height_m: 4.0,
         };
-        let grid = LocalGrid::build(Point::new(2.0, 2.0), 1.9, 0.05, 0.4, Some(&window), &[disc(3.0, 2.0, 0.2)]);
-        assert!(grid.is_blocked(Point::new(0.6, 2.0)), "0.1 m from the static band");
+        let grid = LocalGrid::build(
+            Point::new(2.0, 2.0),
+            1.9,
+            0.05,
+            0.4,
+            Some(&window),
+            &[disc(3.0, 2.0, 0.2)],
+        );
+        assert!(
+            grid.is_blocked(Point::new(0.6, 2.0)),
+            "0.1 m from the static band"
+        );
         assert!(!grid.is_blocked(Point::new(1.0, 2.0)), "0.5 m from it");
-        assert!(grid.is_blocked(Point::new(2.45, 2.0)), "0.35 m from the disc edge");
-        assert!(!grid.is_blocked(Point::new(2.3, 2.0)), "0.5 m from the disc edge");
+        assert!(
+            grid.is_blocked(Point::new(2.45, 2.0)),
+            "0.35 m from the disc edge"
+        );
+        assert!(
+            !grid.is_blocked(Point::new(2.3, 2.0)),
+            "0.5 m from the disc edge"
+        );
         let values = grid.cell_values();
         let at = |p: Point| grid.cell_of(p).map(|(c, r)| values[r * grid.size() + c]);
         assert_eq!(at(Point::new(0.2, 2.0)), Some(cell::OBSTACLE));
@@ -330,17 +377,34 @@ mod tests {
         assert_eq!(at(Point::new(3.0, 2.0)), Some(cell::LOCAL_OBSTACLE));
         assert_eq!(at(Point::new(2.45, 2.0)), Some(cell::LOCAL_SAFETY));
         assert_eq!(at(Point::new(1.5, 1.0)), Some(cell::FREE));
-        assert!(grid.first_blocked(Point::new(1.5, 1.0), Point::new(3.5, 1.0)).is_none());
-        let hit = grid.first_blocked(Point::new(1.5, 2.0), Point::new(3.5, 2.0)).unwrap();
+        assert!(grid
+            .first_blocked(Point::new(1.5, 1.0), Point::new(3.5, 1.0))
+            .is_none());
+        let hit = grid
+            .first_blocked(Point::new(1.5, 2.0), Point::new(3.5, 2.0))
+            .unwrap();
         assert!((hit.x - 2.4).abs() < 0.06, "hit at {hit:?}");
     }
 
     #[test]
     fn tiny_disc_still_occupies_its_cell_and_outside_is_free() {
-        let grid = LocalGrid::build(Point::new(0.0, 0.0), 1.0, 0.1, 0.2, None, &[disc(0.51, 0.51, 0.001)]);
+        let grid = LocalGrid::build(
+            Point::new(0.0, 0.0),
+            1.0,
+            0.1,
+            0.2,
+            None,
+            &[disc(0.51, 0.51, 0.001)],
+        );
         assert!(grid.is_blocked(Point::new(0.55, 0.55)));
         assert!(!grid.is_blocked(Point::new(5.0, 5.0)));
-        let free = grid.nearest_free(grid.cell_of(Point::new(0.55, 0.55)).unwrap(), 5).unwrap();
-        assert!(grid.cell_center(free.0, free.1).distance(Point::new(0.55, 0.55)) >= 0.2 - 1e-9);
+        let free = grid
+            .nearest_free(grid.cell_of(Point::new(0.55, 0.55)).unwrap(), 5)
+            .unwrap();
+        assert!(
+            grid.cell_center(free.0, free.1)
+                .distance(Point::new(0.55, 0.55))
+                >= 0.2 - 1e-9
+        );
     }
 }

@@ -45,7 +45,12 @@ pub fn parse_map(text: &str) -> Result<BoolGrid, String> {
             (Some("height"), Some(v)) => height = Some(number(v, n, "height")?),
             (Some("width"), Some(v)) => width = Some(number(v, n, "width")?),
             (Some("map"), None) => break,
-            _ => return Err(format!("line {}: expected a header line, got {line:?}", n + 1)),
+            _ => {
+                return Err(format!(
+                    "line {}: expected a header line, got {line:?}",
+                    n + 1
+                ))
+            }
         }
     }
     let width = width.ok_or("header has no `width` line")?;
@@ -64,7 +69,11 @@ pub fn parse_map(text: &str) -> Result<BoolGrid, String> {
                 line.chars().count()
             ));
         }
-        rows.push(line.chars().map(|c| if c == 'G' { '.' } else { c }).collect::<String>());
+        rows.push(
+            line.chars()
+                .map(|c| if c == 'G' { '.' } else { c })
+                .collect::<String>(),
+        );
     }
     if rows.len() != height {
         return Err(format!("{} rows, height is {height}", rows.len()));
@@ -74,7 +83,8 @@ pub fn parse_map(text: &str) -> Result<BoolGrid, String> {
 }
 
 fn number<T: std::str::FromStr>(word: &str, line: usize, what: &str) -> Result<T, String> {
-    word.parse().map_err(|_| format!("line {}: {what} {word:?} is not a number", line + 1))
+    word.parse()
+        .map_err(|_| format!("line {}: {what} {word:?} is not a number", line + 1))
 }
 
 /// Reads a `.scen` file.
@@ -108,7 +118,11 @@ pub fn parse_scen(text: &str) -> Result<Vec<Problem>, String> {
 
 /// `.map` text of a grid.
 pub fn format_map(grid: &BoolGrid) -> String {
-    let mut out = format!("type octile\nheight {}\nwidth {}\nmap\n", grid.height(), grid.width());
+    let mut out = format!(
+        "type octile\nheight {}\nwidth {}\nmap\n",
+        grid.height(),
+        grid.width()
+    );
     for y in 0..grid.height() {
         out.extend((0..grid.width()).map(|x| if grid.is_free(x, y) { '.' } else { '@' }));
         out.push('\n');
@@ -197,7 +211,11 @@ pub fn maze(size: usize, corridor: usize, seed: u64) -> BoolGrid {
         let (nx, ny) = options[rng.below(options.len())];
         visited[ny * cells + nx] = true;
         let (x0, y0) = (cx.min(nx) * pitch, cy.min(ny) * pitch);
-        let (w, h) = if nx != cx { (pitch + corridor, corridor) } else { (corridor, pitch + corridor) };
+        let (w, h) = if nx != cx {
+            (pitch + corridor, corridor)
+        } else {
+            (corridor, pitch + corridor)
+        };
         carve(&mut grid, x0, y0, w, h);
         stack.push((nx, ny));
     }
@@ -278,18 +296,32 @@ pub fn dijkstra<G: Passable>(grid: &G, start: Cell) -> Vec<f64> {
             continue;
         }
         let (x, y) = ((i % w) as i64, (i / w) as i64);
-        for (dx, dy) in [(-1i64, -1i64), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)] {
+        for (dx, dy) in [
+            (-1i64, -1i64),
+            (-1, 0),
+            (-1, 1),
+            (0, -1),
+            (0, 1),
+            (1, -1),
+            (1, 0),
+            (1, 1),
+        ] {
             let (nx, ny) = (x + dx, y + dy);
             let inside = |a: i64, b: i64| a >= 0 && b >= 0 && a < w as i64 && b < h as i64;
             if !inside(nx, ny) || !grid.is_free(nx as usize, ny as usize) {
                 continue;
             }
-            if dx != 0 && dy != 0
+            if dx != 0
+                && dy != 0
                 && !(grid.is_free(nx as usize, y as usize) && grid.is_free(x as usize, ny as usize))
             {
                 continue;
             }
-            let nd = d + if dx != 0 && dy != 0 { std::f64::consts::SQRT_2 } else { 1.0 };
+            let nd = d + if dx != 0 && dy != 0 {
+                std::f64::consts::SQRT_2
+            } else {
+                1.0
+            };
             let n = ny as usize * w + nx as usize;
             if nd < dist[n] {
                 dist[n] = nd;
@@ -305,8 +337,10 @@ pub fn dijkstra<G: Passable>(grid: &G, start: Cell) -> Vec<f64> {
 pub fn make_problems(grid: &BoolGrid, name: &str, count: usize, seed: u64) -> Vec<Problem> {
     let mut rng = SplitMix::new(seed);
     let (w, h) = (grid.width(), grid.height());
-    let free: Vec<Cell> =
-        (0..h).flat_map(|y| (0..w).map(move |x| (x, y))).filter(|&(x, y)| grid.is_free(x, y)).collect();
+    let free: Vec<Cell> = (0..h)
+        .flat_map(|y| (0..w).map(move |x| (x, y)))
+        .filter(|&(x, y)| grid.is_free(x, y))
+        .collect();
     let mut problems = Vec::with_capacity(count);
     let mut attempts = 0;
     while problems.len() < count && attempts < count * 20 && !free.is_empty() {
@@ -368,8 +402,9 @@ mod tests {
         let grid = maze(64, 2, 5);
         let dist = dijkstra(&grid, (0, 0));
         let free = (0..64).flat_map(|y| (0..64).map(move |x| (x, y)));
-        let unreachable =
-            free.filter(|&(x, y)| grid.is_free(x, y) && !dist[y * 64 + x].is_finite()).count();
+        let unreachable = free
+            .filter(|&(x, y)| grid.is_free(x, y) && !dist[y * 64 + x].is_finite())
+            .count();
         assert_eq!(unreachable, 0, "a perfect maze has one component");
     }
 }

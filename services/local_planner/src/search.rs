@@ -51,7 +51,11 @@ pub struct BoolGrid {
 impl BoolGrid {
     /// A grid with every cell free.
     pub fn new_free(width: usize, height: usize) -> Self {
-        Self { width, height, free: vec![true; width * height] }
+        Self {
+            width,
+            height,
+            free: vec![true; width * height],
+        }
     }
 
     /// Builds a grid from rows of `.` (free) and any other character
@@ -67,7 +71,11 @@ impl BoolGrid {
             }
             free.extend(row.chars().map(|c| c == '.'));
         }
-        Ok(Self { width, height: rows.len(), free })
+        Ok(Self {
+            width,
+            height: rows.len(),
+            free,
+        })
     }
 
     pub fn set_free(&mut self, x: usize, y: usize, free: bool) {
@@ -120,7 +128,12 @@ pub struct SearchResult {
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum SearchError {
     /// `which` ("start" or "goal") lies outside the `width x height` grid.
-    OutOfBounds { which: &'static str, cell: Cell, width: usize, height: usize },
+    OutOfBounds {
+        which: &'static str,
+        cell: Cell,
+        width: usize,
+        height: usize,
+    },
     /// `step` called before `begin`, or after the search ended.
     NotRunning,
 }
@@ -128,7 +141,12 @@ pub enum SearchError {
 impl fmt::Display for SearchError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Self::OutOfBounds { which, cell, width, height } => write!(
+            Self::OutOfBounds {
+                which,
+                cell,
+                width,
+                height,
+            } => write!(
                 f,
                 "{which} cell ({}, {}) is outside the {width} x {height} grid",
                 cell.0, cell.1
@@ -263,7 +281,12 @@ impl GridSearch {
         let (width, height) = (grid.width(), grid.height());
         for (which, cell) in [("start", start), ("goal", goal)] {
             if cell.0 >= width || cell.1 >= height {
-                return Err(SearchError::OutOfBounds { which, cell, width, height });
+                return Err(SearchError::OutOfBounds {
+                    which,
+                    cell,
+                    width,
+                    height,
+                });
             }
         }
         let cells = width * height;
@@ -287,7 +310,11 @@ impl GridSearch {
         self.seen[start_index] = self.generation;
         self.g[start_index] = 0.0;
         self.parent[start_index] = NO_PARENT;
-        self.heap.push(Open { f: h, g: 0.0, index: start_index as u32 });
+        self.heap.push(Open {
+            f: h,
+            g: 0.0,
+            index: start_index as u32,
+        });
         self.run = Some(Run {
             width,
             height,
@@ -345,7 +372,11 @@ impl GridSearch {
                 self.g[n] = ng;
                 self.parent[n] = index as u32;
                 let f = ng + octile(nx, ny, goal_x, goal_y);
-                self.heap.push(Open { f, g: ng, index: n as u32 });
+                self.heap.push(Open {
+                    f,
+                    g: ng,
+                    index: n as u32,
+                });
             };
             if left {
                 relax(x - 1, y, 1.0);
@@ -381,7 +412,11 @@ impl GridSearch {
         let Some(run) = self.run.take() else {
             return Err(SearchError::NotRunning);
         };
-        let end = if status == Status::Found { run.goal } else { run.best };
+        let end = if status == Status::Found {
+            run.goal
+        } else {
+            run.best
+        };
         let mut path = Vec::new();
         let mut at = end as u32;
         while at != NO_PARENT {
@@ -393,14 +428,25 @@ impl GridSearch {
             at = self.parent[i];
         }
         path.reverse();
-        Ok(SearchResult { status, path, cost: self.g[end], expanded: run.expanded })
+        Ok(SearchResult {
+            status,
+            path,
+            cost: self.g[end],
+            expanded: run.expanded,
+        })
     }
 }
 
 /// Length of a cell path (orthogonal 1, diagonal `sqrt(2)`).
 pub fn path_cost(path: &[Cell]) -> f64 {
     path.windows(2)
-        .map(|w| if w[0].0 != w[1].0 && w[0].1 != w[1].1 { SQRT_2 } else { 1.0 })
+        .map(|w| {
+            if w[0].0 != w[1].0 && w[0].1 != w[1].1 {
+                SQRT_2
+            } else {
+                1.0
+            }
+        })
         .sum()
 }
 
@@ -421,7 +467,9 @@ mod tests {
     #[test]
     fn open_floor_diagonal_is_octile() {
         let grid = BoolGrid::new_free(10, 10);
-        let r = GridSearch::new().find_path(&grid, (0, 0), (9, 5), &Limits::default()).unwrap();
+        let r = GridSearch::new()
+            .find_path(&grid, (0, 0), (9, 5), &Limits::default())
+            .unwrap();
         assert_eq!(r.status, Status::Found);
         assert!((r.cost - (4.0 + 5.0 * SQRT_2)).abs() < 1e-9);
         assert!((path_cost(&r.path) - r.cost).abs() < 1e-9);
@@ -431,7 +479,9 @@ mod tests {
     fn no_corner_cutting() {
         // Going from (0,0) to (1,1) diagonally would cut the corner of (1,0).
         let grid = BoolGrid::from_rows(&[".#", ".."]).unwrap();
-        let r = GridSearch::new().find_path(&grid, (0, 0), (1, 1), &Limits::default()).unwrap();
+        let r = GridSearch::new()
+            .find_path(&grid, (0, 0), (1, 1), &Limits::default())
+            .unwrap();
         assert_eq!(r.path, vec![(0, 0), (0, 1), (1, 1)]);
         assert!((r.cost - 2.0).abs() < 1e-12);
     }
@@ -439,7 +489,9 @@ mod tests {
     #[test]
     fn wall_detour_is_valid_and_optimal() {
         let grid = BoolGrid::from_rows(&[".....", "####.", ".....", ".####", "....."]).unwrap();
-        let r = GridSearch::new().find_path(&grid, (0, 0), (4, 4), &Limits::default()).unwrap();
+        let r = GridSearch::new()
+            .find_path(&grid, (0, 0), (4, 4), &Limits::default())
+            .unwrap();
         assert_eq!(r.status, Status::Found);
         assert!(valid_moves(&grid, &r.path));
         // 4 east, 2 north (no cutting at the wall ends), 4 west, 2 north, 4 east.
@@ -449,17 +501,25 @@ mod tests {
     #[test]
     fn unreachable_returns_best_partial_path() {
         let grid = BoolGrid::from_rows(&["...#.", "...#.", "...#."]).unwrap();
-        let r = GridSearch::new().find_path(&grid, (0, 1), (4, 1), &Limits::default()).unwrap();
+        let r = GridSearch::new()
+            .find_path(&grid, (0, 1), (4, 1), &Limits::default())
+            .unwrap();
         assert_eq!(r.status, Status::Unreachable);
         assert_eq!(r.path.first(), Some(&(0, 1)));
-        assert_eq!(r.path.last(), Some(&(2, 1)), "closest reachable cell to the goal");
+        assert_eq!(
+            r.path.last(),
+            Some(&(2, 1)),
+            "closest reachable cell to the goal"
+        );
         assert_eq!(r.expanded, 9);
     }
 
     #[test]
     fn start_is_its_own_path_when_boxed_in() {
         let grid = BoolGrid::from_rows(&["###", "#.#", "###"]).unwrap();
-        let r = GridSearch::new().find_path(&grid, (1, 1), (0, 0), &Limits::default()).unwrap();
+        let r = GridSearch::new()
+            .find_path(&grid, (1, 1), (0, 0), &Limits::default())
+            .unwrap();
         assert_eq!(r.status, Status::Unreachable);
         assert_eq!(r.path, vec![(1, 1)]);
         assert_eq!(r.cost, 0.0);
@@ -469,14 +529,20 @@ mod tests {
     fn expansion_limit_and_cancel_stop_early() {
         let grid = BoolGrid::new_free(100, 100);
         let mut search = GridSearch::new();
-        let limits = Limits { max_expansions: Some(10), cancel: None };
+        let limits = Limits {
+            max_expansions: Some(10),
+            cancel: None,
+        };
         let r = search.find_path(&grid, (0, 0), (99, 99), &limits).unwrap();
         assert_eq!(r.status, Status::LimitReached);
         assert_eq!(r.expanded, 10);
         assert!(r.path.len() > 1, "partial path moves towards the goal");
 
         let flag = AtomicBool::new(true);
-        let limits = Limits { max_expansions: None, cancel: Some(&flag) };
+        let limits = Limits {
+            max_expansions: None,
+            cancel: Some(&flag),
+        };
         let r = search.find_path(&grid, (0, 0), (99, 99), &limits).unwrap();
         assert_eq!(r.status, Status::Cancelled);
         assert_eq!(r.path, vec![(0, 0)]);
@@ -484,9 +550,12 @@ mod tests {
 
     #[test]
     fn stepping_matches_a_whole_search_and_buffers_are_reused() {
-        let grid = BoolGrid::from_rows(&["......", ".####.", "......", "#####.", "......"]).unwrap();
+        let grid =
+            BoolGrid::from_rows(&["......", ".####.", "......", "#####.", "......"]).unwrap();
         let mut search = GridSearch::new();
-        let whole = search.find_path(&grid, (0, 4), (0, 0), &Limits::default()).unwrap();
+        let whole = search
+            .find_path(&grid, (0, 4), (0, 0), &Limits::default())
+            .unwrap();
         search.begin(&grid, (0, 4), (0, 0)).unwrap();
         let stepped = loop {
             if let Step::Done(r) = search.step(&grid, 3).unwrap() {
@@ -502,14 +571,19 @@ mod tests {
         let grid = BoolGrid::new_free(4, 3);
         let err = GridSearch::new().find_path(&grid, (0, 0), (4, 1), &Limits::default());
         let err = err.unwrap_err();
-        assert_eq!(err.to_string(), "goal cell (4, 1) is outside the 4 x 3 grid");
+        assert_eq!(
+            err.to_string(),
+            "goal cell (4, 1) is outside the 4 x 3 grid"
+        );
     }
 
     #[test]
     fn blocked_start_still_searches() {
         let mut grid = BoolGrid::new_free(5, 1);
         grid.set_free(0, 0, false);
-        let r = GridSearch::new().find_path(&grid, (0, 0), (4, 0), &Limits::default()).unwrap();
+        let r = GridSearch::new()
+            .find_path(&grid, (0, 0), (4, 0), &Limits::default())
+            .unwrap();
         assert_eq!(r.status, Status::Found);
         assert_eq!(r.cost, 4.0);
     }
