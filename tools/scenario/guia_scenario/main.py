@@ -1,0 +1,152 @@
+"""guia-scenario: run a simulated tour headless and write a JSON report.
+
+    just scenario --map M --tour T [--sounds S] [--seed N] [--visitors N]
+        [--random-obstacles P] [--speedup X] [--battery F] [--start X,Y,YAW]
+        [--timeout-s S] [--report R.json] [--record R.rrd]
+
+Exit status 0 when the tour completed with no collision, 1 otherwise, 2 on
+bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .manifest import REPO, Overrides, ScenarioError
+from .report import passed, to_json
+from .runner import ScenarioOptions, run_scenario
+
+
+def _start(text: str) -> tuple[float, float, float]:
+    parts = text.split(",")
+    try:
+        if len(parts) != 3:
+            raise ValueError
+        x, y, yaw = (float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected X,Y,YAW in metres and radians, got {text!r}"
+        ) from None
+    return (x, y, yaw)
+
+
+def _fraction(text: str) -> float:
+    v = float(text)
+    if not 0.0 <= v <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a fraction in [0, 1], got {text}")
+    return v
+
+
+def _positive(text: str) -> float:
+    v = float(text)
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text}")
+    return v
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="guia-scenario",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--map", help="seed-format map (default: deploy/sim.toml's)")
+    p.add_argument("--tour", help="tour file (default: deploy/sim.toml's)")
+    p.add_argument("--sounds", help="sound list (default: deploy/sim.toml's)")
+    p.add_argument("--seed", type=int, help="simulator seed (default 1)")
+    p.add_argument("--visitors", type=int, help="visitors walking about (default 0)")
+    p.add_argument(
+        "--random-obstacles",
+        type=_fraction,
+        metavar="P",
+        help="the seed's random obstacles: probability per period",
+    )
+    p.add_argument("--speedup", type=_positive, help="sim seconds per wall second (default 1)")
+    p.add_argument("--battery", type=_fraction, metavar="F", help="initial state of charge")
+    p.add_argument(
+        "--start",
+        type=_start,
+        metavar="X,Y,YAW",
+        help="start pose (default: the tour's first goal, yaw 0)",
+    )
+    p.add_argument(
+        "--timeout-s",
+        type=_positive,
+        default=600.0,
+        help="give up after this much sim time (default 600)",
+    )
+    p.add_argument("--report", type=Path, metavar="R.json", help="also write the report here")
+    p.add_argument("--record", metavar="R.rrd", help="run the viewer and record to this file")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="SERVICE.PARAM=VALUE",
+        help="any manifest parameter, e.g. base.battery_drain_per_m=0.01",
+    )
+    p.add_argument(
+        "--takeover-after-s",
+        type=_positive,
+        metavar="S",
+        help="take control (user mode) S sim seconds after the guide starts",
+    )
+    p.add_argument("--keep-logs", type=Path, metavar="DIR", help="service logs go here")
+    p.add_argument(
+        "--demo",
+        action="store_true",
+        help="the museum floor with 5 visitors, real time, recorded to out/demo.rrd",
+    )
+    return p
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = parser().parse_args(argv)
+    if args.demo:
+        args.visitors = 5 if args.visitors is None else args.visitors
+        args.speedup = args.speedup or 1.0
+        args.record = args.record or str(REPO / "out" / "demo.rrd")
+        args.timeout_s = max(args.timeout_s, 1800.0)
+        args.keep_logs = args.keep_logs or REPO / "out" / "demo-logs"
+    if args.record:
+        Path(args.record).resolve().parent.mkdir(parents=True, exist_ok=True)
+        args.record = str(Path(args.record).resolve())
+    overrides = Overrides(
+        map=args.map,
+        tour=args.tour,
+        sounds=args.sounds,
+        seed=args.seed,
+        visitors=args.visitors,
+        random_obstacles=args.random_obstacles,
+        speedup=args.speedup,
+        battery=args.battery,
+        start=args.start,
+        record=args.record,
+        settings=args.set,
+    )
+    options = ScenarioOptions(
+        overrides=overrides,
+        timeout_s=args.timeout_s,
+        takeover_after_s=args.takeover_after_s,
+        keep_logs=args.keep_logs,
+    )
+    try:
+        result = run_scenario(options)
+    except ScenarioError as err:
+        print(f"guia-scenario: {err}", file=sys.stderr)
+        sys.exit(2)
+    text = to_json(result.report)
+    if args.report:
+        args.report.parent.mkdir(parents=True, exist_ok=True)
+        args.report.write_text(text + "\n")
+    print(text)
+    if result.error:
+        print(f"guia-scenario: {result.error} (logs: {result.log_dir})", file=sys.stderr)
+    if args.record:
+        print(f"guia-scenario: recording in {args.record}", file=sys.stderr)
+    sys.exit(0 if passed(result.report) else 1)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,166 @@
+"""The scenario runner's eyes and hands on the mesh: it collects the brain's
+state, the simulator's ground truth, incidents and planner counters, and
+sends the console's commands."""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+from guia.base.v1 import base_pb2
+from guia.brain.v1 import brain_pb2
+from guia.common.v1 import common_pb2
+from guia.map.v1 import map_pb2
+from guia.nav.v1 import nav_pb2
+from guia.sim.v1 import sim_pb2
+from guia_mesh import EVENT, STREAM, MeshOptions, Node
+
+from .report import GoalResult, Observed
+
+
+def _t(v: float) -> float | None:
+    return v if v else None
+
+
+class Observer:
+    def __init__(self, options: MeshOptions) -> None:
+        self.node = Node("scenario", options)
+        self.lock = threading.Condition()
+        self.state: brain_pb2.BrainState | None = None
+        self.acks: dict[int, brain_pb2.CommandAck] = {}
+        self.stats: sim_pb2.SimStats | None = None
+        self.true_poses: list[tuple[float, float, float]] = []
+        self.observed = Observed()
+        self._last_safety: float | None = None
+        self._seq = 0
+        self._cmd = self.node.publisher("brain/command", brain_pb2.Command, EVENT)
+        sub = self.node.subscribe
+        sub("brain/state", brain_pb2.BrainState, self._on_state, qos=EVENT)
+        sub("brain/command_ack", brain_pb2.CommandAck, self._on_ack, qos=EVENT)
+        sub("sim/stats", sim_pb2.SimStats, self._on_stats, qos=STREAM)
+        sub("sim/true_pose", common_pb2.Pose2D, self._on_true_pose, qos=EVENT)
+        sub("incidents", common_pb2.Incident, self._on_incident, qos=EVENT)
+        sub("local_planner/status", nav_pb2.LocalStatus, self._on_local, qos=EVENT)
+        sub("map/safety_state", map_pb2.SafetyState, self._on_safety, qos=EVENT)
+
+    # -- callbacks (Zenoh threads) --------------------------------------------------
+    def _on_state(self, msg: brain_pb2.BrainState) -> None:
+        with self.lock:
+            self.state = msg
+            self.lock.notify_all()
+
+    def _on_ack(self, msg: brain_pb2.CommandAck) -> None:
+        with self.lock:
+            if msg.console_id == "scenario":
+                self.acks[msg.seq] = msg
+                self.lock.notify_all()
+
+    def _on_stats(self, msg: sim_pb2.SimStats) -> None:
+        with self.lock:
+            self.stats = msg
+
+    def _on_true_pose(self, msg: common_pb2.Pose2D) -> None:
+        with self.lock:
+            self.true_poses.append((msg.stamp_s, msg.x_m, msg.y_m))
+            if len(self.true_poses) > 20_000:
+                del self.true_poses[:10_000]
+            self.lock.notify_all()
+
+    def _on_incident(self, msg: common_pb2.Incident) -> None:
+        with self.lock:
+            self.observed.incidents.append((msg.stamp_s, msg.kind, f"{msg.source}: {msg.detail}"))
+
+    def _on_local(self, msg: nav_pb2.LocalStatus) -> None:
+        with self.lock:
+            old = self.observed.local_counters.get(msg.goal_id, (0, 0, 0))
+            new = (msg.local_replans, msg.global_replans, msg.safety_reductions)
+            self.observed.local_counters[msg.goal_id] = tuple(  # type: ignore[assignment]
+                max(a, b) for a, b in zip(old, new, strict=True)
+            )
+
+    def _on_safety(self, msg: map_pb2.SafetyState) -> None:
+        with self.lock:
+            if self._last_safety is not None and msg.global_safety_m < self._last_safety - 1e-9:
+                self.observed.map_safety_reductions += 1
+            self._last_safety = msg.global_safety_m
+
+    # -- commands ------------------------------------------------------------------
+    def command(self, timeout_s: float = 5.0, **fields: object) -> brain_pb2.CommandAck:
+        """Send a console command and wait (wall time) for its ack."""
+        with self.lock:
+            self._seq += 1
+            seq = self._seq
+        msg = brain_pb2.Command(console_id="scenario", seq=seq, **fields)  # type: ignore[arg-type]
+        deadline = time.monotonic() + timeout_s
+        next_send = 0.0
+        with self.lock:
+            while seq not in self.acks:
+                now = time.monotonic()
+                if now > deadline:
+                    raise TimeoutError(f"no ack from the brain for {msg.WhichOneof('command')}")
+                if now >= next_send:  # the brain may not have matched us yet: resend
+                    self.lock.release()
+                    try:
+                        self._cmd.put(msg)
+                    finally:
+                        self.lock.acquire()
+                    next_send = now + 1.0
+                self.lock.wait(0.1)
+            return self.acks[seq]
+
+    def start_guide(self) -> brain_pb2.CommandAck:
+        return self.command(start_guide=brain_pb2.StartGuide())
+
+    def take_over(self) -> brain_pb2.CommandAck:
+        return self.command(set_mode=brain_pb2.SetMode(mode=brain_pb2.MODE_USER))
+
+    def teleop(self, move: int) -> brain_pb2.CommandAck:
+        return self.command(teleop=base_pb2.TeleopCommand(move=move))
+
+    # -- queries ---------------------------------------------------------------
+    def alive(self) -> set[str]:
+        prefix = self.node.key("alive") + "/"
+        names = set()
+        for reply in self.node.session.liveliness().get(self.node.key("alive/*"), timeout=1.0):
+            if reply.ok is not None:
+                names.add(str(reply.ok.key_expr).removeprefix(prefix))
+        return names
+
+    def speed_at(self, t0: float) -> list[tuple[float, float]]:
+        """(time, speed) from the true poses after `t0` (sim s)."""
+        with self.lock:
+            poses = [p for p in self.true_poses if p[0] >= t0 - 0.5]
+        out = []
+        for (ta, xa, ya), (tb, xb, yb) in zip(poses, poses[1:], strict=False):
+            if tb > ta:
+                out.append((tb, math.hypot(xb - xa, yb - ya) / (tb - ta)))
+        return out
+
+    def snapshot(self) -> Observed:
+        """What was seen so far, as the report's input."""
+        with self.lock:
+            o = self.observed
+            s = self.state
+            if s is not None:
+                o.completed = s.tour_finished and s.tour_completed
+                o.goals = [
+                    GoalResult(
+                        g.id,
+                        g.status,
+                        _t(g.arrived_s),
+                        _t(g.action_started_s),
+                        g.action_s if g.action_started_s else None,
+                        _t(g.left_s),
+                    )
+                    for g in s.goals
+                ]
+            if self.stats is not None:
+                o.collisions = self.stats.collisions
+                o.min_clearance_m = self.stats.min_clearance_m
+                o.distance_m = self.stats.distance_m
+                o.charges = self.stats.charges
+            return o
+
+    def close(self) -> None:
+        self.node.close()

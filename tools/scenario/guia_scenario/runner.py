@@ -1,0 +1,211 @@
+"""One scenario run: an isolated mesh, deploy/sim headless with the run's
+overrides, the guide started like a console would, the end awaited, a report."""
+
+from __future__ import annotations
+
+import math
+import socket
+import tempfile
+import time
+import uuid
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import zenoh
+from guia_mesh import MeshOptions
+
+from .manifest import (
+    REPO,
+    Overrides,
+    ScenarioError,
+    apply_overrides,
+    dumps,
+    first_goal_pose,
+    load_manifest,
+)
+from .observe import Observer
+from .report import build_report
+from .stack import LocalStack
+
+# The services a run waits for (liveliness names) when the manifest has them.
+_ALIVE = {
+    "map": "map",
+    "global_planner": "global_planner",
+    "local_planner": "local_planner",
+    "brain": "brain",
+    "timer": "timer",
+    "sound": "sound",
+    "simulator": "simulator",
+    "viewer": "viewer",
+}
+
+
+@dataclass
+class ScenarioOptions:
+    overrides: Overrides = field(default_factory=Overrides)
+    timeout_s: float = 600.0  # sim seconds
+    # Take control (user mode) this many sim seconds after the guide started.
+    takeover_after_s: float | None = None
+    startup_timeout_s: float = 90.0  # wall seconds
+    keep_logs: Path | None = None
+
+
+@dataclass
+class ScenarioResult:
+    report: dict[str, Any]
+    log_dir: Path
+    # Sim seconds from the user-mode command to the robot standing still.
+    takeover_stop_s: float | None = None
+    error: str = ""
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _router(endpoint: str) -> zenoh.Session:
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"router"')
+    conf.insert_json5("listen/endpoints", f'["{endpoint}"]')
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("transport/link/tx/lease", "1000")
+    return zenoh.open(conf)
+
+
+def prepare(options: ScenarioOptions) -> dict[str, Any]:
+    """The run's manifest (deploy/sim.toml with overrides and the default start)."""
+    o = options.overrides
+    base = load_manifest()
+    params = base["services"]
+    map_path = o.map or params["map"]["params"]["map"]
+    tour_path = o.tour or params["map"]["params"]["tour"]
+    for label, path in (("--map", map_path), ("--tour", tour_path), ("--sounds", o.sounds)):
+        if path and not (Path(path) if Path(path).is_absolute() else REPO / path).is_file():
+            raise ScenarioError(f"{label}: no such file: {path}")
+    if o.start is None:
+        o.start = first_goal_pose(map_path, tour_path)
+    o.map, o.tour = map_path, tour_path
+    return apply_overrides(base, o)
+
+
+def _stopped_after(obs: Observer, t_cmd: float, window_s: float = 5.0) -> float | None:
+    """Sim seconds from `t_cmd` until the true speed stays under 1 cm/s."""
+    speeds = obs.speed_at(t_cmd)
+    for i, (t, v) in enumerate(speeds):
+        if t >= t_cmd and v < 0.01 and all(s < 0.01 for _, s in speeds[i:]):
+            return max(0.0, t - t_cmd)
+    if speeds and speeds[-1][0] - t_cmd >= window_s:
+        return None
+    return None
+
+
+def run_scenario(options: ScenarioOptions) -> ScenarioResult:
+    manifest = prepare(options)
+    speedup = float(manifest["services"]["base"]["params"].get("speedup", 1.0))
+    log_dir = options.keep_logs or Path(tempfile.mkdtemp(prefix="guia-scenario-"))
+    log_dir.mkdir(parents=True, exist_ok=True)
+    (log_dir / "manifest.toml").write_text(dumps(manifest))
+    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    robot_id = f"scn{uuid.uuid4().hex[:8]}"
+    mesh = MeshOptions(
+        mode="peer",
+        connect=[endpoint],
+        listen=["tcp/127.0.0.1:0"],
+        no_multicast_scouting=True,
+        cfg=["transport/link/tx/lease:1000"],
+        robot_id=robot_id,
+        clock="sim" if manifest.get("clock") == "sim" else "wall",
+    )
+    router = _router(endpoint)
+    stack = LocalStack(manifest, mesh_flags=_flags(mesh), log_dir=log_dir)
+    wall0 = time.monotonic()
+    obs: Observer | None = None
+    error = ""
+    takeover_stop: float | None = None
+    try:
+        stack.start()
+        obs = Observer(mesh)
+        wanted = {
+            _ALIVE[svc.get("impl", name)]
+            for name, svc in manifest["services"].items()
+            if svc.get("impl", name) in _ALIVE
+        }
+        deadline = time.monotonic() + options.startup_timeout_s
+        while not wanted <= obs.alive():
+            crashed = stack.crashed()
+            if crashed:
+                raise ScenarioError("a service died at start:\n" + "\n".join(crashed))
+            if time.monotonic() > deadline:
+                missing = sorted(wanted - obs.alive())
+                raise ScenarioError(
+                    f"services not up within {options.startup_timeout_s} s: "
+                    f"{missing} (logs in {log_dir})"
+                )
+            time.sleep(0.2)
+        clock = obs.node.clock
+        if not clock.wait_started(30.0):
+            raise ScenarioError("no `clock` from the simulator within 30 s")
+        # The brain needs a pose before a guide can start.
+        with obs.lock:
+            obs.lock.wait_for(lambda: bool(obs.true_poses), timeout=30.0)
+        time.sleep(0.3)
+        ack = obs.start_guide()
+        if not ack.accepted:
+            raise ScenarioError(f"the brain refused start_guide: {ack.reason}")
+        t_start = clock.now()
+        t_end = t_start + options.timeout_s
+        wall_guard = time.monotonic() + options.timeout_s / max(speedup, 0.1) * 3 + 60
+        took_over = False
+        while True:
+            now = clock.now()
+            with obs.lock:
+                state = obs.state
+            if state is not None and state.tour_finished:
+                break
+            if options.takeover_after_s is not None and not took_over:
+                if now - t_start >= options.takeover_after_s:
+                    t_cmd = clock.now()
+                    obs.take_over()
+                    took_over = True
+                    clock.sleep(3.0)
+                    takeover_stop = _stopped_after(obs, t_cmd)
+                    break
+            if now > t_end or time.monotonic() > wall_guard:
+                error = f"timeout: the tour did not end within {options.timeout_s} s of sim time"
+                break
+            crashed = stack.crashed()
+            if crashed:
+                error = "a service died:\n" + "\n".join(crashed)
+                break
+            time.sleep(0.05)
+        observed = obs.snapshot()
+        observed.sim_time_s = clock.now() - t_start
+    except ScenarioError as err:
+        error = str(err)
+        observed = obs.snapshot() if obs is not None else None  # type: ignore[assignment]
+    finally:
+        stack.stop()
+        if obs is not None:
+            obs.close()
+        router.close()
+    if observed is None:
+        from .report import Observed
+
+        observed = Observed()
+    observed.wall_time_s = time.monotonic() - wall0
+    if error:
+        observed.completed = False
+        observed.incidents.append((observed.sim_time_s, "scenario_error", error))
+    if not math.isfinite(observed.min_clearance_m):
+        observed.min_clearance_m = math.inf
+    return ScenarioResult(build_report(observed), log_dir, takeover_stop, error)
+
+
+def _flags(mesh: MeshOptions) -> list[str]:
+    """The mesh flags for the services, without `--clock` (the stack adds the manifest's)."""
+    flags = mesh.to_flags()
+    i = flags.index("--clock")
+    return flags[:i] + flags[i + 2 :]

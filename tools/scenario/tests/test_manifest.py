@@ -1,0 +1,139 @@
+"""The run's manifest and default start, and the report, without a mesh."""
+
+import math
+import tomllib
+
+import pytest
+from guia_scenario.manifest import (
+    Overrides,
+    ScenarioError,
+    apply_overrides,
+    dumps,
+    first_goal_pose,
+    load_manifest,
+)
+from guia_scenario.report import GoalResult, Observed, build_report, passed
+from guia_scenario.stack import param_flags
+
+
+def test_overrides_reach_the_right_services_and_the_viewer_goes_headless():
+    base = load_manifest()
+    m = apply_overrides(
+        base,
+        Overrides(
+            map="maps/x/map.xml",
+            tour="maps/x/tour.xml",
+            seed=7,
+            visitors=5,
+            speedup=20.0,
+            battery=0.3,
+            start=(1.0, 2.0, 0.5),
+            random_obstacles=0.1,
+            sounds="maps/x/sounds.xml",
+            settings=["base.battery_drain_per_m=0.01", 'brain.blocked_sound="x"'],
+        ),
+    )
+    s = m["services"]
+    assert s["map"]["params"]["map"] == s["base"]["params"]["map"] == "maps/x/map.xml"
+    assert s["map"]["params"]["tour"] == "maps/x/tour.xml"
+    assert s["sound"]["params"]["sounds"] == "maps/x/sounds.xml"
+    bp = s["base"]["params"]
+    assert (bp["seed"], bp["visitors"], bp["speedup"], bp["battery_initial_fraction"]) == (
+        7,
+        5,
+        20.0,
+        0.3,
+    )
+    assert (bp["start_x_m"], bp["start_y_m"], bp["start_yaw_rad"]) == (1.0, 2.0, 0.5)
+    assert bp["random_obstacle_probability"] == 0.1 and bp["battery_drain_per_m"] == 0.01
+    assert s["brain"]["params"]["blocked_sound"] == "x"
+    assert "viewer" not in s
+    assert "viewer" in base["services"]  # the input is untouched
+    recorded = apply_overrides(base, Overrides(record="/tmp/r.rrd"))
+    assert recorded["services"]["viewer"]["params"]["record"] == "/tmp/r.rrd"
+
+
+def test_manifest_round_trips_through_toml():
+    base = load_manifest()
+    assert tomllib.loads(dumps(base)) == base
+
+
+@pytest.mark.parametrize("bad", ["base.x", "x=1", ".x=1", "nosuch.x=1"])
+def test_bad_set_is_a_clear_error(bad):
+    with pytest.raises(ScenarioError, match="--set expects|no \\[services"):
+        apply_overrides(load_manifest(), Overrides(settings=[bad]))
+
+
+def test_params_become_flags():
+    assert param_flags({"robot_radius_m": 0.2, "accept_requests": True, "map": "m.xml"}) == [
+        "--robot-radius-m=0.2",
+        "--accept-requests=true",
+        "--map=m.xml",
+    ]
+
+
+def test_default_start_is_the_first_goal_in_metres(tmp_path):
+    (tmp_path / "map.xml").write_text('<mapa id="m" ancho="8000" alto="5000" pxcm="10"/>')
+    (tmp_path / "tour.xml").write_text(
+        '<guia id="t"><objetivo id="a" x="1500" y="2500"/><objetivo id="b" x="1" y="1"/></guia>'
+    )
+    assert first_goal_pose(str(tmp_path / "map.xml"), str(tmp_path / "tour.xml")) == (
+        pytest.approx(1.5),
+        pytest.approx(2.5),
+        0.0,
+    )
+
+
+def test_malformed_tour_names_the_line(tmp_path):
+    (tmp_path / "map.xml").write_text('<mapa id="m" pxcm="1"/>')
+    (tmp_path / "tour.xml").write_text('<guia id="t">\n<objetivo id="a" x="1" y="1">\n</guia>')
+    with pytest.raises(ScenarioError, match=r"tour.xml:3:\d+: malformed tour"):
+        first_goal_pose(str(tmp_path / "map.xml"), str(tmp_path / "tour.xml"))
+    (tmp_path / "empty.xml").write_text('<guia id="t"/>')
+    with pytest.raises(ScenarioError, match="has no <objetivo>"):
+        first_goal_pose(str(tmp_path / "map.xml"), str(tmp_path / "empty.xml"))
+
+
+def test_report_has_exactly_the_issue_fields():
+    o = Observed(
+        completed=True,
+        goals=[GoalResult("a", "skipped"), GoalResult("b", "reached", 10.0, 10.0, 3.2, 14.2)],
+        collisions=0,
+        min_clearance_m=0.31234,
+        distance_m=12.5,
+        sim_time_s=60.0,
+        wall_time_s=5.0,
+        incidents=[(3.0, "blocked", "brain: ...")],
+        local_counters={1: (2, 1, 0), 2: (1, 0, 1)},
+        map_safety_reductions=2,
+        charges=1,
+    )
+    r = build_report(o)
+    assert list(r) == [
+        "completed",
+        "goals",
+        "collisions",
+        "min_clearance_m",
+        "distance_m",
+        "sim_time_s",
+        "wall_time_s",
+        "incidents",
+        "replans",
+        "safety_reductions",
+        "charges",
+    ]
+    assert list(r["goals"][0]) == [
+        "id",
+        "status",
+        "arrived_s",
+        "action_started_s",
+        "action_s",
+        "left_s",
+    ]
+    assert r["goals"][0]["arrived_s"] is None and r["goals"][1]["action_s"] == 3.2
+    assert r["replans"] == {"global": 1, "local": 3} and r["safety_reductions"] == 3
+    assert r["min_clearance_m"] == 0.312
+    assert r["incidents"] == [{"t_s": 3.0, "kind": "blocked", "detail": "brain: ..."}]
+    assert passed(r)
+    assert not passed({**r, "collisions": 1}) and not passed({**r, "completed": False})
+    assert build_report(Observed(min_clearance_m=math.inf))["min_clearance_m"] is None
