@@ -431,12 +431,12 @@ class NavigationActions:
             if why is not None:
                 move = "spin_left"
         self._escape_move = move
-        self.ports.teleop(move, 0.5)
+        self.ports.teleop(move, self.cfg.escape_speed_fraction)
         self.alarm("escape_tick", max(0.05, self.cfg.teleop_timeout_s / 2), 0)
         self.alarm("escape_done", self.cfg.escape_s, 1)
 
     def alarm_escape_tick(self) -> None:
-        self.ports.teleop(self._escape_move, 0.5)
+        self.ports.teleop(self._escape_move, self.cfg.escape_speed_fraction)
 
     def alarm_escape_done(self) -> None:
         self.cancel("escape_tick")
@@ -457,6 +457,8 @@ class NavigationActions:
         self._restore_safety()
         self.timing = None
         self.charge_attempts = 0
+        if self.cfg.battery_sound:
+            self.ports.play_sound(self.next_sound_request(), self.cfg.battery_sound)
 
     def _a_go_charge(self) -> None:
         self.bump_generation()

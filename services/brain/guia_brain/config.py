@@ -29,12 +29,14 @@ class BrainConfig:
     robot_radius_m: float = 0.20
     teleop_min_clearance_m: float = 0.30
     teleop_cone_rad: float = math.radians(60)
-    blocked_sound: str = "permiso"
+    # Sound ids the brain says its state with (maps/*/sounds.xml).
+    blocked_sound: str = "paso_por_favor"
+    battery_sound: str = "bateria_baja"
     blocked_wait_s: float = 3.0
     max_blocked_attempts: int = 2
     escape_s: float = 1.5
-    escape_speed_m_s: float = 0.10
-    escape_spin_rad_s: float = 0.8
+    # Escape moves (back off, or spin when something is behind) at this teleop speed fraction.
+    escape_speed_fraction: float = 0.5
     stuck_timeout_s: float = 20.0
     safety_reduce_percent: int = 50
     max_safety_reductions: int = 2

@@ -95,7 +95,7 @@ def test_blocked_asks_to_pass_escapes_replans_then_gives_up(world, make_brain):
     plans = len(world.named("plan"))
     brain.on_local_status(world.last_goal_id(), "blocked", "no way around")
     assert brain.state == "blocked"
-    assert world.named("play_sound")[-1][2] == "permiso"
+    assert world.named("play_sound")[-1][2] == "paso_por_favor"
     world.advance(3.05)
     assert world.named("teleop")[-1][1] == "back"  # nothing behind: back off
     world.advance(1.0)
@@ -213,6 +213,7 @@ def test_low_battery_charges_and_resumes_the_same_goal(world, make_brain):
     assert world.named("preempt")[-1][1] == "charge"
     assert brain.state == "charging" and world.named("plan")[-1][2] == (0.0, -2.0)
     assert world.named("incident")[-1][1] == "battery_low"
+    assert world.named("play_sound")[-1][2] == "bateria_baja"
     arrive(world, brain, (0.0, -2.0))
     assert brain.at_charger and brain.state == "charging"
     brain.on_battery(0.5, True)
@@ -274,3 +275,15 @@ transitions.unreachable = { next = "guide", action = "skip_goal" }
     start(world, brain, [g("a", 1.0, 0.0)])
     arrive(world, brain, (1.0, 0.0))
     assert brain.state == "idle" and brain.run.records[0].status == "reached"
+
+
+def test_guide_asked_while_charging_starts_once_charged(world, make_brain):
+    brain = make_brain(charger_x_m=0.0, charger_y_m=0.0)
+    brain.on_pose(0.0, 0.0, 0.0, 0.0)
+    brain.on_battery(0.1, False)
+    assert brain.state == "charging" and brain.at_charger  # already at the station
+    world.tour = Tour("t", [g("a", 2.0, 0.0)])
+    brain.on_command(Command("c", 1, "start_guide"))
+    assert world.named("ack")[-1][2] is True and brain.state == "charging"
+    brain.on_battery(0.97, True)
+    assert brain.state == "navigate_with_map" and brain.run.current.id == "a"
