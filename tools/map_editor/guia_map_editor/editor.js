@@ -327,9 +327,18 @@ export function addGoal(p) {
   });
 }
 
+// Double clicks are detected here: the canvas is redrawn on every press, which makes
+// the browser's own dblclick unreliable (its target element is gone).
+let lastDown = null;
+
 function onPointerDown(event) {
   const screen = localPoint(event);
   svg.setPointerCapture(event.pointerId);
+  const now = performance.now();
+  const double = event.button === 0 && lastDown && now - lastDown.t < 450 &&
+    Math.hypot(screen[0] - lastDown.s[0], screen[1] - lastDown.s[1]) < 6;
+  lastDown = double ? null : { t: now, s: screen };
+  if (double) return onDoubleClick(event, screen);
   if (event.button === 1 || (event.button === 0 && spaceHeld)) {
     drag = { mode: "pan", start: screen, ox: S.view.ox, oy: S.view.oy };
     return;
@@ -348,7 +357,10 @@ function onPointerDown(event) {
     return;
   }
   if (tool === "goal") return addGoal(snapped(event, screen));
-  const target = hit(screen);
+  let target = hit(screen);
+  // A click just outside the selected polygon, on its outline, keeps it selected (to
+  // double-click its edges).
+  if (!target && tool === "select" && nearSelectedEdge(screen) !== null) target = S.selection;
   if (tool === "delete") {
     if (target) deleteItem(target);
     else setMessage("nothing there to delete: click inside an obstacle or case, or on a goal");
@@ -422,8 +434,46 @@ function onWheel(event) {
   zoomAt(event.deltaY < 0 ? 1.15 : 1 / 1.15, sx, sy);
 }
 
-function onDoubleClick() {
-  if ((S.tool === "obstacle" || S.tool === "case") && S.draft.length >= 3) finishDraft();
+// Distance in pixels from screen point p to the segment a-b (screen coordinates).
+function segmentDistance(p, a, b) {
+  const dx = b[0] - a[0], dy = b[1] - a[1];
+  const len2 = dx * dx + dy * dy;
+  const t = len2 ? Math.max(0, Math.min(1, ((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2)) : 0;
+  return Math.hypot(p[0] - a[0] - t * dx, p[1] - a[1] - t * dy);
+}
+
+// Index of the selected polygon's edge within a few pixels of `screen`, or null.
+function nearSelectedEdge(screen) {
+  const sel = S.selection;
+  if (!sel || sel.kind === "goal") return null;
+  const poly = itemAt(sel);
+  if (!poly) return null;
+  const n = poly.points.length;
+  for (let i = 0; i < n; i++) {
+    const a = worldToScreen(S.view, poly.points[i]);
+    const b = worldToScreen(S.view, poly.points[(i + 1) % n]);
+    if (segmentDistance(screen, a, b) <= HIT_PX) return i;
+  }
+  return null;
+}
+
+// Select tool: double-click a vertex of the selected polygon to remove it, an edge to add one.
+function onDoubleClick(event, screen) {
+  if ((S.tool === "obstacle" || S.tool === "case") && S.draft.length >= 3) return finishDraft();
+  if (S.tool !== "select" || !S.selection || S.selection.kind === "goal") return;
+  const poly = itemAt(S.selection);
+  const vertex = hitVertex(screen);
+  if (vertex !== null) {
+    if (poly.points.length <= 3) return setMessage("a polygon keeps at least 3 vertices", true);
+    edit(() => { poly.points.splice(vertex, 1); });
+    return setMessage(`vertex ${vertex + 1} removed`);
+  }
+  const i = nearSelectedEdge(screen);
+  if (i === null) return;
+  const n = poly.points.length;
+  const p = snapped(event, screen);
+  edit(() => { poly.points.splice(i + 1, 0, p); });
+  setMessage(`vertex added between ${i + 1} and ${(i + 1) % n + 1}`);
 }
 
 // ---- tools and keys ---------------------------------------------------------------------------
@@ -433,7 +483,7 @@ export function setTool(tool) {
   S.tool = tool;
   for (const b of document.querySelectorAll("[data-tool]")) b.classList.toggle("active", b.dataset.tool === tool);
   const hints = {
-    select: "Click to select, drag to move; drag a white square to move a vertex; drag empty space to pan; wheel zooms.",
+    select: "Click to select, drag to move; drag a white square to move a vertex, double-click it to remove it, double-click an edge to add one; drag empty space to pan; wheel zooms.",
     obstacle: "Click the vertices; click the first (yellow) one, double-click or Enter to finish; Backspace removes the last, Esc cancels.",
     case: "Click the vertices of the exhibit case; click the first one, double-click or Enter to finish. Set its id on the right.",
     goal: "Click where the robot should stop; goals are visited in list order.",
@@ -613,7 +663,6 @@ function init() {
   svg.addEventListener("pointerup", onPointerUp);
   svg.addEventListener("pointercancel", onPointerUp);
   svg.addEventListener("wheel", onWheel, { passive: false });
-  svg.addEventListener("dblclick", onDoubleClick);
   svg.addEventListener("pointerleave", () => { S.cursor = null; if (S.draft.length) render(svg, S, S.view); });
   window.addEventListener("keydown", onKey);
   window.addEventListener("keyup", (e) => { if (e.key === " ") spaceHeld = false; });

@@ -252,6 +252,22 @@ def test_undo_and_redo(editor):
     assert state(page, counts) == [1, 1]
 
 
+def test_double_click_adds_and_removes_vertices(editor):
+    page, _ = editor()
+    new_map(page)
+    draw(page, "obstacle", [(1000, 1000), (3000, 1000), (3000, 2000), (1000, 2000)])
+    page.click("#tool-select")
+    click_world(page, 2000, 1500)
+    points = "guiaEditor.S.map.obstacles[0].points"
+    click_world(page, 2000, 1000, click_count=2)  # on the bottom edge
+    assert state(page, points) == [[1000, 1000], [2000, 1000], [3000, 1000], [3000, 2000],
+                                   [1000, 2000]]  # fmt: skip
+    click_world(page, 3000, 2000, click_count=2)  # on a vertex
+    assert state(page, points) == [[1000, 1000], [2000, 1000], [3000, 1000], [1000, 2000]]
+    page.keyboard.press("Control+z")
+    assert len(state(page, points)) == 5
+
+
 def test_file_changed_on_disk_is_not_overwritten_silently(editor, tmp_path):
     (tmp_path / "m").mkdir()
     shutil.copy(DATA / "fig37.xml", tmp_path / "m" / "map.xml")
