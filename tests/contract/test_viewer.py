@@ -1,0 +1,166 @@
+"""guia-viewer as a black box: the probe plays the map service and the robot; the
+viewer records to an .rrd that the test reads back (rerun's own reader)."""
+
+from __future__ import annotations
+
+import signal
+import threading
+import time
+
+from guia.base.v1 import base_pb2
+from guia.brain.v1 import brain_pb2
+from guia.common.v1 import common_pb2
+from guia.map.v1 import map_pb2
+from guia.nav.v1 import nav_pb2
+from guia_mesh import EVENT, STREAM, Node
+from guia_viewer.recording import entity_rows
+
+
+def pt(x, y):
+    return common_pb2.Point2(x_m=x, y_m=y)
+
+
+def rect(x0, y0, x1, y1, id_=""):
+    return common_pb2.Polygon(id=id_, points=[pt(x0, y0), pt(x1, y0), pt(x1, y1), pt(x0, y1)])
+
+
+class FakeMap:
+    """map/obstacles, map/inflated and map/grid on the probe, counting the asks."""
+
+    info = map_pb2.MapInfo(id="planta3", width_m=6.0, height_m=2.0, wall_m=0.1, version=1)
+
+    def __init__(self, probe):
+        self.asked = {"obstacles": 0, "inflated": 0, "grid": 0}
+        probe.queryable("map/obstacles", map_pb2.ObstaclesRequest, map_pb2.ObstaclesReply,
+                        self.obstacles)  # fmt: skip
+        probe.queryable("map/inflated", map_pb2.InflatedRequest, map_pb2.InflatedReply,
+                        self.inflated)  # fmt: skip
+        probe.queryable("map/grid", map_pb2.GridRequest, map_pb2.GridReply, self.grid)
+
+    def obstacles(self, req):
+        self.asked["obstacles"] += 1
+        return map_pb2.ObstaclesReply(
+            info=self.info,
+            obstacles=[map_pb2.Obstacle(polygon=rect(0.8, 0.5, 5.2, 1.5, "mesa"),
+                                        kind=map_pb2.OBSTACLE_KIND_EXHIBIT)],
+        )  # fmt: skip
+
+    def inflated(self, req):
+        self.asked["inflated"] += 1
+        return map_pb2.InflatedReply(info=self.info, radius_m=0.2, safety_m=0.6,
+                                     polygons=[rect(0.0, 0.0, 6.0, 2.0)])  # fmt: skip
+
+    def grid(self, req):
+        self.asked["grid"] += 1
+        g = map_pb2.Grid(cell_m=0.1, width=60, height=20, cells=bytes([1]) * 1200)
+        return map_pb2.GridReply(info=self.info, grid=g)
+
+
+def wait_for(predicate, timeout_s, what):
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        assert time.monotonic() < deadline, f"{what} within {timeout_s} s"
+        time.sleep(0.05)
+
+
+def test_recording_holds_the_map_the_robot_the_paths_and_the_events(service, probe, tmp_path):
+    fake_map = FakeMap(probe)
+    rrd = tmp_path / "run.rrd"
+    viewer = service("guia-viewer", f"--record={rrd}", "--pose-rate-hz=0")
+    wait_for(lambda: fake_map.asked["grid"] >= 1, 10.0, "the viewer asks the map for its grid")
+    for i in range(30):
+        probe.publish("base/pose", common_pb2.Pose2D(x_m=0.5 + 0.1 * i, y_m=0.3, stamp_s=i * 0.1),
+                      qos=STREAM)  # fmt: skip
+        time.sleep(0.02)  # keep-last stream: a pause so each one is delivered
+    probe.publish("global_planner/path", nav_pb2.Path(waypoints=[pt(0.3, 0.3), pt(5.7, 0.3)]))
+    probe.publish(
+        "base/setpoints",
+        base_pb2.SetpointBatch(
+            batch_id=1, setpoints=[base_pb2.Setpoint(point=pt(1.0, 0.3), max_speed_m_s=0.3)]
+        ),
+    )
+    for state in ("idle", "guide", "blocked"):
+        probe.publish(
+            "brain/state", brain_pb2.BrainState(state=state, mode=brain_pb2.MODE_AUTOMATIC)
+        )
+    incident = common_pb2.Incident(kind="blocked", detail="visitor",
+                                   severity=common_pb2.SEVERITY_WARNING)  # fmt: skip
+    probe.publish("incidents", incident)
+    # map/changed makes it fetch the map again.
+    probe.publish("map/changed", map_pb2.MapChanged(info=FakeMap.info, reason="safety reduced"))
+    wait_for(lambda: fake_map.asked["grid"] >= 2, 10.0, "a refetch after map/changed")
+    time.sleep(0.5)
+    assert viewer.stop() == 0, viewer.log_text()
+    rows = entity_rows(rrd)
+    assert rows["world/map/obstacles"] == 2  # at start and after map/changed
+    assert rows["world/map/inflated"] == 2
+    assert rows["world/map/grid"] >= 2
+    assert 20 <= rows["world/map/robot/body"] <= 30  # keep-last: a few may be merged
+    assert rows["world/map/paths/global"] == 1
+    assert rows["world/map/setpoints"] == 1
+    assert rows["status/brain"] == 3
+    assert rows["status/incidents"] == 1
+    assert rows["status/map"] == 1
+
+
+def test_viewer_waits_for_a_map_that_comes_late(service, probe, tmp_path):
+    rrd = tmp_path / "late.rrd"
+    viewer = service("guia-viewer", f"--record={rrd}", "--refresh-s=0.2")
+    time.sleep(1.0)  # no map service yet: it keeps asking
+    fake_map = FakeMap(probe)
+    wait_for(lambda: fake_map.asked["grid"] >= 1, 10.0, "the viewer retries the map")
+    time.sleep(0.3)
+    viewer.stop()
+    assert entity_rows(rrd)["world/map/obstacles"] >= 1
+
+
+def _robot_pipeline(mesh, n):
+    """A producer (the brain) and a consumer (the console) exchanging `n` events."""
+    consumer = Node("consumer", mesh.options())
+    got: list[int] = []
+    done = threading.Event()
+
+    def on_state(msg):
+        got.append(int(msg.detail))
+        if len(got) == n:
+            done.set()
+
+    consumer.subscribe("brain/state", brain_pb2.BrainState, on_state, qos=EVENT)
+    producer = Node("producer", mesh.options())
+    pub = producer.publisher("brain/state", brain_pb2.BrainState, EVENT)
+    big = bytes(200_000)  # a big grid each time, to fill the viewer's queue when it hangs
+    grid_pub = producer.publisher("local_planner/grid", map_pb2.Grid, STREAM)
+    time.sleep(0.5)
+    start = time.monotonic()
+    for i in range(n):
+        pub.put(brain_pb2.BrainState(state="guide", detail=str(i)))
+        grid_pub.put(map_pb2.Grid(cell_m=0.1, width=400, height=500, cells=big))
+    put_s = time.monotonic() - start
+    done.wait(10.0)
+    elapsed = time.monotonic() - start
+    producer.close()
+    consumer.close()
+    return got, put_s, elapsed
+
+
+def test_a_dead_or_hung_viewer_never_holds_the_robot_back(service, probe, mesh, tmp_path):
+    n = 300
+    baseline, base_put_s, _ = _robot_pipeline(mesh, n)
+    assert baseline == list(range(n))
+
+    viewer = service("guia-viewer", f"--record={tmp_path / 'v.rrd'}")
+    viewer.signal(signal.SIGSTOP)  # hung: its socket stays open, nobody reads it
+    try:
+        hung, hung_put_s, hung_s = _robot_pipeline(mesh, n)
+    finally:
+        viewer.signal(signal.SIGCONT)
+    assert hung == list(range(n)), f"{len(hung)} of {n} events with the viewer hung"
+    assert hung_s < 10.0
+
+    viewer.signal(signal.SIGKILL)
+    viewer.proc.wait(5)
+    dead, _, dead_s = _robot_pipeline(mesh, n)
+    assert dead == list(range(n))
+    assert dead_s < 10.0
+    print(f"puts of {n} events + grids: alone {base_put_s:.2f} s, viewer hung {hung_put_s:.2f} s; "
+          f"all delivered: hung {hung_s:.2f} s, dead {dead_s:.2f} s")  # fmt: skip
