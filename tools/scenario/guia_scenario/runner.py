@@ -55,8 +55,7 @@ class ScenarioOptions:
 class ScenarioResult:
     report: dict[str, Any]
     log_dir: Path
-    # Sim seconds from the user-mode command to the robot standing still.
-    takeover_stop_s: float | None = None
+    takeover: Takeover | None = None
     error: str = ""
 
 
@@ -91,15 +90,27 @@ def prepare(options: ScenarioOptions) -> dict[str, Any]:
     return apply_overrides(base, o)
 
 
-def _stopped_after(obs: Observer, t_cmd: float, window_s: float = 5.0) -> float | None:
-    """Sim seconds from `t_cmd` until the true speed stays under 1 cm/s."""
-    speeds = obs.speed_at(t_cmd)
-    for i, (t, v) in enumerate(speeds):
-        if t >= t_cmd and v < 0.01 and all(s < 0.01 for _, s in speeds[i:]):
-            return max(0.0, t - t_cmd)
-    if speeds and speeds[-1][0] - t_cmd >= window_s:
-        return None
-    return None
+@dataclass
+class Takeover:
+    """How the robot stopped after the user took control (sim seconds from the command)."""
+
+    speed_m_s: float  # true speed when the command was sent
+    react_s: float | None  # until the true speed started to fall
+    stop_s: float | None  # until it stayed under 1 cm/s
+
+
+def measure_takeover(speeds: list[tuple[float, float]], t_cmd: float) -> Takeover:
+    """From (time, true speed) samples around a takeover at `t_cmd`."""
+    before = [v for t, v in speeds if t <= t_cmd]
+    v0 = before[-1] if before else 0.0
+    after = [(t, v) for t, v in speeds if t > t_cmd]
+    react = next((t - t_cmd for t, v in after if v < v0 - 0.02 or v < 0.01), None)
+    stop = None
+    for i, (t, v) in enumerate(after):
+        if v < 0.01 and all(s < 0.01 for _, s in after[i:]):
+            stop = t - t_cmd
+            break
+    return Takeover(v0, react, stop)
 
 
 def run_scenario(options: ScenarioOptions) -> ScenarioResult:
@@ -124,7 +135,7 @@ def run_scenario(options: ScenarioOptions) -> ScenarioResult:
     wall0 = time.monotonic()
     obs: Observer | None = None
     error = ""
-    takeover_stop: float | None = None
+    takeover: Takeover | None = None
     try:
         stack.start()
         obs = Observer(mesh)
@@ -171,7 +182,7 @@ def run_scenario(options: ScenarioOptions) -> ScenarioResult:
                     obs.take_over()
                     took_over = True
                     clock.sleep(3.0)
-                    takeover_stop = _stopped_after(obs, t_cmd)
+                    takeover = measure_takeover(obs.speed_at(t_cmd), t_cmd)
                     break
             if now > t_end or time.monotonic() > wall_guard:
                 error = f"timeout: the tour did not end within {options.timeout_s} s of sim time"
@@ -201,7 +212,7 @@ def run_scenario(options: ScenarioOptions) -> ScenarioResult:
         observed.incidents.append((observed.sim_time_s, "scenario_error", error))
     if not math.isfinite(observed.min_clearance_m):
         observed.min_clearance_m = math.inf
-    return ScenarioResult(build_report(observed), log_dir, takeover_stop, error)
+    return ScenarioResult(build_report(observed), log_dir, takeover, error)
 
 
 def _flags(mesh: MeshOptions) -> list[str]:

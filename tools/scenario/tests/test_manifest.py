@@ -137,3 +137,23 @@ def test_report_has_exactly_the_issue_fields():
     assert passed(r)
     assert not passed({**r, "collisions": 1}) and not passed({**r, "completed": False})
     assert build_report(Observed(min_clearance_m=math.inf))["min_clearance_m"] is None
+
+
+def test_takeover_measure():
+    from guia_scenario.runner import measure_takeover
+
+    speeds = [
+        (9.8, 0.5),
+        (9.9, 0.5),
+        (10.0, 0.5),
+        (10.1, 0.45),
+        (10.2, 0.2),
+        (10.3, 0.0),
+        (10.4, 0.0),
+        (10.5, 0.0),
+    ]
+    t = measure_takeover(speeds, 10.0)
+    assert t.speed_m_s == 0.5
+    assert t.react_s == pytest.approx(0.1) and t.stop_s == pytest.approx(0.3)
+    moving = measure_takeover([(9.9, 0.5), (10.1, 0.5), (10.2, 0.5)], 10.0)
+    assert moving.react_s is None and moving.stop_s is None
