@@ -90,6 +90,10 @@ class FrameDecoder:
         """Bytes held waiting for the rest of a frame."""
         return len(self._buf)
 
+    def reset(self) -> None:
+        """Forget a partial frame (the port was reopened); the counts stay."""
+        self._buf.clear()
+
     def feed(self, data: bytes | bytearray) -> list[Frame]:
         self._buf += data
         frames = []

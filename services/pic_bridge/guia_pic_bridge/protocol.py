@@ -52,15 +52,20 @@ def _mm(value_m: float, lo: int = -(2**31), hi: int = 2**31 - 1) -> int:
 
 @dataclass(frozen=True)
 class Sync:
-    """First command after (re)connecting: the PIC drops its queue, expects seq+1 next."""
+    """First command after (re)connecting: the PIC drops its queue, expects seq+1 next,
+    and stamps every ACK with `session` so the host can ignore ACKs from before."""
+
+    session: int = 1
 
     def pack(self) -> bytes:
-        return b""
+        return struct.pack("<B", self.session)
 
     @staticmethod
     def unpack(payload: bytes) -> Sync:
-        _unpack("<", payload, "SYNC")
-        return Sync()
+        (session,) = _unpack("<B", payload, "SYNC")
+        if session == 0:
+            raise PayloadError("SYNC: session 0 is reserved (unsynced)")
+        return Sync(session)
 
 
 @dataclass(frozen=True)
@@ -179,21 +184,24 @@ class Heartbeat:
 @dataclass(frozen=True)
 class Ack:
     """`next_expected`: every seq before it was acted on. `held`: bit i set means
-    next_expected+1+i arrived and waits for the gap. `unsynced`: the PIC wants a SYNC."""
+    next_expected+1+i arrived and waits for the gap. `session`: that of the last
+    SYNC, 0 when the PIC is not synchronised (it wants a SYNC)."""
 
     next_expected: int
     held: int = 0
-    unsynced: bool = False
+    session: int = 0
+
+    @property
+    def unsynced(self) -> bool:
+        return self.session == 0
 
     def pack(self) -> bytes:
-        return struct.pack("<BHB", self.next_expected, self.held, int(self.unsynced))
+        return struct.pack("<BIB", self.next_expected, self.held, self.session)
 
     @staticmethod
     def unpack(payload: bytes) -> Ack:
-        nxt, held, flags = _unpack("<BHB", payload, "ACK")
-        if flags > 1:
-            raise PayloadError(f"ACK: flags {flags}")
-        return Ack(nxt, held, bool(flags))
+        nxt, held, session = _unpack("<BIB", payload, "ACK")
+        return Ack(nxt, held, session)
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,10 @@ def run_line(commands, faults: FaultConfig, seed: int, steps: int = 200_000):
     rng = random.Random(seed)
     sender = CommandSender(resend_s=3.0, give_up_s=1e9, rng=rng)
     receiver = CommandReceiver()
-    down, up = FaultInjector(faults, random.Random(seed + 1)), FaultInjector(faults, random.Random(seed + 2))
+    down, up = (
+        FaultInjector(faults, random.Random(seed + 1)),
+        FaultInjector(faults, random.Random(seed + 2)),
+    )
     pic_decoder, host_decoder = FrameDecoder(), FrameDecoder()
     acted = []
     for i, command in enumerate(commands):
@@ -36,7 +39,9 @@ def run_line(commands, faults: FaultConfig, seed: int, steps: int = 200_000):
 
 
 def velocities(n):
-    return [p.Velocity(linear_m_s=(i % 2000) / 1000.0, angular_rad_s=0.001 * (i % 7)) for i in range(n)]
+    return [
+        p.Velocity(linear_m_s=(i % 2000) / 1000.0, angular_rad_s=0.001 * (i % 7)) for i in range(n)
+    ]
 
 
 def test_clean_line_delivers_in_order():
@@ -60,7 +65,7 @@ def test_lossy_line_delivers_everything_once_in_order(seed):
 
 def test_duplicate_is_acked_but_not_acted():
     receiver = CommandReceiver()
-    sync = Frame(seq=10, type=p.SYNC).encode()
+    sync = Frame(seq=10, type=p.SYNC, payload=p.Sync(3).pack()).encode()
     cmd = Frame(seq=11, type=p.STOP).encode()
     decoder = FrameDecoder()
     acted = []
@@ -69,13 +74,13 @@ def test_duplicate_is_acked_but_not_acted():
             got, ack = receiver.on_frame(frame)
             acted += got
             assert ack is not None and ack.next_expected == 12 or raw == sync
-    assert acted == [p.Sync(), p.Stop()]
+    assert acted == [p.Sync(3), p.Stop()]
     assert receiver.stats.duplicates == 3
 
 
 def test_ahead_of_a_gap_is_held_then_acted_in_order():
     receiver = CommandReceiver()
-    receiver.on_frame(Frame(seq=254, type=p.SYNC))
+    receiver.on_frame(Frame(seq=254, type=p.SYNC, payload=p.Sync(9).pack()))
     v = [p.Velocity(0.1 * i, 0.0) for i in range(3)]
     got, ack = receiver.on_frame(Frame(seq=0, type=p.VELOCITY, payload=v[1].pack()))
     assert got == [] and ack.next_expected == 255 and ack.held == 0b1
@@ -83,6 +88,21 @@ def test_ahead_of_a_gap_is_held_then_acted_in_order():
     assert ack.held == 0b11
     got, ack = receiver.on_frame(Frame(seq=255, type=p.VELOCITY, payload=v[0].pack()))
     assert got == v and ack.next_expected == 2 and ack.held == 0
+
+
+def test_stale_ack_from_before_a_resync_is_ignored():
+    sender = CommandSender(rng=random.Random(5))
+    sender.poll(0.0)
+    old_session = sender.session
+    sender.resync(0.0, "test")
+    sender.poll(0.0)
+    assert sender.session != old_session
+    sender.on_ack(p.Ack(next_expected=(sender._next_seq) & 0xFF, session=old_session), 0.0)
+    assert not sender.synced
+    sender.on_ack(p.Ack(next_expected=(sender._next_seq + 50) & 0xFF, session=sender.session), 0.0)
+    assert not sender.synced  # claims more than was ever sent
+    sender.on_ack(p.Ack(next_expected=sender._next_seq, session=sender.session), 0.0)
+    assert sender.synced
 
 
 def test_commands_before_sync_are_refused():
@@ -95,11 +115,11 @@ def test_pic_restart_fails_pending_and_resyncs():
     sender = CommandSender(rng=random.Random(1))
     sender.poll(0.0)  # sends SYNC
     sync_seq = (sender._next_seq - 1) & 0xFF
-    sender.on_ack(p.Ack(next_expected=(sync_seq + 1) & 0xFF), 0.0)
+    sender.on_ack(p.Ack(next_expected=(sync_seq + 1) & 0xFF, session=sender.session), 0.0)
     assert sender.synced
     sender.submit(p.Stop(), "a", 0.0)
     assert len(sender.poll(0.0)) == 1
-    sender.on_ack(p.Ack(next_expected=0, unsynced=True), 0.1)
+    sender.on_ack(p.Ack(next_expected=0, session=0), 0.1)
     assert sender.take_failed() == [("a", "the PIC restarted")]
     assert not sender.synced and sender.stats.syncs == 2
 
@@ -107,7 +127,7 @@ def test_pic_restart_fails_pending_and_resyncs():
 def test_unanswered_commands_are_reported_after_give_up():
     sender = CommandSender(resend_s=0.01, give_up_s=0.5, rng=random.Random(2))
     sender.poll(0.0)
-    sender.on_ack(p.Ack(next_expected=sender._next_seq), 0.0)
+    sender.on_ack(p.Ack(next_expected=sender._next_seq, session=sender.session), 0.0)
     for i in range(WINDOW + 4):
         sender.submit(p.Stop(), i, 0.0)
     assert len(sender.poll(0.0)) == WINDOW  # the window bounds what is in flight

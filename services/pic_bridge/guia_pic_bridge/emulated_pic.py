@@ -1,0 +1,164 @@
+"""`guia-emulated-pic`: a PIC on the far end of a virtual serial pair.
+
+    socat pty,raw,echo=0,link=/tmp/pic-host pty,raw,echo=0,link=/tmp/pic-dev &
+    guia-emulated-pic --port /tmp/pic-dev --map maps/museo/map.xml --corrupt 0.05 --drop 0.02
+    guia-pic-bridge --port /tmp/pic-host ...
+
+It runs the simulator's world (every `guia-sim` world parameter is accepted)
+behind the serial protocol, in real time, at the line's own speed (`--baud`),
+and damages the line both ways: corrupted, dropped and duplicated bytes,
+delayed writes. `SIGUSR1` toggles a silent line (cable pulled: nothing in,
+nothing out); `SIGUSR2` power-cycles the PIC. SIGTERM/SIGINT end it, writing
+the statistics as JSON to `--stats-file` if given.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import random
+import select
+import signal
+import sys
+import time
+from collections import deque
+from dataclasses import asdict
+from pathlib import Path
+
+import serial
+from guia_sim.config import add_sim_args, build_world
+
+from .faults import FaultConfig, FaultInjector
+from .firmware import FirmwareParams, PicFirmware
+from .pacing import LinePacer
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="guia-emulated-pic", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--port", required=True, help="device end of the pty pair")
+    parser.add_argument("--baud", type=int, default=115200, help="line speed, bits/s")
+    parser.add_argument(
+        "--corrupt", type=float, default=0.0, help="per-byte corruption probability"
+    )
+    parser.add_argument("--drop", type=float, default=0.0, help="per-byte drop probability")
+    parser.add_argument(
+        "--duplicate", type=float, default=0.0, help="per-byte duplication probability"
+    )
+    parser.add_argument("--delay", type=float, default=0.0, help="per-write probability of a delay")
+    parser.add_argument("--delay-s", type=float, default=0.05, help="length of such a delay, s")
+    parser.add_argument("--fault-seed", type=int, default=7, help="seed of the line faults")
+    parser.add_argument(
+        "--host-timeout-s", type=float, default=0.5, help="PIC watchdog: silence -> stop"
+    )
+    parser.add_argument(
+        "--odometry-period-s", type=float, default=0.1, help="odometry frame period"
+    )
+    parser.add_argument(
+        "--sensor-period-s-pic", type=float, default=0.1, help="obstacles frame period"
+    )
+    parser.add_argument(
+        "--acted-log", default="", help="write every command acted on, one per line"
+    )
+    parser.add_argument("--stats-file", default="", help="write statistics (JSON) here on exit")
+    add_sim_args(parser)
+    return parser.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = parse_args(argv)
+    try:
+        faults = FaultConfig(args.corrupt, args.drop, args.duplicate, args.delay, args.delay_s)
+        world = build_world(args)
+    except (ValueError, OSError) as exc:
+        sys.exit(f"guia-emulated-pic: {exc}")
+    params = FirmwareParams(
+        odometry_period_s=args.odometry_period_s,
+        sensor_period_s=args.sensor_period_s_pic,
+        host_timeout_s=args.host_timeout_s,
+    )
+    firmware = PicFirmware(world, params)
+    acted_log = open(args.acted_log, "w", encoding="utf-8") if args.acted_log else None
+    firmware.record_acted = acted_log is not None
+    rng = random.Random(args.fault_seed)
+    rx_faults = FaultInjector(faults, random.Random(rng.random()))
+    tx_faults = FaultInjector(faults, random.Random(rng.random()))
+    try:
+        port = serial.Serial(args.port, args.baud, timeout=0, write_timeout=0)
+    except serial.SerialException as exc:
+        sys.exit(f"guia-emulated-pic: cannot open {args.port}: {exc}")
+
+    state = {"run": True, "silent": False, "reset": False}
+    signal.signal(signal.SIGTERM, lambda *_: state.update(run=False))
+    signal.signal(signal.SIGINT, lambda *_: state.update(run=False))
+    signal.signal(signal.SIGUSR1, lambda *_: state.update(silent=not state["silent"]))
+    signal.signal(signal.SIGUSR2, lambda *_: state.update(reset=True))
+
+    tx_pacer = LinePacer(args.baud)
+    outbox: deque[tuple[float, bytes]] = deque()
+    pending = b""
+    release_s = 0.0
+    line_gone = False
+    while state["run"]:
+        now = time.monotonic()
+        if state["reset"]:
+            state["reset"] = False
+            firmware.reset()
+        replies: list[bytes] = []
+        try:
+            # The host paces what it writes to the line rate (a pty has none), so
+            # whatever is waiting is what the wire delivered by now.
+            waiting = port.in_waiting
+            data = port.read(waiting) if waiting else b""
+        except (OSError, serial.SerialException):
+            line_gone = True
+            break
+        if data and not state["silent"]:
+            replies += firmware.receive(rx_faults.apply(data), now)
+        replies += firmware.tick(now)
+        if acted_log is not None and firmware.acted:
+            acted_log.writelines(repr(c) + "\n" for c in firmware.acted)
+            firmware.acted.clear()
+            acted_log.flush()
+        if replies and not state["silent"]:
+            release_s = max(release_s, now + tx_faults.hold_s())  # delays never reorder bytes
+            outbox.append((release_s, tx_faults.apply(b"".join(replies))))
+        while outbox and outbox[0][0] <= now:
+            pending += outbox.popleft()[1]
+        if pending:
+            n = min(len(pending), tx_pacer.allow(now))
+            if n:
+                try:
+                    written = port.write(pending[:n]) or 0
+                except serial.SerialTimeoutException:
+                    written = 0
+                except (OSError, serial.SerialException):
+                    line_gone = True
+                    break
+                tx_pacer.spend(written)
+                pending = pending[written:]
+        if pending:
+            time.sleep(0.001)  # the line is the bottleneck: wait for its next bytes' time
+            continue
+        try:
+            select.select([port.fileno()], [], [], 0.005)
+        except (OSError, ValueError):
+            line_gone = True
+            break
+    stats = {
+        "line_gone": line_gone,
+        "decoder": asdict(firmware.decoder.stats),
+        "receiver": asdict(firmware.receiver.stats),
+        "rx_faults": asdict(rx_faults.stats),
+        "tx_faults": asdict(tx_faults.stats),
+        "watchdog_stops": firmware.watchdog_stops,
+        "collisions": world.collisions,
+    }
+    if args.stats_file:
+        Path(args.stats_file).write_text(json.dumps(stats), encoding="utf-8")
+    if acted_log is not None:
+        acted_log.close()
+    port.close()
+
+
+if __name__ == "__main__":
+    main()

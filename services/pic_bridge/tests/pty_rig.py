@@ -1,0 +1,88 @@
+"""A real virtual serial pair (socat) with the emulated PIC on its far end."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+TINY_MAP = """<mapa id="sala" ruta="" ancho="1000" alto="1000" pxcm="1" pared="0">
+  <objetivos/>
+  <obstaculos/>
+</mapa>
+"""
+
+
+def need_socat() -> str:
+    path = shutil.which("socat")
+    if path is None:
+        pytest.fail("socat is not installed (apt-get install socat): the serial tests need it")
+    return path
+
+
+class PtyPair:
+    """`host` and `device` paths; `unplug()` kills socat (both ends vanish), `replug()` again."""
+
+    def __init__(self, tmp: Path) -> None:
+        self.host = str(tmp / "pic-host")
+        self.device = str(tmp / "pic-dev")
+        self.proc: subprocess.Popen | None = None
+        self.replug()
+
+    def replug(self) -> None:
+        socat = need_socat()
+        self.proc = subprocess.Popen(
+            [socat, f"pty,raw,echo=0,link={self.host}", f"pty,raw,echo=0,link={self.device}"],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        deadline = time.monotonic() + 5
+        while not (os.path.exists(self.host) and os.path.exists(self.device)):
+            assert time.monotonic() < deadline, "socat made no pty pair"
+            time.sleep(0.01)
+
+    def unplug(self) -> None:
+        if self.proc is not None:
+            self.proc.terminate()
+            self.proc.wait(5)
+            self.proc = None
+        deadline = time.monotonic() + 5
+        while os.path.exists(self.host):
+            assert time.monotonic() < deadline
+            time.sleep(0.01)
+
+    def close(self) -> None:
+        self.unplug()
+
+
+class EmulatedPic:
+    def __init__(self, device: str, tmp: Path, *extra: str) -> None:
+        self.map = tmp / "sala.xml"
+        self.map.write_text(TINY_MAP)
+        self.acted = tmp / "acted.log"
+        self.stats = tmp / "pic-stats.json"
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "guia_pic_bridge.emulated_pic", "--port", device,
+             "--map", str(self.map), "--start-x-m", "5", "--start-y-m", "5",
+             "--acted-log", str(self.acted), "--stats-file", str(self.stats), *extra],
+        )  # fmt: skip
+
+    def signal(self, sig: int) -> None:
+        self.proc.send_signal(sig)
+
+    def stop(self) -> dict:
+        import json
+
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+        self.proc.wait(10)
+        return json.loads(self.stats.read_text()) if self.stats.exists() else {}
+
+    def acted_lines(self) -> list[str]:
+        return self.acted.read_text().splitlines() if self.acted.exists() else []
