@@ -204,24 +204,34 @@ export function zoomAt(factor, sx, sy) {
   redraw();
 }
 
+// Pan (keeping the zoom) so that world point p is in the middle of the canvas.
+export function centerOn(p) {
+  const [sx, sy] = worldToScreen(S.view, p);
+  S.view.ox += svg.clientWidth / 2 - sx;
+  S.view.oy += svg.clientHeight / 2 - sy;
+}
+
 function localPoint(event) {
   const rect = svg.getBoundingClientRect();
   return [event.clientX - rect.left, event.clientY - rect.top];
 }
 
 // Snap to an existing vertex within a few pixels, else to the grid (Alt: no snap).
-function snapped(event, screen) {
+// `moving` is the polygon being dragged (its own vertices are not snap targets) and,
+// for a vertex drag, which vertex.
+function snapped(event, screen, moving = null) {
   const world = screenToWorld(S.view, screen);
   if (!document.getElementById("snap").checked || event.altKey) return world.map((v) => Math.round(v));
   let best = null, bestD = HIT_PX;
-  const consider = (p) => {
+  const consider = (kind, index) => (p, i) => {
+    if (moving && moving.kind === kind && moving.index === index && (moving.vertex === undefined || moving.vertex === i)) return;
     const [sx, sy] = worldToScreen(S.view, p);
     const d = Math.hypot(sx - screen[0], sy - screen[1]);
     if (d < bestD) { best = p; bestD = d; }
   };
-  S.map.obstacles.forEach((o) => o.points.forEach(consider));
-  S.map.cases.forEach((c) => c.points.forEach(consider));
-  S.draft.slice(1).forEach(consider);
+  S.map.obstacles.forEach((o, k) => o.points.forEach(consider("obstacle", k)));
+  S.map.cases.forEach((c, k) => c.points.forEach(consider("case", k)));
+  S.draft.slice(1).forEach(consider("draft", -1));
   if (best) return [best[0], best[1]];
   const cm = Math.max(parseFloat(document.getElementById("snap-cm").value) || 10, 0.01);
   const step = cm * (S.map.pxcm || 1);
@@ -407,10 +417,11 @@ function onPointerMove(event) {
   drag.moved = true;
   const sel = S.selection;
   if (drag.mode === "vertex") {
-    itemAt(sel).points[drag.vertex] = snapped(event, screen);
+    itemAt(sel).points[drag.vertex] = snapped(event, screen, { ...sel, vertex: drag.vertex });
   } else {
     // Move by a snapped offset so a snapped shape stays on the grid.
-    const p = snapped({ altKey: event.altKey }, worldToScreen(S.view, [drag.orig[0][0] + world[0] - drag.world[0], drag.orig[0][1] + world[1] - drag.world[1]]));
+    const target = [drag.orig[0][0] + world[0] - drag.world[0], drag.orig[0][1] + world[1] - drag.world[1]];
+    const p = snapped(event, worldToScreen(S.view, target), sel);
     const dx = p[0] - drag.orig[0][0], dy = p[1] - drag.orig[0][1];
     const item = itemAt(sel);
     if (drag.mode === "goal") { item.x = drag.orig[0][0] + dx; item.y = drag.orig[0][1] + dy; }

@@ -2,7 +2,8 @@
 // reachability and typed vertices. Inputs apply on "change" (one undo step each) and
 // are never overwritten while the person is typing in them.
 
-import { S, edit, redraw, isDirty, loadTour, newMap, scheduleReach, deleteItem } from "./editor.js";
+import { S, edit, redraw, isDirty, loadTour, newMap, scheduleReach, deleteItem, centerOn } from "./editor.js";
+import { worldToScreen } from "./editor_draw.js";
 
 const $ = (id) => document.getElementById(id);
 
@@ -289,7 +290,16 @@ function renderIssues() {
     const li = Object.assign(document.createElement("li"), { className: issue.level, textContent: issue.message });
     li.dataset.code = issue.code;
     if (issue.kind !== "map") {
-      li.addEventListener("click", () => { S.selection = { kind: issue.kind, index: issue.index }; redraw(); });
+      li.addEventListener("click", () => {
+        S.selection = { kind: issue.kind, index: issue.index };
+        if (issue.marks.length) {
+          // Bring the place into view only when it is off the canvas.
+          const [sx, sy] = worldToScreen(S.view, issue.marks[0]);
+          const svg = $("canvas");
+          if (sx < 0 || sy < 0 || sx > svg.clientWidth || sy > svg.clientHeight) centerOn(issue.marks[0]);
+        }
+        redraw();
+      });
     }
     list.appendChild(li);
   }
