@@ -1,0 +1,88 @@
+"""Reachability through the global planner's CLI: missing, failing, and the real guia-plan."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+from guia_map_editor.model import MapDoc, Obstacle, Tour, TourGoal
+from guia_map_editor.planner import PlanSettings, Reachability, find_planner
+
+
+def planta3() -> MapDoc:
+    """The seed's planta3: a 6 m x 2 m corridor, a 4.4 m x 1 m table, 50 cm gaps."""
+    table = [(800.0, 500.0), (5200.0, 500.0), (5200.0, 1500.0), (800.0, 1500.0)]
+    return MapDoc(
+        id="planta3", ancho=6000, alto=2000, pxcm=10, pared=0, obstacles=[Obstacle(table)]
+    )
+
+
+def ends_tour() -> Tour:
+    return Tour(goals=[TourGoal("oeste", 400, 1000), TourGoal("este", 5600, 1000)])
+
+
+def test_missing_planner_is_reported_not_raised(monkeypatch, tmp_path):
+    monkeypatch.setenv("GUIA_PLAN", str(tmp_path / "no-such-binary"))
+    planner, searched = find_planner()
+    assert planner is None and "GUIA_PLAN=" in searched
+    reply = Reachability(planner, searched).check(planta3(), ends_tour(), PlanSettings())
+    assert reply["available"] is False
+    assert "guia-plan was not found" in reply["message"] and "cargo build" in reply["message"]
+    assert reply["issues"] == []
+
+
+@pytest.mark.parametrize("program", ["false", "echo"])
+def test_a_planner_that_answers_no_json_is_an_error_per_leg(program):
+    path = shutil.which(program)
+    if path is None:
+        pytest.skip(f"{program} not on PATH")
+    reply = Reachability(Path(path), path).check(planta3(), ends_tour(), PlanSettings())
+    assert reply["available"] is True
+    assert [leg["status"] for leg in reply["legs"]] == ["planner_failed", "planner_failed"]
+    assert all(i["code"] == "planner_error" for i in reply["issues"])
+    assert "no JSON on stdout" in reply["issues"][0]["message"]
+
+
+def test_no_goals_means_nothing_to_check():
+    reply = Reachability(Path("/bin/true"), "x").check(planta3(), None, PlanSettings())
+    assert reply["message"] == "no tour goals to check"
+
+
+REAL, _ = find_planner()
+needs_planner = pytest.mark.skipif(
+    REAL is None, reason="guia-plan not built (cargo build --release -p guia-global-planner)"
+)
+
+
+@needs_planner
+def test_real_planner_open_corridor_is_reachable():
+    doc = MapDoc(id="vacio", ancho=6000, alto=2000, pxcm=10, pared=0)
+    reply = Reachability(REAL, str(REAL)).check(doc, ends_tour(), PlanSettings())
+    assert [leg["status"] for leg in reply["legs"]] == ["ok", "ok"]
+    assert reply["issues"] == []
+    path = reply["legs"][1]["path"]
+    # Back in map units: from (400, 1000) to (5600, 1000).
+    assert path[0] == pytest.approx([400, 1000], abs=1) and path[-1] == pytest.approx(
+        [5600, 1000], abs=1
+    )
+
+
+@needs_planner
+def test_real_planner_wall_across_the_corridor_is_unreachable():
+    wall = Obstacle([(2900.0, 0.0), (3100.0, 0.0), (3100.0, 2000.0), (2900.0, 2000.0)])
+    doc = MapDoc(id="cortado", ancho=6000, alto=2000, pxcm=10, pared=0, obstacles=[wall])
+    reply = Reachability(REAL, str(REAL)).check(doc, ends_tour(), PlanSettings())
+    statuses = [leg["status"] for leg in reply["legs"]]
+    assert statuses[0] == "ok" and statuses[1] != "ok"
+    [issue] = reply["issues"]
+    assert issue["level"] == "error" and issue["kind"] == "goal" and issue["index"] == 1
+    assert "oeste" in issue["message"] and "este" in issue["message"]
+
+
+@needs_planner
+def test_real_planner_goal_next_to_the_table_is_blocked():
+    tour = Tour(goals=[TourGoal("oeste", 400, 1000), TourGoal("pegado", 3000, 1520)])
+    reply = Reachability(REAL, str(REAL)).check(planta3(), tour, PlanSettings(max_replan=0))
+    assert reply["legs"][1]["status"] in ("goal_blocked", "no_path")
+    assert any(i["index"] == 1 and i["level"] == "error" for i in reply["issues"])
