@@ -132,6 +132,14 @@ class SimService:
         world = self.world
         dt = world.params.dt_s
         target = self.pacer.target(now)
+        if world.quiet:
+            # Nothing moves: jump the clock, nothing to score or to publish on the way.
+            count = int((target - world.time_s) / dt + 1e-9)
+            if count > 0:
+                world.skip_quiet(count)
+                self._next_pose_s = max(self._next_pose_s, world.time_s)
+                self._next_sensor_s = max(self._next_sensor_s, world.time_s)
+            return
         started = self._now()
         count = 0
         while world.time_s + dt <= target + 1e-9:

@@ -131,6 +131,16 @@ class World:
             self.step()
         return count
 
+    def skip_quiet(self, count: int) -> None:
+        """`count` steps at once while `quiet` (only the clock and the battery change).
+
+        Equal to `count` calls of `step` but for the rounding of the battery sum.
+        """
+        if not self.quiet:
+            raise RuntimeError("skip_quiet while something moves")
+        self.steps += count
+        self._charge(count * self.params.dt_s, 0.0)
+
     def step(self) -> None:
         """One fixed step of `dt_s`."""
         dt = self.params.dt_s

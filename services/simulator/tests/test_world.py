@@ -188,3 +188,15 @@ def test_battery_drains_with_distance_and_charges_at_the_station(room):
     assert 0.55 < world.battery.fraction < 0.6 - 0.03
     assert world.battery.charges == 1
     assert 10.0 < world.battery.voltage_v < 14.0
+
+
+def test_skipping_a_quiet_world_equals_stepping_it(room):
+    stepped, skipped = make(room), make(room)
+    for _ in range(500):
+        stepped.step()
+    skipped.skip_quiet(500)
+    assert stepped.time_s == skipped.time_s == pytest.approx(5.0)
+    assert stepped.battery.fraction == pytest.approx(skipped.battery.fraction, abs=1e-12)
+    skipped.robot.command_velocity(0.1, 0.0)
+    with pytest.raises(RuntimeError, match="something moves"):
+        skipped.skip_quiet(1)
