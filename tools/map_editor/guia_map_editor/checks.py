@@ -166,10 +166,17 @@ def check_tour(tour: Tour, doc: MapDoc, *, sound_ids: list[str] | None = None) -
     case_ids = {c.id for c in doc.cases}
     goal_ids = Counter(g.id for g in tour.goals)
     wall = doc.wall_units()
-    polygons = [(f"case '{c.id}'", c.points) for c in doc.cases] + [
+    named = [(f"case '{c.id}'", c.points) for c in doc.cases] + [
         (f"obstacle {i + 1}" + (f" '{o.id}'" if o.id else ""), o.points)
         for i, o in enumerate(doc.obstacles)
     ]
+    # Bounding boxes first: a goal is tested exactly only against the few that hold it.
+    polygons = [
+        (name, pts, min(x for x, _ in pts), min(y for _, y in pts),
+         max(x for x, _ in pts), max(y for _, y in pts))
+        for name, pts in named
+        if len(pts) >= 3
+    ]  # fmt: skip
     for i, goal in enumerate(tour.goals):
         name = f"tour goal {i + 1} '{goal.id}'"
         p = (goal.x, goal.y)
@@ -188,8 +195,10 @@ def check_tour(tour: Tour, doc: MapDoc, *, sound_ids: list[str] | None = None) -
             continue
         if not (wall <= goal.x <= doc.ancho - wall and wall <= goal.y <= doc.alto - wall):
             add(WARNING, "goal_in_wall", f"{_xy(p)} lies in the wall band (pared)")
-        for poly_name, points in polygons:
-            if len(points) >= 3 and locate(p, points) is not Where.OUTSIDE:
+        for poly_name, points, x0, y0, x1, y1 in polygons:
+            if not (x0 <= p[0] <= x1 and y0 <= p[1] <= y1):
+                continue
+            if locate(p, points) is not Where.OUTSIDE:
                 add(ERROR, "goal_in_obstacle", f"{_xy(p)} is inside {poly_name}")
         if goal.tipo == "vitrina" and goal.id not in case_ids:
             add(WARNING, "unknown_case", "is of type vitrina but no case of the map has that id")
