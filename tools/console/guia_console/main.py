@@ -107,8 +107,8 @@ def run_status(args: argparse.Namespace) -> int:
         print(f"guia-console: {exc}", file=sys.stderr)
         return EXIT_UNREACHABLE
     try:
-        client.refresh_alive()
         time.sleep(max(args.wait_s, 0.0))
+        client.refresh_alive()
         snap = client.status.to_dict(time.monotonic())
     finally:
         client.node.close()

@@ -19,6 +19,7 @@ from textual import events, work
 from textual.app import App, ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
+from textual.css.query import NoMatches
 from textual.widgets import Input, RichLog, Static
 
 from guia_console import commands
@@ -65,6 +66,7 @@ class ConsoleApp(App[None]):
         self.client: ConsoleClient | None = None
         self.teleop = KeyRepeat(release_s=release_s, resend_s=resend_s)
         self._pending: dict[int, Pending] = {}
+        self._intervals: list[Any] = []
         self._stop = threading.Event()
         self._incidents_shown = 0
         self._endpoint = ", ".join(options.connect) or "(scouting)"
@@ -74,11 +76,11 @@ class ConsoleApp(App[None]):
         with Horizontal():
             yield Static("connecting…", id="status")
             with Vertical(id="logs"):
-                yield RichLog(id="incidents", max_lines=500, wrap=True)
-                yield RichLog(id="log", max_lines=500, wrap=True)
+                yield RichLog(id="incidents", max_lines=500, wrap=True, markup=True)
+                yield RichLog(id="log", max_lines=500, wrap=True, markup=True)
         yield Static(HELP, id="help")
         yield Input(placeholder="command (e.g. pose 1.0 1.0 90, guide, goto 3 2) — Esc leaves",
-                    id="cmd")  # fmt: skip
+                    id="cmd", select_on_focus=False)  # fmt: skip
 
     def on_mount(self) -> None:
         self.query_one("#incidents", RichLog).border_title = "incidents"
@@ -87,9 +89,11 @@ class ConsoleApp(App[None]):
         self.sub_title = f"connecting to {self._endpoint}"
         self.set_focus(None)
         self.connect()
-        self.set_interval(self.refresh_s, self.update_screen)
-        self.set_interval(0.05, self.teleop_tick)
-        self.set_interval(1.0, self.poll_alive)
+        self._intervals = [
+            self.set_interval(self.refresh_s, self.update_screen),
+            self.set_interval(0.05, self.teleop_tick),
+            self.set_interval(1.0, self.poll_alive),
+        ]
 
     # -- the mesh (worker threads) -----------------------------------------------------
     @work(thread=True, exclusive=True, group="connect")
@@ -106,6 +110,8 @@ class ConsoleApp(App[None]):
             self.client.refresh_alive(timeout_s=0.8)
 
     def on_unmount(self) -> None:
+        for timer in self._intervals:
+            timer.stop()
         self._stop.set()
         client, self.client = self.client, None
         if client is not None:
@@ -127,7 +133,10 @@ class ConsoleApp(App[None]):
         return True
 
     def log_line(self, text: str) -> None:
-        self.query_one("#log", RichLog).write(text)
+        try:
+            self.query_one("#log", RichLog).write(text)
+        except NoMatches:  # closing
+            pass
 
     def _drain_acks(self) -> None:
         if self.client is None:
@@ -147,6 +156,12 @@ class ConsoleApp(App[None]):
 
     # -- screen refresh --------------------------------------------------------------
     def update_screen(self) -> None:
+        try:
+            self._update_screen()
+        except NoMatches:  # the widgets are gone: the app is closing
+            pass
+
+    def _update_screen(self) -> None:
         self._drain_acks()
         status = self.query_one("#status", Static)
         if self.client is None:

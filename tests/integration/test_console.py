@@ -1,0 +1,343 @@
+"""The remote console: its TUI driven headless by Textual's pilot, and its scripting
+mode as a subprocess. First the probe plays the brain (acks, state); then the
+real guia-brain runs and the probe plays the base and the map."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+from guia.base.v1 import base_pb2
+from guia.brain.v1 import brain_pb2
+from guia.common.v1 import common_pb2
+from guia_console.tui import ConsoleApp
+from guia_mesh import EVENT, STREAM, MeshOptions
+from guia_testing.mesh import free_port, open_router
+from guia_testing.paths import REPO
+from textual.widgets import RichLog, Static
+
+
+class ProbeBrain:
+    """The brain's console side on the probe: acks every command, refuses teleop outside
+    user mode, publishes the state after each mode change."""
+
+    def __init__(self, probe):
+        self.probe = probe
+        self.commands: list[brain_pb2.Command] = []
+        self.mode = brain_pb2.MODE_AUTOMATIC
+        self.lock = threading.Lock()
+        self.ack_pub = probe.node.publisher("brain/command_ack", brain_pb2.CommandAck, EVENT)
+        self.state_pub = probe.node.publisher("brain/state", brain_pb2.BrainState, EVENT)
+        probe.node.subscribe("brain/command", brain_pb2.Command, self.on_command)
+        self.token = probe.node.session.liveliness().declare_token(probe.node.key("alive/brain"))
+
+    def on_command(self, cmd):
+        with self.lock:
+            self.commands.append(cmd)
+        which = cmd.WhichOneof("command")
+        ack = brain_pb2.CommandAck(console_id=cmd.console_id, seq=cmd.seq, accepted=True)
+        if which == "set_mode":
+            self.mode = cmd.set_mode.mode
+        elif which == "teleop" and self.mode != brain_pb2.MODE_USER:
+            ack.accepted, ack.reason = False, "not in user mode"
+        self.ack_pub.put(ack)
+        if which in ("set_mode", "start_guide"):
+            self.publish_state("guide" if which == "start_guide" else "idle")
+
+    def publish_state(self, state, goal=""):
+        self.state_pub.put(brain_pb2.BrainState(state=state, mode=self.mode, current_goal_id=goal,
+                                                goal_count=3 if goal else 0))  # fmt: skip
+
+    def of_kind(self, which):
+        with self.lock:
+            return [c for c in self.commands if c.WhichOneof("command") == which]
+
+
+def wait_for(predicate, timeout_s, what):
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        assert time.monotonic() < deadline, f"{what} within {timeout_s} s"
+        time.sleep(0.02)
+
+
+async def until(pilot, predicate, timeout_s, what):
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        assert time.monotonic() < deadline, f"{what} within {timeout_s} s"
+        await pilot.pause(0.05)
+
+
+def status_text(app) -> str:
+    return str(app.query_one("#status", Static).render())
+
+
+def log_text(app, which="#log") -> str:
+    return "\n".join(line.text for line in app.query_one(which, RichLog).lines)
+
+
+KEY_NAMES = {" ": "space", ".": "full_stop", "-": "minus"}
+
+
+def keys(text):
+    """Key names that type `text`."""
+    return [KEY_NAMES.get(ch, ch) for ch in text]
+
+
+def run_app(app, scenario, size=(120, 36)):
+    async def go():
+        async with app.run_test(size=size) as pilot:
+            await scenario(pilot)
+
+    asyncio.run(go())
+
+
+def test_tui_shows_live_state_and_commands_are_acked(mesh, probe):
+    brain = ProbeBrain(probe)
+    app = ConsoleApp(mesh.options(), console_id="tui-1")
+
+    async def scenario(pilot):
+        await until(pilot, lambda: app.client is not None and app.client.commands_matched(), 10,
+                    "the console joins the mesh")  # fmt: skip
+        probe.publish("base/pose", common_pb2.Pose2D(x_m=1.25, y_m=2.5, yaw_rad=1.5708), qos=STREAM)
+        probe.publish("base/battery", base_pb2.Battery(fraction=0.42, voltage_v=11.8), qos=STREAM)
+        probe.publish("incidents", common_pb2.Incident(kind="blocked", detail="visitor ahead",
+                      source="local_planner", severity=common_pb2.SEVERITY_WARNING))  # fmt: skip
+        brain.publish_state("navigate_with_map", goal="Vitrina1")
+        await until(pilot, lambda: "x 1.25 m" in status_text(app), 5, "the pose shown")
+        await until(pilot, lambda: "Vitrina1" in status_text(app), 5, "the goal shown")
+        text = status_text(app)
+        assert "heading 90°" in text and "42 %" in text and "navigate_with_map" in text
+        await until(pilot, lambda: "visitor ahead" in log_text(app, "#incidents"), 5,
+                    "the incident listed")  # fmt: skip
+        # Modes and guide from single keys; every command is acked.
+        await pilot.press("u")
+        await until(pilot, lambda: "✓ mode user" in log_text(app), 5, "user mode acked")
+        await pilot.press("g")
+        await until(pilot, lambda: "✓ guide" in log_text(app), 5, "guide acked")
+        # Initial pose from the command line: `o` opens it with "pose ".
+        await pilot.press("o", *keys("1.5 2 45"), "enter")
+        await until(pilot, lambda: "✓ pose 1.50 2.00 45°" in log_text(app), 5, "pose acked")
+        # A bad command is named, nothing is sent.
+        sent = len(brain.commands)
+        await pilot.press("colon", *keys("fly 3"), "enter")
+        await until(pilot, lambda: "unknown command 'fly'" in log_text(app), 5, "error shown")
+        assert len(brain.commands) == sent
+
+    run_app(app, scenario)
+    assert [c.set_mode.mode for c in brain.of_kind("set_mode")] == [brain_pb2.MODE_USER]
+    pose = brain.of_kind("set_pose")[0].set_pose.pose
+    assert (pose.x_m, pose.y_m, round(pose.yaw_rad, 4)) == (1.5, 2.0, 0.7854)
+    seqs = [c.seq for c in brain.commands if c.WhichOneof("command") != "teleop"]
+    assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs)
+    assert all(c.console_id == "tui-1" for c in brain.commands)
+
+
+def test_held_key_keeps_moving_and_release_stops(mesh, probe):
+    brain = ProbeBrain(probe)
+    brain.mode = brain_pb2.MODE_USER
+    app = ConsoleApp(mesh.options(), console_id="tui-teleop", release_s=0.4, resend_s=0.15)
+    moves: list[tuple[float, int]] = []
+
+    async def scenario(pilot):
+        await until(pilot, lambda: app.client is not None and app.client.commands_matched(), 10,
+                    "the console joins the mesh")  # fmt: skip
+        start = time.monotonic()
+        # A held key: the terminal repeats it every 30 ms for 1.2 s.
+        while time.monotonic() - start < 1.2:
+            await pilot.press("w")
+            await pilot.pause(0.03)
+        released = time.monotonic()
+        await until(pilot, lambda: any(c.teleop.move == base_pb2.TELEOP_MOVE_STOP
+                                       for c in brain.of_kind("teleop")), 3, "a stop")  # fmt: skip
+        moves.append((time.monotonic() - released, 0))
+        # The other moves, one tap each.
+        for key in "xqezcad":
+            await pilot.press(key)
+            await pilot.pause(0.05)
+        await pilot.press("space")
+        await pilot.pause(0.3)
+
+    run_app(app, scenario)
+    teleop = brain.of_kind("teleop")
+    forward = [c for c in teleop if c.teleop.move == base_pb2.TELEOP_MOVE_FORWARD]
+    # 1.2 s held, resent every 0.15 s: a steady stream, not one per key repeat (40).
+    assert 6 <= len(forward) <= 12, len(forward)
+    gaps = [b.stamp_s - a.stamp_s for a, b in zip(forward, forward[1:], strict=False)]
+    assert max(gaps) < 0.5, gaps  # under the base's teleop_timeout_s
+    first_stop = next(i for i, c in enumerate(teleop) if c.teleop.move == base_pb2.TELEOP_MOVE_STOP)
+    assert all(c.teleop.move == base_pb2.TELEOP_MOVE_FORWARD for c in teleop[:first_stop])
+    assert moves[0][0] < 1.0  # the stop came about release_s after the last repeat
+    later = [c.teleop.move for c in teleop[first_stop + 1 :]]
+    # Each tap sends its move at once (and maybe a resend while held); in order.
+    distinct = [m for i, m in enumerate(later) if i == 0 or m != later[i - 1]]
+    assert distinct[:7] == [
+        base_pb2.TELEOP_MOVE_BACK, base_pb2.TELEOP_MOVE_FORWARD_LEFT,
+        base_pb2.TELEOP_MOVE_FORWARD_RIGHT, base_pb2.TELEOP_MOVE_BACK_LEFT,
+        base_pb2.TELEOP_MOVE_BACK_RIGHT, base_pb2.TELEOP_MOVE_SPIN_LEFT,
+        base_pb2.TELEOP_MOVE_SPIN_RIGHT,
+    ]  # fmt: skip
+    assert distinct[-1] == base_pb2.TELEOP_MOVE_STOP
+    assert len(distinct) == 8
+
+
+def test_teleop_refused_outside_user_mode_is_shown(mesh, probe):
+    ProbeBrain(probe)
+    app = ConsoleApp(mesh.options(), console_id="tui-refused")
+
+    async def scenario(pilot):
+        await until(pilot, lambda: app.client is not None and app.client.commands_matched(), 10,
+                    "the console joins the mesh")  # fmt: skip
+        await pilot.press("w")
+        await until(pilot, lambda: "refused" in log_text(app), 5, "the refusal shown")
+        assert "not in user mode" in log_text(app)
+
+    run_app(app, scenario)
+
+
+def console(mesh_flags, *args, timeout_s=30):
+    return subprocess.run(
+        [sys.executable, "-m", "guia_console.main", *mesh_flags, *args],
+        capture_output=True, text=True, timeout=timeout_s, cwd=REPO,
+    )  # fmt: skip
+
+
+def test_scripting_send_and_status_json_see_what_the_tui_sees(mesh, probe):
+    brain = ProbeBrain(probe)
+    flags = mesh.args()
+    done = console(flags, "send", "guide")
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "guide: accepted"
+    assert len(brain.of_kind("start_guide")) == 1
+    refused = console(flags, "send", "teleop", "forward")
+    assert refused.returncode == 1 and "refused: not in user mode" in refused.stdout
+    bad = console(flags, "send", "pose", "x", "1")
+    assert bad.returncode == 64 and "X must be a number, got 'x'" in bad.stderr
+
+    # Two consoles at once (the TUI and `status --json`) see the same live state.
+    app = ConsoleApp(mesh.options(), console_id="tui-2")
+    stop = threading.Event()
+
+    def publish_pose():
+        while not stop.is_set():
+            probe.publish("base/pose", common_pb2.Pose2D(x_m=3.5, y_m=1.0), qos=STREAM)
+            probe.publish("base/battery", base_pb2.Battery(fraction=0.9), qos=STREAM)
+            stop.wait(0.1)
+
+    pub = threading.Thread(target=publish_pose, daemon=True)
+    result: dict = {}
+
+    async def scenario(pilot):
+        await until(pilot, lambda: app.client is not None, 10, "the TUI joins")
+        pub.start()
+        await until(pilot, lambda: "x 3.50 m" in status_text(app), 5, "the TUI shows the pose")
+        proc = await asyncio.to_thread(console, flags, "status", "--json", "--wait-s=1.0")
+        result["status"] = proc
+
+    try:
+        run_app(app, scenario)
+    finally:
+        stop.set()
+    proc = result["status"]
+    assert proc.returncode == 0, proc.stderr
+    snap = json.loads(proc.stdout)
+    assert snap["pose"]["x_m"] == 3.5 and snap["battery"]["fraction"] == 0.9
+    assert snap["alive"] == ["brain"]
+
+
+def test_send_without_a_brain_fails_clearly(mesh):
+    proc = console(mesh.args(), "--timeout-s=1", "send", "--ack-timeout-s=0.5", "user")
+    assert proc.returncode == 2
+    assert "no ack from the brain" in proc.stderr
+
+
+def test_send_without_a_robot_fails_clearly():
+    port = free_port()
+    proc = console(["--connect", f"tcp/127.0.0.1:{port}", "--timeout-s=1"], "send", "user")
+    assert proc.returncode == 2
+    assert f"cannot reach the robot at tcp/127.0.0.1:{port}" in proc.stderr
+
+
+def test_console_connects_late_and_reconnects_after_the_link_drops():
+    """Client mode over a router that is not there yet, then goes away and comes back."""
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    robot_id = f"t{time.monotonic_ns() % 10**9}"
+    options = MeshOptions(mode="client", connect=[endpoint], no_multicast_scouting=True,
+                          cfg=["transport/link/tx/lease:1000"], robot_id=robot_id)  # fmt: skip
+    robot_options = MeshOptions(mode="peer", connect=[endpoint], listen=["tcp/127.0.0.1:0"],
+                                no_multicast_scouting=True, cfg=["transport/link/tx/lease:1000"],
+                                robot_id=robot_id)  # fmt: skip
+    app = ConsoleApp(options, console_id="tui-late")
+    holder: dict = {}
+
+    def start_robot(x):
+        from guia_mesh import Node
+
+        holder["router"] = open_router(endpoint)
+        node = Node("base", robot_options)
+        holder["node"] = node
+        pub = node.publisher("base/pose", common_pb2.Pose2D, STREAM)
+        stop = threading.Event()
+        holder["stop"] = stop
+
+        def loop():
+            while not stop.wait(0.1):
+                pub.put(common_pb2.Pose2D(x_m=x, y_m=0.5))
+
+        threading.Thread(target=loop, daemon=True).start()
+
+    def stop_robot():
+        holder["stop"].set()
+        holder["node"].close()
+        holder["router"].close()
+
+    async def scenario(pilot):
+        await pilot.pause(1.5)
+        assert app.client is None and "connecting to" in status_text(app)
+        start_robot(1.0)
+        await until(pilot, lambda: "x 1.00 m" in status_text(app), 15, "connected late")
+        stop_robot()
+        await until(pilot, lambda: "silent for" in status_text(app), 10, "the silence shown")
+        start_robot(2.0)
+        await until(pilot, lambda: "x 2.00 m" in status_text(app), 15, "reconnected")
+
+    try:
+        run_app(app, scenario)
+    finally:
+        if "stop" in holder:
+            stop_robot()
+
+
+@pytest.fixture
+def real_brain(service, probe):
+    """The real guia-brain (with the real timer); the probe is the base."""
+    service("guia-timer")
+    return service("guia-brain")
+
+
+def test_tui_against_the_real_brain_user_mode_and_teleop(real_brain, mesh, probe):
+    teleop = probe.collect("base/teleop", base_pb2.TeleopCommand)
+    states = probe.collect("brain/state", brain_pb2.BrainState)
+    probe.publish("base/pose", common_pb2.Pose2D(x_m=1.0, y_m=1.0), qos=STREAM)
+    app = ConsoleApp(mesh.options(), console_id="tui-real")
+
+    async def scenario(pilot):
+        await until(pilot, lambda: app.client is not None and app.client.commands_matched(), 10,
+                    "the console joins the mesh")  # fmt: skip
+        await pilot.press("u")
+        await until(pilot, lambda: "✓ mode user" in log_text(app), 5, "the brain acks user")
+        await until(pilot, lambda: "(user)" in status_text(app), 5, "the brain reports user mode")
+        for _ in range(10):
+            await pilot.press("a")
+            await pilot.pause(0.03)
+        await asyncio.to_thread(teleop.wait, lambda m: m.move == base_pb2.TELEOP_MOVE_STOP, 5.0)
+
+    run_app(app, scenario)
+    moves = [m.move for m in teleop.messages]
+    assert base_pb2.TELEOP_MOVE_SPIN_LEFT in moves, moves
+    assert moves[-1] == base_pb2.TELEOP_MOVE_STOP
+    assert any(s.mode == brain_pb2.MODE_USER for s in states.messages)
