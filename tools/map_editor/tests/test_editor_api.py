@@ -215,3 +215,11 @@ def test_check_unchanged(tmp_path):
     path.unlink()
     with pytest.raises(ConflictError, match="deleted"):
         check_unchanged(path, digest(b"a"))
+
+
+def test_a_broken_tour_beside_the_map_is_reported_and_the_map_still_loads(server, workdir):
+    (workdir / "museo/tour.xml").write_text('<guia id="r">\n<objetivo id="a" x="1"/>\n</guia>')
+    status, reply = call(server, "/api/load", {"map_path": "museo/map.xml"})
+    assert status == 200 and reply["map"]["id"] == "mapaEjemplo"
+    assert reply["tour"] is None
+    assert "museo/tour.xml:2: <objetivo>: missing attribute y" in reply["tour_error"]

@@ -189,3 +189,11 @@ def test_tour_defaults_and_errors():
 def test_sound_ids():
     text = b'<sonidos><sonido id="a" ruta="a.wav"/><sonido id="b" ruta="b.ogg"/></sonidos>'
     assert parse_sound_ids(text, "s.xml") == ["a", "b"]
+
+
+def test_declared_latin1_encoding_is_read_and_written_back_as_utf8():
+    text = '<?xml version="1.0" encoding="ISO-8859-1"?>\n'
+    text += '<mapa id="Sal\xf3n" ancho="10" alto="10" pxcm="1"/>'
+    doc, _ = parse_map(text.encode("latin-1"), "l.xml")
+    assert doc.id == "Salón"
+    assert 'id="Salón"'.encode() in write_map(doc)
