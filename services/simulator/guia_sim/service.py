@@ -72,6 +72,8 @@ class SimService:
         self._last_progress: object = None
         self._last_bumpers: tuple | None = None
         self._lag_warned = False
+        self._lagging = False
+        self._last_clock = (monotonic(), world.time_s)
         pub = node.publisher
         self.pub_clock = pub("clock", common_pb2.Clock, STREAM)
         self.pub_pose = pub("base/pose", common_pb2.Pose2D, STREAM)
@@ -155,6 +157,9 @@ class SimService:
                 self.log.warning("cannot keep up with the speedup", behind_s=round(behind, 3))
                 self._lag_warned = True
             self.pacer.rebase(self._now(), world.time_s)
+            self._lagging = True
+        else:
+            self._lagging = False
 
     def _run_steps(self, count: int) -> None:
         for _ in range(count):
@@ -213,9 +218,15 @@ class SimService:
 
     def _publish_clock(self) -> common_pb2.Clock:
         self._clock_seq += 1
+        now, sim = self._now(), self.world.time_s
+        rate = self.pacer.rate
+        if self._lagging and rate > 0 and now > self._last_clock[0]:
+            # Followers extrapolate at `rate`: give them the pace actually kept.
+            rate = min(rate, max(0.0, (sim - self._last_clock[1]) / (now - self._last_clock[0])))
+        self._last_clock = (now, sim)
         msg = common_pb2.Clock(
-            sim_time_s=self.world.time_s,
-            rate=self.pacer.rate,
+            sim_time_s=sim,
+            rate=rate,
             paused=self.pacer.paused,
             seq=self._clock_seq,
         )

@@ -307,7 +307,16 @@ class World:
         return found
 
     def set_pose(self, pose: Pose) -> None:
-        """The operator's pose: odometry always, the body too when `set_pose_moves_truth`."""
+        """The operator's pose: odometry always, the body too when `set_pose_moves_truth`.
+
+        Placing the body inside an obstacle is refused (ValueError), nothing changes.
+        """
+        if self.params.set_pose_moves_truth:
+            gap = self._clearance(pose.x_m, pose.y_m)[0]
+            if gap < 0:
+                raise ValueError(
+                    f"pose ({pose.x_m:.2f}, {pose.y_m:.2f}) puts the robot inside an obstacle"
+                )
         self.robot.set_pose(pose, move_truth=self.params.set_pose_moves_truth)
         self.in_contact = False
         self._clearance_key = None

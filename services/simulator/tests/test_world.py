@@ -200,3 +200,12 @@ def test_skipping_a_quiet_world_equals_stepping_it(room):
     skipped.robot.command_velocity(0.1, 0.0)
     with pytest.raises(RuntimeError, match="something moves"):
         skipped.skip_quiet(1)
+
+
+def test_set_pose_into_an_obstacle_is_refused(room):
+    world = make(room, start=Pose(1.0, 1.0, 0.0))
+    with pytest.raises(ValueError, match="inside an obstacle"):
+        world.set_pose(Pose(4.5, 3.0, 0.0))
+    assert world.true_pose.x_m == 1.0 and world.odometry_pose.x_m == 1.0
+    world.set_pose(Pose(2.0, 2.0, 1.0))
+    assert (world.true_pose.x_m, world.odometry_pose.yaw_rad) == (2.0, 1.0)
