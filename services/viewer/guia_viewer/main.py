@@ -19,6 +19,8 @@ from guia_viewer.bridge import DEFAULT_RATES_HZ, Bridge
 from guia_viewer.map_fetch import fetch_map
 
 DEFAULT_VIEWER_URL = "rerun+http://127.0.0.1:9876/proxy"
+# Not 9876: that is where a locally started `rerun` viewer listens.
+DEFAULT_SERVE_PORT = 9877
 
 
 def _bool(text: str) -> bool:
@@ -71,7 +73,26 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="URL",
         nargs="?",
         const=DEFAULT_VIEWER_URL,
-        help=f"stream to a running viewer (default URL {DEFAULT_VIEWER_URL})",
+        help=f"stream to a running viewer (default URL {DEFAULT_VIEWER_URL}); "
+        "it buffers in memory, without bound, while that viewer is unreachable",
+    )
+    p.add_argument(
+        "--serve-port",
+        type=int,
+        default=None,
+        help="host a gRPC server viewers connect to (`rerun --connect "
+        "rerun+http://HOST:PORT/proxy`); 0: off. Without any other sink it "
+        f"serves on {DEFAULT_SERVE_PORT}",
+    )
+    p.add_argument(
+        "--serve-bind",
+        default="127.0.0.1",
+        help="address the server listens on (0.0.0.0 for viewers across the wifi)",
+    )
+    p.add_argument(
+        "--serve-memory-limit",
+        default="256MiB",
+        help="history the server keeps for late viewers (oldest dropped first)",
     )
     for name, rate in DEFAULT_RATES_HZ.items():
         p.add_argument(
@@ -83,21 +104,39 @@ def build_parser() -> argparse.ArgumentParser:
     return parser  # fmt: skip
 
 
-def open_recording(args: argparse.Namespace) -> rr.RecordingStream:
-    """A recording stream with the sinks the flags ask for (a viewer on 9876 when none)."""
+def open_recording(args: argparse.Namespace) -> tuple[rr.RecordingStream, list[str]]:
+    """A recording stream with the sinks the flags ask for, and a line describing each.
+
+    `--serve-port` is the only sink with bounded memory when no viewer is there,
+    so it is the default when no other sink is asked for.
+    """
     rec = rr.RecordingStream("guia", recording_id=f"guia-{args.robot_id}")
-    sinks: list[rr.FileSink | rr.GrpcSink] = []
+    sinks: list[rr.FileSink | rr.GrpcSink | rr.GrpcServerSink] = []
+    described: list[str] = []
     if args.record:
         sinks.append(rr.FileSink(args.record))
+        described.append(f"recording to {args.record}")
     if args.spawn:
         rec.spawn(port=args.spawn_port, connect=False)
-        sinks.append(rr.GrpcSink(f"rerun+http://127.0.0.1:{args.spawn_port}/proxy"))
+        url = f"rerun+http://127.0.0.1:{args.spawn_port}/proxy"
+        sinks.append(rr.GrpcSink(url))
+        described.append(f"feeding the spawned viewer at {url}")
     if args.connect_viewer:
         sinks.append(rr.GrpcSink(args.connect_viewer))
+        described.append(f"feeding the viewer at {args.connect_viewer}")
+    port = args.serve_port
+    if port is None and not sinks:
+        port = DEFAULT_SERVE_PORT
+    if port:
+        server = rr.GrpcServerSink(
+            args.serve_bind, port, server_memory_limit=args.serve_memory_limit
+        )
+        sinks.append(server)
+        described.append(f"serving viewers: rerun --connect {server.uri}")
     if not sinks:
-        sinks.append(rr.GrpcSink(DEFAULT_VIEWER_URL))
+        raise ValueError("no sink: give --record, --spawn, --connect-viewer or --serve-port")
     rec.set_sinks(*sinks)
-    return rec
+    return rec, described
 
 
 class MapFetcher:
@@ -145,8 +184,8 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     rates = {name: getattr(args, f"{name}_rate_hz") for name in DEFAULT_RATES_HZ}
     try:
-        rec = open_recording(args)
-    except Exception as exc:  # rerun cannot write the file or spawn the viewer
+        rec, sinks = open_recording(args)
+    except Exception as exc:  # no sink, rerun cannot write the file, bind or spawn
         print(f"guia-viewer: cannot open the recording: {exc}", file=sys.stderr)
         return 2
     try:
@@ -174,9 +213,12 @@ def main(argv: list[str] | None = None) -> int:
     fetcher.start()
     stop = threading.Event()
     threading.Thread(target=_ticker, args=(stop, bridge), name="throttle", daemon=True).start()
-    node.log.info("viewer bridge up", record=args.record or "", show_all=args.show_all)
+    node.log.info("viewer bridge up", sinks="; ".join(sinks), show_all=args.show_all)
     node.run(on_stop=stop.set)
-    rec.flush(timeout_sec=5.0)
+    try:
+        rec.flush(timeout_sec=5.0)
+    except RuntimeError as exc:  # a viewer that never answered: its buffer is dropped
+        print(f"guia-viewer: {exc}", file=sys.stderr)
     rec.disconnect()
     return 0
 
