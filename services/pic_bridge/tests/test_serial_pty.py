@@ -8,9 +8,8 @@ import time
 
 import pytest
 from guia_pic_bridge import protocol as p
+from guia_pic_bridge.rig import EmulatedPic, PtyPair
 from guia_pic_bridge.serial_link import LinkCallbacks, LinkConfig, PicLink
-
-from .pty_rig import EmulatedPic, PtyPair
 
 
 class Recorder:

@@ -1,4 +1,4 @@
-"""A real virtual serial pair (socat) with the emulated PIC on its far end."""
+"""For tests and benchmarks: a socat pty pair with the emulated PIC on its far end."""
 
 from __future__ import annotations
 
@@ -10,8 +10,6 @@ import sys
 import time
 from pathlib import Path
 
-import pytest
-
 TINY_MAP = """<mapa id="sala" ruta="" ancho="1000" alto="1000" pxcm="1" pared="0">
   <objetivos/>
   <obstaculos/>
@@ -22,7 +20,7 @@ TINY_MAP = """<mapa id="sala" ruta="" ancho="1000" alto="1000" pxcm="1" pared="0
 def need_socat() -> str:
     path = shutil.which("socat")
     if path is None:
-        pytest.fail("socat is not installed (apt-get install socat): the serial tests need it")
+        raise RuntimeError("socat is not installed (apt-get install socat): the pty pair needs it")
     return path
 
 

@@ -1,0 +1,75 @@
+"""guia-pic-bridge: the robot's base and sensors over the PIC's serial line (seed "Pic_Com")."""
+
+from __future__ import annotations
+
+import argparse
+
+from guia_mesh import Node, add_mesh_args
+
+from .serial_link import LinkConfig
+from .service import BridgeService
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="guia-pic-bridge", description=__doc__)
+    add_mesh_args(parser)
+    parser.add_argument("--port", required=True, help="serial device (e.g. /dev/ttyUSB0)")
+    parser.add_argument("--baud", type=int, default=115200, help="line speed, bits/s")
+    parser.add_argument(
+        "--watchdog-s",
+        type=float,
+        default=0.5,
+        help="no fresh velocity/teleop command for this long: stop (0: off)",
+    )
+    parser.add_argument(
+        "--setpoint-watchdog-s",
+        type=float,
+        default=0.0,
+        help="no fresh setpoint batch for this long: stop (0: off)",
+    )
+    parser.add_argument(
+        "--resend-s", type=float, default=0.1, help="resend time before the round trip is measured"
+    )
+    parser.add_argument(
+        "--give-up-s", type=float, default=2.0, help="unacknowledged this long: resync, report"
+    )
+    parser.add_argument(
+        "--link-timeout-s", type=float, default=0.5, help="no valid frame this long: link lost"
+    )
+    parser.add_argument("--heartbeat-s", type=float, default=0.1, help="heartbeat period when idle")
+    parser.add_argument(
+        "--reconnect-s", type=float, default=0.5, help="retry period of a vanished port"
+    )
+    parser.add_argument(
+        "--sensor-range-m", type=float, default=2.0, help="reported on sensors/obstacles"
+    )
+    args = parser.parse_args(argv)  # fmt: skip
+    for name in ("watchdog_s", "setpoint_watchdog_s"):
+        if getattr(args, name) < 0:
+            parser.error(f"--{name.replace('_', '-')} must be >= 0")
+    for name in ("resend_s", "give_up_s", "link_timeout_s", "heartbeat_s", "reconnect_s"):
+        if not getattr(args, name) > 0:
+            parser.error(f"--{name.replace('_', '-')} must be > 0")
+    node = Node("pic_bridge", args)
+    config = LinkConfig(
+        port=args.port,
+        baud=args.baud,
+        resend_s=args.resend_s,
+        give_up_s=args.give_up_s,
+        heartbeat_s=args.heartbeat_s,
+        link_timeout_s=args.link_timeout_s,
+        reconnect_s=args.reconnect_s,
+    )
+    service = BridgeService(
+        node,
+        config,
+        watchdog_s=args.watchdog_s,
+        setpoint_watchdog_s=args.setpoint_watchdog_s,
+        sensor_range_m=args.sensor_range_m,
+    )
+    service.start()
+    node.run(on_stop=service.close)
+
+
+if __name__ == "__main__":
+    main()

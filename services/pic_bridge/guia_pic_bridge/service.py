@@ -1,0 +1,266 @@
+"""The PIC bridge on the mesh: the simulator's keys, served over the serial line.
+
+Commands in (`base/*`, `brain/preempt`) become protocol frames; telemetry frames
+become `base/pose`, `base/progress`, `base/battery`, `base/bumpers` and
+`sensors/obstacles`, so the manifest swaps this for the simulator and nothing
+else changes. Line trouble and lost commands become `incidents`.
+"""
+
+from __future__ import annotations
+
+import math
+import queue
+import threading
+import time
+
+from guia.base.v1.base_pb2 import (
+    TELEOP_MOVE_STOP,
+    TELEOP_MOVE_UNSPECIFIED,
+    Battery,
+    Bumpers,
+    SensedObstacles,
+    SetpointBatch,
+    SetpointProgress,
+    StopCommand,
+    TeleopCommand,
+    VelocityCommand,
+)
+from guia.common.v1.common_pb2 import SEVERITY_ERROR, SEVERITY_INFO, Pose2D
+from guia.nav.v1.nav_pb2 import Preempt
+from guia_mesh import EVENT, STREAM, Node
+
+from . import protocol as p
+from .serial_link import LinkCallbacks, LinkConfig, PicLink
+from .watchdog import MotionWatchdog
+
+ERROR_LINK_LOST = 701
+ERROR_UNPLUGGED = 702
+ERROR_COMMAND_LOST = 703
+ERROR_BAD_COMMAND = 704
+
+
+class BridgeService:
+    def __init__(
+        self,
+        node: Node,
+        config: LinkConfig,
+        *,
+        watchdog_s: float,
+        setpoint_watchdog_s: float,
+        sensor_range_m: float,
+        setpoints_per_frame: int = 2,
+    ) -> None:
+        self.node = node
+        self.setpoints_per_frame = max(1, min(p.MAX_SETPOINTS_PER_FRAME, setpoints_per_frame))
+        self.sensor_range_m = sensor_range_m
+        self.watchdog = MotionWatchdog(watchdog_s)
+        self.setpoint_watchdog = MotionWatchdog(setpoint_watchdog_s)
+        self._pose = node.publisher("base/pose", Pose2D, STREAM)
+        self._progress = node.publisher("base/progress", SetpointProgress, STREAM)
+        self._battery = node.publisher("base/battery", Battery, STREAM)
+        self._bumpers = node.publisher("base/bumpers", Bumpers, EVENT)
+        self._obstacles = node.publisher("sensors/obstacles", SensedObstacles, STREAM)
+        self._last_odometry: p.Odometry | None = None
+        self._last_bumpers: tuple[bool, ...] | None = None
+        self._lost_lock = threading.Lock()
+        self._lost_pending: list[str] = []
+        # The link thread only queues; publishing (which may block on congestion) is here.
+        self._outbox: queue.Queue = queue.Queue(maxsize=10_000)
+        self.link = PicLink(
+            config,
+            LinkCallbacks(
+                telemetry=lambda msg, t: self._queue(self._on_telemetry, msg, t),
+                failed=self._on_failed,
+                link=lambda kind, detail, up: self._queue(self._on_link, kind, detail, up),
+            ),
+        )
+        self._publisher = threading.Thread(
+            target=self._publish, name="guia-pic-publish", daemon=True
+        )
+        node.subscribe("base/setpoints", SetpointBatch, self._on_setpoints, qos=EVENT)
+        node.subscribe("base/velocity", VelocityCommand, self._on_velocity, qos=EVENT)
+        node.subscribe("base/teleop", TeleopCommand, self._on_teleop, qos=EVENT)
+        node.subscribe(
+            "base/stop", StopCommand, lambda m: self._stop(f"base/stop: {m.reason}"), qos=EVENT
+        )
+        node.subscribe("brain/preempt", Preempt, lambda m: self._stop("brain/preempt"), qos=EVENT)
+        node.subscribe("base/set_pose", Pose2D, self._on_set_pose, qos=EVENT)
+        self._closing = threading.Event()
+        self._ticker = threading.Thread(target=self._tick, name="guia-pic-watchdog", daemon=True)
+
+    def start(self) -> None:
+        self._publisher.start()
+        self.link.start()
+        self._ticker.start()
+
+    def close(self) -> None:
+        self._closing.set()
+        self.link.send(p.Stop(), "shutdown")
+        time.sleep(0.1)
+        self.link.close()
+
+    # ----- commands -------------------------------------------------------
+    def _on_setpoints(self, batch: SetpointBatch) -> None:
+        if batch.frame not in ("", "map"):
+            self._bad(f"base/setpoints: frame '{batch.frame}' (only 'map')")
+            return
+        points = []
+        for i, sp in enumerate(batch.setpoints):
+            values = (sp.point.x_m, sp.point.y_m, sp.max_speed_m_s)
+            if not all(math.isfinite(v) for v in values):
+                self._bad(f"base/setpoints batch {batch.batch_id}: setpoint {i} is not finite")
+                return
+            points.append(p.Setpoint(*values))
+        if not points:
+            if batch.replace:
+                self._stop("empty replacing batch")
+            return
+        # Short frames: at a per-byte error rate, a frame's odds fall with its length.
+        n = self.setpoints_per_frame
+        for first in range(0, len(points), n):
+            chunk = tuple(points[first : first + n])
+            replace = batch.replace if first == 0 else False
+            self.link.send(
+                p.Setpoints(batch.batch_id, first, replace, chunk), f"setpoints {batch.batch_id}"
+            )
+        self.watchdog.stopped()
+        self.setpoint_watchdog.command(time.monotonic())
+
+    def _on_velocity(self, cmd: VelocityCommand) -> None:
+        if not (math.isfinite(cmd.linear_m_s) and math.isfinite(cmd.angular_rad_s)):
+            self._bad("base/velocity: not finite")
+            return
+        self.link.send(p.Velocity(cmd.linear_m_s, cmd.angular_rad_s), "velocity")
+        self.setpoint_watchdog.stopped()
+        self.watchdog.command(time.monotonic())
+
+    def _on_teleop(self, cmd: TeleopCommand) -> None:
+        if cmd.move == TELEOP_MOVE_UNSPECIFIED or not 1 <= cmd.move <= 9:
+            self._bad(f"base/teleop: move {cmd.move} is not a TeleopMove")
+            return
+        if cmd.move == TELEOP_MOVE_STOP:
+            self._stop(f"teleop stop from {cmd.source or '?'}")
+            return
+        fraction = cmd.speed_fraction if 0 < cmd.speed_fraction <= 1 else 1.0
+        self.link.send(p.Teleop(cmd.move, fraction), "teleop")
+        self.setpoint_watchdog.stopped()
+        self.watchdog.command(time.monotonic())
+
+    def _on_set_pose(self, pose: Pose2D) -> None:
+        if not all(math.isfinite(v) for v in (pose.x_m, pose.y_m, pose.yaw_rad)):
+            self._bad("base/set_pose: not finite")
+            return
+        self.link.send(p.SetPose(pose.x_m, pose.y_m, pose.yaw_rad), "set_pose")
+
+    def _stop(self, why: str) -> None:
+        self.node.log.info("stop", why=why)
+        self.watchdog.stopped()
+        self.setpoint_watchdog.stopped()
+        self.link.send(p.Stop(), "stop")
+
+    def _bad(self, detail: str) -> None:
+        self.node.incident("malformed_message", detail, code=ERROR_BAD_COMMAND)
+
+    def _tick(self) -> None:
+        last_report = time.monotonic()
+        while not self._closing.wait(0.02):
+            now = time.monotonic()
+            for dog, what in (
+                (self.watchdog, "velocity/teleop"),
+                (self.setpoint_watchdog, "setpoints"),
+            ):
+                if dog.check(now):
+                    self.link.send(p.Stop(), "watchdog")
+                    self.node.incident(
+                        "watchdog_stop",
+                        f"no fresh {what} command for {dog.timeout_s:.2f} s: stopped the motors",
+                        severity=SEVERITY_INFO,
+                    )
+            if now - last_report >= 1.0:
+                last_report = now
+                self._report_lost()
+
+    # ----- link -> mesh ---------------------------------------------------
+    def _queue(self, fn, *args) -> None:
+        try:
+            self._outbox.put_nowait((fn, args))
+        except queue.Full:
+            pass  # the mesh is stuck; telemetry is a stream, newer samples follow
+
+    def _publish(self) -> None:
+        while not self._closing.is_set():
+            try:
+                fn, args = self._outbox.get(timeout=0.1)
+            except queue.Empty:
+                continue
+            fn(*args)
+
+    def _on_failed(self, token, reason: str) -> None:
+        with self._lost_lock:
+            self._lost_pending.append(f"{token} ({reason})")
+
+    def _report_lost(self) -> None:
+        with self._lost_lock:
+            lost, self._lost_pending = self._lost_pending, []
+        if lost:
+            head = ", ".join(lost[:5]) + (f" and {len(lost) - 5} more" if len(lost) > 5 else "")
+            self.node.incident(
+                "serial_command_lost",
+                f"{len(lost)} command(s) not acknowledged by the PIC: {head}",
+                code=ERROR_COMMAND_LOST,
+            )
+
+    def _on_link(self, kind: str, detail: str, up: bool) -> None:
+        if up:
+            self.node.incident(kind, detail, severity=SEVERITY_INFO)
+        else:
+            code = ERROR_UNPLUGGED if kind == "serial_unplugged" else ERROR_LINK_LOST
+            self.node.incident(kind, detail, severity=SEVERITY_ERROR, code=code)
+
+    def _on_telemetry(self, msg: p.Payload, _wall_s: float) -> None:
+        now = self.node.clock.now()
+        if isinstance(msg, p.Odometry):
+            self._last_odometry = msg
+            self._pose.put(
+                Pose2D(x_m=msg.x_m, y_m=msg.y_m, yaw_rad=msg.yaw_rad, stamp_s=now, frame="map")
+            )
+        elif isinstance(msg, p.Progress):
+            self._progress.put(
+                SetpointProgress(
+                    batch_id=msg.batch_id,
+                    next_index=msg.next_index,
+                    remaining=msg.remaining,
+                    idle=msg.idle,
+                    stamp_s=now,
+                )
+            )
+        elif isinstance(msg, p.BatteryState):
+            self._battery.put(
+                Battery(
+                    fraction=msg.fraction,
+                    voltage_v=msg.voltage_v,
+                    charging=msg.charging,
+                    stamp_s=now,
+                )
+            )
+        elif isinstance(msg, p.BumperState):
+            if msg.pressed != self._last_bumpers:
+                self._last_bumpers = msg.pressed
+                self._bumpers.put(Bumpers(pressed=list(msg.pressed), stamp_s=now))
+        elif isinstance(msg, p.Obstacles) and self._last_odometry is not None:
+            self._obstacles.put(self._to_map(msg, self._last_odometry, now))
+
+    def _to_map(self, msg: p.Obstacles, pose: p.Odometry, now: float) -> SensedObstacles:
+        out = SensedObstacles(sensor_range_m=self.sensor_range_m, stamp_s=now, frame="map")
+        out.robot_pose.x_m, out.robot_pose.y_m, out.robot_pose.yaw_rad = (
+            pose.x_m,
+            pose.y_m,
+            pose.yaw_rad,
+        )
+        out.robot_pose.stamp_s, out.robot_pose.frame = now, "map"
+        c, s = math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)
+        for ob in msg.obstacles:
+            o = out.obstacles.add(radius_m=ob.radius_m, id=ob.track_id)
+            o.center.x_m = pose.x_m + c * ob.x_m - s * ob.y_m
+            o.center.y_m = pose.y_m + s * ob.x_m + c * ob.y_m
+        return out

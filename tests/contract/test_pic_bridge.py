@@ -1,0 +1,146 @@
+"""guia-pic-bridge as a black box: the simulator's keys over a real pty to the emulated PIC."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from guia.base.v1.base_pb2 import (
+    TELEOP_MOVE_FORWARD,
+    Battery,
+    SensedObstacles,
+    Setpoint,
+    SetpointBatch,
+    SetpointProgress,
+    TeleopCommand,
+    VelocityCommand,
+)
+from guia.common.v1.common_pb2 import Incident, Pose2D
+from guia_pic_bridge.rig import EmulatedPic, PtyPair
+
+WALLED = """<mapa id="sala" ruta="" ancho="1000" alto="1000" pxcm="1" pared="0">
+  <objetivos/>
+  <obstaculos>
+    <obstaculo> <punto x="700" y="400"/> <punto x="800" y="400"/> <punto x="800" y="600"/>
+      <punto x="700" y="600"/> </obstaculo>
+  </obstaculos>
+</mapa>
+"""
+
+
+@pytest.fixture
+def line(tmp_path):
+    pair = PtyPair(tmp_path)
+    pics = []
+
+    def start_pic(*extra: str) -> EmulatedPic:
+        pic = EmulatedPic(pair.device, tmp_path, *extra)
+        pic.map.write_text(WALLED)
+        pics.append(pic)
+        return pic
+
+    yield pair, start_pic
+    for pic in pics:
+        pic.stop()
+    pair.close()
+
+
+def bridge(service, pair, *extra: str):
+    return service("guia-pic-bridge", f"--port={pair.host}", *extra, alive_name="pic_bridge")
+
+
+def test_setpoints_drive_the_base_and_telemetry_comes_back(service, probe, line):
+    pair, start_pic = line
+    pic = start_pic("--corrupt", "0.02", "--drop", "0.01")
+    time.sleep(0.3)  # the PIC reads the map before the bridge syncs
+    poses = probe.collect("base/pose", Pose2D)
+    progress = probe.collect("base/progress", SetpointProgress)
+    battery = probe.collect("base/battery", Battery)
+    obstacles = probe.collect("sensors/obstacles", SensedObstacles)
+    bridge(service, pair)
+    start = poses.wait(timeout_s=5)
+    assert (start.x_m, start.y_m) == pytest.approx((5.0, 5.0), abs=0.01)
+    batch = SetpointBatch(batch_id=3, replace=True, frame="map")
+    for i in range(1, 26):  # 25 setpoints: more than one frame
+        batch.setpoints.append(Setpoint(max_speed_m_s=0.5))
+        batch.setpoints[-1].point.x_m, batch.setpoints[-1].point.y_m = 5.0 - 0.04 * i, 5.0
+    probe.publish("base/setpoints", batch)
+    progress.wait(lambda m: m.batch_id == 3 and m.next_index >= 21, timeout_s=10)
+    done = progress.wait(lambda m: m.batch_id == 3 and m.remaining == 0 and m.idle, timeout_s=10)
+    assert done.next_index in (24, 25)
+    pose = poses.messages[-1]
+    assert pose.x_m == pytest.approx(4.0, abs=0.1) and pose.y_m == pytest.approx(5.0, abs=0.05)
+    assert battery.wait(timeout_s=3).fraction > 0.9
+    seen = obstacles.wait(lambda m: len(m.obstacles) > 0, timeout_s=3)
+    assert seen.frame == "map" and all(6.5 < o.center.x_m < 8.5 for o in seen.obstacles)
+    assert pic.stop()["decoder"]["corrupt"] > 0
+
+
+def test_watchdog_stops_within_0_6_s_of_the_last_command(service, probe, line):
+    pair, start_pic = line
+    start_pic("--max-accel-m-s2", "50")
+    time.sleep(0.3)
+    poses = probe.collect("base/pose", Pose2D)
+    incidents = probe.collect("incidents", Incident)
+    bridge(service, pair, "--watchdog-s=0.5")
+    poses.wait(timeout_s=5)
+    for _ in range(5):
+        probe.publish("base/velocity", VelocityCommand(linear_m_s=0.2))
+        last = time.monotonic()
+        time.sleep(0.1)
+    stop = incidents.wait(lambda i: i.kind == "watchdog_stop", timeout_s=2)
+    fired = incidents.stamps[incidents.messages.index(stop)] - last
+    assert 0.45 < fired < 0.6
+    time.sleep(0.4)
+    settled = [m.x_m for m, t in zip(poses.messages, poses.stamps, strict=True) if t > last + 0.8]
+    assert len(settled) >= 2 and max(settled) - min(settled) < 1e-3
+    assert poses.messages[-1].x_m > 5.05  # it did move before
+
+
+def test_teleop_keeps_moving_while_fresh(service, probe, line):
+    pair, start_pic = line
+    start_pic()
+    time.sleep(0.3)
+    poses = probe.collect("base/pose", Pose2D)
+    incidents = probe.collect("incidents", Incident)
+    bridge(service, pair)
+    poses.wait(timeout_s=5)
+    for _ in range(12):  # 1.2 s of fresh commands: no watchdog stop
+        probe.publish("base/teleop", TeleopCommand(move=TELEOP_MOVE_FORWARD, speed_fraction=1.0))
+        time.sleep(0.1)
+    assert not [i for i in incidents.messages if i.kind == "watchdog_stop"]
+    assert poses.messages[-1].x_m > 5.15
+
+
+def test_unplug_and_replug_reports_and_recovers(service, probe, line):
+    pair, start_pic = line
+    pic = start_pic()
+    time.sleep(0.3)
+    incidents = probe.collect("incidents", Incident)
+    poses = probe.collect("base/pose", Pose2D)
+    bridge(service, pair)
+    poses.wait(timeout_s=5)
+    pic.stop()
+    pair.unplug()
+    lost = incidents.wait(lambda i: i.kind == "serial_unplugged", timeout_s=3)
+    assert lost.error.code == 702
+    pair.replug()
+    start_pic()
+    incidents.wait(lambda i: i.kind == "serial_reconnected", timeout_s=5)
+    poses.clear()
+    probe.publish("base/velocity", VelocityCommand(linear_m_s=0.2))
+    moved = poses.wait(lambda m: m.x_m > 5.02, timeout_s=5)
+    assert moved.frame == "map"
+
+
+def test_bad_commands_are_refused_with_an_incident(service, probe, line):
+    pair, start_pic = line
+    start_pic()
+    time.sleep(0.3)
+    incidents = probe.collect("incidents", Incident)
+    bridge(service, pair)
+    probe.publish("base/teleop", TeleopCommand(move=0))
+    probe.publish("base/velocity", VelocityCommand(linear_m_s=float("nan")))
+    got = incidents.wait_count(2, timeout_s=3)
+    assert {i.kind for i in got} == {"malformed_message"}
+    assert "TeleopMove" in got[0].detail and "not finite" in got[1].detail
