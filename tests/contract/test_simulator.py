@@ -193,7 +193,10 @@ def stepped_pose_log(service, probe, map_path) -> dict[float, tuple[float, float
     )
     poses = probe.collect("base/pose", common_pb2.Pose2D)
     control(probe, sim_pb2.SIM_ACTION_STEP, step_s=0.5)
+    progress = probe.collect("base/progress", base_pb2.SetpointProgress)
     probe.publish("base/setpoints", batch([(2.5, 2.5), (4.5, 1.5), (5.0, 3.0)], batch_id=1))
+    # A sample and a query travel apart: step only once the batch is queued.
+    progress.wait(lambda p: p.batch_id == 1 and p.remaining == 3, timeout_s=5)
     for _ in range(40):
         reply = control(probe, sim_pb2.SIM_ACTION_STEP, step_s=0.5)
         assert reply.clock.paused and not reply.HasField("error") or reply.error.code == 0
