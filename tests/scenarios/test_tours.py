@@ -150,7 +150,7 @@ def test_user_takeover_mid_leg_stops_the_robot_at_once(tmp_path):
         d / "sounds.xml",
         takeover_after_s=6.0,
         tmp_path=tmp_path,
-        settings=["base.max_accel_m_s2=3.0"],
+        settings=["base.max_accel_m_s2=3.0", "base.pose_period_s=0.02"],
     )
     t = result.takeover
     assert t is not None, result.error

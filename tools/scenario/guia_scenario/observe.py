@@ -33,6 +33,9 @@ class Observer:
         self.true_poses: list[tuple[float, float, float]] = []
         self.observed = Observed()
         self._last_safety: float | None = None
+        # Charges the simulator counted before the guide started (a robot starting
+        # on the charger counts one).
+        self._charges_before = 0
         self._seq = 0
         self._cmd = self.node.publisher("brain/command", brain_pb2.Command, EVENT)
         sub = self.node.subscribe
@@ -110,6 +113,8 @@ class Observer:
             return self.acks[seq]
 
     def start_guide(self) -> brain_pb2.CommandAck:
+        with self.lock:
+            self._charges_before = self.stats.charges if self.stats is not None else 0
         return self.command(start_guide=brain_pb2.StartGuide())
 
     def take_over(self) -> brain_pb2.CommandAck:
@@ -127,14 +132,14 @@ class Observer:
                 names.add(str(reply.ok.key_expr).removeprefix(prefix))
         return names
 
-    def speed_at(self, t0: float) -> list[tuple[float, float]]:
-        """(time, speed) from the true poses after `t0` (sim s)."""
+    def speed_at(self, t0: float) -> list[tuple[float, float, float]]:
+        """(start, end, mean true speed) of each interval between true poses after `t0` (sim s)."""
         with self.lock:
             poses = [p for p in self.true_poses if p[0] >= t0 - 0.5]
         out = []
         for (ta, xa, ya), (tb, xb, yb) in zip(poses, poses[1:], strict=False):
             if tb > ta:
-                out.append((tb, math.hypot(xb - xa, yb - ya) / (tb - ta)))
+                out.append((ta, tb, math.hypot(xb - xa, yb - ya) / (tb - ta)))
         return out
 
     def snapshot(self) -> Observed:
@@ -159,7 +164,7 @@ class Observer:
                 o.collisions = self.stats.collisions
                 o.min_clearance_m = self.stats.min_clearance_m
                 o.distance_m = self.stats.distance_m
-                o.charges = self.stats.charges
+                o.charges = max(0, self.stats.charges - self._charges_before)
             return o
 
     def close(self) -> None:

@@ -99,16 +99,21 @@ class Takeover:
     stop_s: float | None  # until it stayed under 1 cm/s
 
 
-def measure_takeover(speeds: list[tuple[float, float]], t_cmd: float) -> Takeover:
-    """From (time, true speed) samples around a takeover at `t_cmd`."""
-    before = [v for t, v in speeds if t <= t_cmd]
+def measure_takeover(intervals: list[tuple[float, float, float]], t_cmd: float) -> Takeover:
+    """From (start, end, mean true speed) intervals around a takeover at `t_cmd`.
+
+    Both figures are upper bounds at the pose period's resolution: the
+    reaction ends with the first interval whose speed fell, the stop starts
+    with the first interval of the still tail.
+    """
+    before = [v for ta, tb, v in intervals if tb <= t_cmd + 1e-9]
     v0 = before[-1] if before else 0.0
-    after = [(t, v) for t, v in speeds if t > t_cmd]
-    react = next((t - t_cmd for t, v in after if v < v0 - 0.02 or v < 0.01), None)
+    after = [(ta, tb, v) for ta, tb, v in intervals if tb > t_cmd + 1e-9]
+    react = next((tb - t_cmd for _, tb, v in after if v < v0 - 0.02 or v < 0.01), None)
     stop = None
-    for i, (t, v) in enumerate(after):
-        if v < 0.01 and all(s < 0.01 for _, s in after[i:]):
-            stop = t - t_cmd
+    for i, (ta, _, v) in enumerate(after):
+        if v < 0.01 and all(s < 0.01 for _, _, s in after[i:]):
+            stop = max(0.0, ta - t_cmd)
             break
     return Takeover(v0, react, stop)
 
@@ -161,7 +166,10 @@ def run_scenario(options: ScenarioOptions) -> ScenarioResult:
             raise ScenarioError("no `clock` from the simulator within 30 s")
         # The brain needs a pose before a guide can start.
         with obs.lock:
-            obs.lock.wait_for(lambda: bool(obs.true_poses), timeout=30.0)
+            if not obs.lock.wait_for(
+                lambda: bool(obs.true_poses) and obs.stats is not None, timeout=30.0
+            ):
+                raise ScenarioError("no sim/true_pose or sim/stats from the simulator in 30 s")
         time.sleep(0.3)
         ack = obs.start_guide()
         if not ack.accepted:

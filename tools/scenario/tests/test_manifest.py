@@ -142,18 +142,11 @@ def test_report_has_exactly_the_issue_fields():
 def test_takeover_measure():
     from guia_scenario.runner import measure_takeover
 
-    speeds = [
-        (9.8, 0.5),
-        (9.9, 0.5),
-        (10.0, 0.5),
-        (10.1, 0.45),
-        (10.2, 0.2),
-        (10.3, 0.0),
-        (10.4, 0.0),
-        (10.5, 0.0),
-    ]
-    t = measure_takeover(speeds, 10.0)
+    times = [9.8, 9.9, 10.0, 10.1, 10.2, 10.3, 10.4, 10.5]
+    speeds = [0.5, 0.5, 0.45, 0.2, 0.0, 0.0, 0.0]
+    intervals = [(a, b, v) for a, b, v in zip(times, times[1:], speeds, strict=False)]
+    t = measure_takeover(intervals, 10.0)
     assert t.speed_m_s == 0.5
-    assert t.react_s == pytest.approx(0.1) and t.stop_s == pytest.approx(0.3)
-    moving = measure_takeover([(9.9, 0.5), (10.1, 0.5), (10.2, 0.5)], 10.0)
+    assert t.react_s == pytest.approx(0.1) and t.stop_s == pytest.approx(0.2)
+    moving = measure_takeover([(9.9, 10.0, 0.5), (10.0, 10.1, 0.5), (10.1, 10.2, 0.5)], 10.0)
     assert moving.react_s is None and moving.stop_s is None
