@@ -61,6 +61,7 @@ TRANSITIONS = {
 # Brain error codes (400-499).
 E_REFUSED = 401
 E_UNSAFE = 402
+E_BUMPER = 403
 E_TOUR = 410
 E_UNREACHABLE = 420
 E_BLOCKED = 421
@@ -104,6 +105,7 @@ class Brain(NavigationActions):
         self.detail = ""
         self._pending_command: Command | None = None
         self._last_teleop: tuple[str, float] | None = None
+        self._bumped = False
         self._presentation: list[Step] = []
         self._present_index = 0
         self._present_move = "stop"
@@ -263,6 +265,27 @@ class Brain(NavigationActions):
                     self.ports.incident(
                         "teleop_stopped", why, severity="warning", where=(x, y), code=E_UNSAFE
                     )
+
+    def on_bumpers(self, pressed: list[bool]) -> None:
+        """A bumper pressed: stop at once; while navigating it counts as blocked."""
+        hit = [i for i, p in enumerate(pressed) if p]
+        if not hit:
+            self._bumped = False
+            return
+        if self._bumped:
+            return  # the same contact, still pressed
+        self._bumped = True
+        self.ports.stop_base(f"bumper {hit} pressed")
+        self._last_teleop = None
+        self.ports.incident(
+            "bumper",
+            f"bumper(s) {hit} pressed in state '{self.state}'",
+            severity="warning",
+            where=self.pose[:2] if self.pose else None,
+            code=E_BUMPER,
+        )
+        if self.leg_goal is not None:
+            self.fire("blocked", detail=f"bumper {hit} pressed")
 
     def on_battery(self, fraction: float, charging: bool) -> None:
         self.battery = fraction

@@ -317,6 +317,7 @@ class BrainNode:
         sub("sound/duration", sound_pb2.SoundDuration, self._queue(self._duration), qos=EVENT)
         sub("brain/alarm", timer_pb2.TimerAlarm, self._queue(self._alarm), qos=EVENT)
         sub("base/battery", base_pb2.Battery, self._queue(self._battery), qos=STREAM)
+        sub("base/bumpers", base_pb2.Bumpers, self._queue(self._bumpers), qos=EVENT)
         sub("incidents", common_pb2.Incident, self._incident, qos=EVENT)
 
     def _queue(self, handler: Callable[[Any], None]) -> Callable[[Any], None]:
@@ -354,6 +355,9 @@ class BrainNode:
 
     def _battery(self, msg: base_pb2.Battery) -> None:
         self.brain.on_battery(msg.fraction, msg.charging)
+
+    def _bumpers(self, msg: base_pb2.Bumpers) -> None:
+        self.brain.on_bumpers(list(msg.pressed))
 
     def _incident(self, msg: common_pb2.Incident) -> None:
         if msg.source != "brain":

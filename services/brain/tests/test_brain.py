@@ -287,3 +287,17 @@ def test_guide_asked_while_charging_starts_once_charged(world, make_brain):
     assert world.named("ack")[-1][2] is True and brain.state == "charging"
     brain.on_battery(0.97, True)
     assert brain.state == "navigate_with_map" and brain.run.current.id == "a"
+
+
+def test_bumper_stops_at_once_and_counts_as_blocked(world, make_brain):
+    brain = make_brain()
+    start(world, brain, [g("a", 4.0, 0.0)])
+    brain.on_bumpers([False, True, False])
+    assert world.named("stop_base")[0][1] == "bumper [1] pressed"
+    assert world.named("incident")[-1][1] == "bumper"
+    assert brain.state == "blocked"
+    brain.on_bumpers([False, True, False])  # still pressed: one incident only
+    assert len(world.named("incident")) == 1
+    brain.on_bumpers([False, False, False])
+    brain.on_bumpers([True, False, False])
+    assert len(world.named("incident")) == 2
