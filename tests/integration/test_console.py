@@ -341,3 +341,62 @@ def test_tui_against_the_real_brain_user_mode_and_teleop(real_brain, mesh, probe
     assert base_pb2.TELEOP_MOVE_SPIN_LEFT in moves, moves
     assert moves[-1] == base_pb2.TELEOP_MOVE_STOP
     assert any(s.mode == brain_pb2.MODE_USER for s in states.messages)
+
+
+ROOM_XML = """<mapa id="room" ancho="800" alto="400" pxcm="1" pared="10">
+  <objetivos>
+    <objetivo id="Vitrina1">
+      <punto x="500" y="250"/> <punto x="600" y="250"/>
+      <punto x="600" y="330"/> <punto x="500" y="330"/>
+    </objetivo>
+  </objetivos>
+  <obstaculos>
+    <obstaculo>
+      <punto x="300" y="0"/> <punto x="320" y="0"/>
+      <punto x="320" y="120"/> <punto x="300" y="120"/>
+    </obstaculo>
+  </obstaculos>
+</mapa>
+"""
+
+
+def test_teleop_drives_the_simulated_robot_and_the_viewer_records_it(service, probe, mesh,
+                                                                     tmp_path):  # fmt: skip
+    """Real simulator, timer, brain and viewer: the TUI's keys move the robot, the viewer
+    records it, and the recording holds the motion."""
+    from guia_viewer.recording import entity_rows
+
+    room = tmp_path / "room.xml"
+    room.write_text(ROOM_XML)
+    rrd = tmp_path / "teleop.rrd"
+    service("guia-sim", f"--map={room}", "--start-x-m=1.0", "--start-y-m=2.0",
+            "--start-yaw-rad=0.0", "--teleop-timeout-s=0.5", "--visitors=0")  # fmt: skip
+    service("guia-timer", clock="sim")
+    service("guia-brain", clock="sim")
+    service("guia-viewer", f"--record={rrd}", "--pose-rate-hz=0", clock="sim")
+    poses = probe.collect("base/pose", common_pb2.Pose2D)
+    app = ConsoleApp(mesh.options(), console_id="tui-sim")
+
+    async def scenario(pilot):
+        await until(pilot, lambda: app.client is not None and app.client.commands_matched(), 10,
+                    "the console joins the mesh")  # fmt: skip
+        await until(pilot, lambda: "x 1.00 m" in status_text(app), 10, "the sim's pose shown")
+        await pilot.press("u")
+        await until(pilot, lambda: "(user)" in status_text(app), 5, "user mode")
+        start = time.monotonic()
+        while time.monotonic() - start < 2.0:  # hold `w` for 2 s
+            await pilot.press("w")
+            await pilot.pause(0.03)
+        await pilot.pause(1.5)  # released: the console stops it
+
+    run_app(app, scenario)
+    xs = [p.x_m for p in poses.messages]
+    assert max(xs) > 1.4, f"the robot did not move forward: max x {max(xs):.2f}"
+    # Stopped after the release: the last second of poses barely moves.
+    tail = poses.messages[-5:]
+    assert max(p.x_m for p in tail) - min(p.x_m for p in tail) < 0.05
+    time.sleep(0.5)
+    rows = entity_rows(rrd)
+    assert rows["world/map/robot/body"] >= 20
+    assert rows["world/map/sensors/range"] >= 5
+    assert rows["status/brain"] >= 1
