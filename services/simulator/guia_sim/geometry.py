@@ -86,10 +86,9 @@ def point_segments_distance(x: float, y: float, segments: np.ndarray) -> np.ndar
     """Distance from one point to every segment."""
     px, py = segments[:, 0], segments[:, 1]
     ex, ey = segments[:, 2] - px, segments[:, 3] - py
-    length2 = ex * ex + ey * ey
-    with np.errstate(divide="ignore", invalid="ignore"):
-        u = ((x - px) * ex + (y - py) * ey) / length2
-    u = np.clip(np.nan_to_num(u), 0.0, 1.0)
+    # A zero-length segment has a zero numerator too: u = 0, its point.
+    length2 = np.maximum(ex * ex + ey * ey, 1e-18)
+    u = np.clip(((x - px) * ex + (y - py) * ey) / length2, 0.0, 1.0)
     qx = px + u * ex - x
     qy = py + u * ey - y
     return np.sqrt(qx * qx + qy * qy)

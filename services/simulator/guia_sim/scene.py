@@ -31,15 +31,17 @@ class StaticScene:
         to_walls = min(x_m - x0, x1 - x_m, y_m - y0, y1 - y_m)
         if to_walls <= 0:
             return to_walls
+        return min(to_walls, self.polygon_clearance(x_m, y_m))
+
+    def polygon_clearance(self, x_m: float, y_m: float) -> float:
+        """Distance from a point to the nearest polygon (not the walls); negative inside."""
         if self.polygon_count == 0:
-            return to_walls
+            return math.inf
         edge = float(point_segments_distance(x_m, y_m, self.polygon_segments).min())
         inside = points_in_polygons(
             x_m, y_m, self.polygon_segments, self.owners, self.polygon_count
         )
-        if inside.any():
-            return -edge
-        return min(edge, to_walls)
+        return -edge if inside.any() else edge
 
     def path_clear(
         self, start: tuple[float, float], end: tuple[float, float], radius_m: float

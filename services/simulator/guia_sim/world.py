@@ -115,6 +115,7 @@ class World:
         self._scan: list[Reading] = []
         self._clearance_key: tuple | None = None
         self._clearance_value: tuple[float, str, float] = (math.inf, "", 0.0)
+        self._poly_anchor = (0.0, 0.0, -math.inf)
         self.battery_changed = False
 
     # ----- time -----------------------------------------------------------
@@ -220,8 +221,10 @@ class World:
         walls = [(x - x0, math.pi), (x1 - x, 0.0), (y - y0, -math.pi / 2), (y1 - y, math.pi / 2)]
         gap, angle = min(walls)
         best = (gap - radius, "wall", angle)
-        static = self.scene.clearance(x, y)
-        if static - radius < best[0]:
+        static = self._polygon_gap(x, y)
+        if static - radius < best[0] and static - radius >= self.params.bumper_travel_m:
+            best = (static - radius, "obstacle", 0.0)  # no contact: the bearing is not needed
+        elif static - radius < best[0]:
             segs = self.scene.polygon_segments
             d = point_segments_distance(x, y, segs)
             k = int(d.argmin())
@@ -239,6 +242,24 @@ class World:
                 best = (float(gaps[k]), body.kind, math.atan2(body.y_m - y, body.x_m - x))
         self._clearance_key, self._clearance_value = key, best
         return best
+
+    def _polygon_gap(self, x: float, y: float) -> float:
+        """Polygon clearance at (x, y), exact whenever it could matter.
+
+        The body moves millimetres per step: from the last exact value at an
+        anchor point, `gap - distance to the anchor` is a lower bound. While that
+        bound is above both the bumper travel and the minimum clearance so far,
+        the exact value changes nothing (no contact, no new minimum) and the
+        bound is returned instead of searching every segment again.
+        """
+        ax, ay, anchor_gap = self._poly_anchor
+        bound = anchor_gap - math.hypot(x - ax, y - ay)
+        radius = self.params.robot.radius_m
+        if bound - radius > max(self.params.bumper_travel_m, self.min_clearance_m):
+            return bound
+        gap = self.scene.polygon_clearance(x, y)
+        self._poly_anchor = (x, y, gap)
+        return gap
 
     def _solid_entities(self):
         return [e for e in self.crowd.entities if e.active and not e.phantom]
