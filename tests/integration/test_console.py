@@ -400,3 +400,27 @@ def test_teleop_drives_the_simulated_robot_and_the_viewer_records_it(service, pr
     assert rows["world/map/robot/body"] >= 20
     assert rows["world/map/sensors/range"] >= 5
     assert rows["status/brain"] >= 1
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="guia-brain publishes brain/state only on transitions: a console that joins later "
+    "sees no state until the next one (needs a periodic republish or a late-joiner cache)",
+)
+def test_a_console_that_joins_late_sees_the_brain_state(real_brain, mesh, probe):
+    first = ConsoleApp(mesh.options(), console_id="tui-first")
+
+    async def switch_to_user(pilot):
+        await until(pilot, lambda: first.client is not None and first.client.commands_matched(),
+                    10, "the first console joins")  # fmt: skip
+        await pilot.press("u")
+        await until(pilot, lambda: "(user)" in status_text(first), 5, "user mode")
+
+    run_app(first, switch_to_user)
+    late = ConsoleApp(mesh.options(), console_id="tui-late-joiner")
+
+    async def look(pilot):
+        await until(pilot, lambda: late.client is not None, 10, "the late console joins")
+        await until(pilot, lambda: "(user)" in status_text(late), 3, "the brain state shown")
+
+    run_app(late, look)
