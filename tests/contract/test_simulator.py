@@ -290,3 +290,35 @@ def test_malformed_map_is_a_clear_error(tmp_path):
     out = subprocess.run([str(exe), f"--map={bad}"], capture_output=True, text=True, timeout=30)
     assert out.returncode == 2
     assert f"{bad}:4" in out.stderr and "malformed XML" in out.stderr
+
+
+def test_visitors_and_scenario_obstacles_are_in_the_world_and_sensed(
+    service, probe, map_path, tmp_path
+):
+    scenario = tmp_path / "scenario.toml"
+    scenario.write_text(
+        "[[surprise]]\nx_m = 2.5\ny_m = 2.0\nradius_m = 0.3\n"
+        "[[cart]]\npath = [[1.0, 0.6], [5.5, 0.6]]\nspeed_m_s = 0.5\nradius_m = 0.3\n"
+    )
+    service(
+        "guia-sim",
+        *sim_flags(map_path, f"--scenario={scenario}", "--visitors=3", "--speedup=5", "--seed=3"),
+    )
+    worlds = probe.collect("sim/world", sim_pb2.World)
+    first = worlds.wait(lambda w: len(w.visitors) == 5, timeout_s=5)
+    kinds = sorted(v.kind for v in first.visitors)
+    assert kinds == ["cart", "surprise", "visitor", "visitor", "visitor"]
+    cart0 = next(v for v in first.visitors if v.kind == "cart")
+    later = worlds.wait(lambda w: w.stamp_s > first.stamp_s + 1.0, timeout_s=5)
+    cart1 = next(v for v in later.visitors if v.kind == "cart")
+    assert abs(cart1.position.x_m - cart0.position.x_m) > 0.2, "the cart did not move"
+    # The surprise 2.5 m ahead: its near side is 1.0 m from the robot's centre line start.
+    sensed = probe.expect(
+        "sensors/obstacles",
+        base_pb2.SensedObstacles,
+        lambda s: any(
+            abs(o.center.y_m - 2.0) < 0.2 and abs(o.center.x_m - 2.2) < 0.1 for o in s.obstacles
+        ),
+        timeout_s=5,
+    )
+    assert sensed.frame == "map"

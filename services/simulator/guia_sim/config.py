@@ -224,11 +224,17 @@ def load_scenario(path: str | Path, world: World) -> None:
             points.append(
                 (_number({"x": point[0]}, "x", where), _number({"y": point[1]}, "y", where))
             )
+        radius = _number(cart, "radius_m", where, 0.35)
+        loop = bool(cart.get("loop", True))
+        legs = list(zip(points, points[1:] + (points[:1] if loop else []), strict=False))
+        for k, (a, b) in enumerate(legs):
+            if not world.scene.path_clear(a, b, radius):
+                raise ValueError(
+                    f"{where}: leg {k + 1} from ({a[0]:g}, {a[1]:g}) to ({b[0]:g}, {b[1]:g}) "
+                    "runs into the map's walls or obstacles"
+                )
         world.crowd.add_cart(
-            points,
-            speed_m_s=_number(cart, "speed_m_s", where, 0.4),
-            radius_m=_number(cart, "radius_m", where, 0.35),
-            loop=bool(cart.get("loop", True)),
+            points, speed_m_s=_number(cart, "speed_m_s", where, 0.4), radius_m=radius, loop=loop
         )
     for i, surprise in enumerate(data.get("surprise", [])):
         where = f"{path}: surprise {i + 1}"

@@ -42,6 +42,11 @@ def test_flags_build_a_world_with_a_scenario(tmp_path):
         ("[[surprise]]\nx_m = 1.0\n", "surprise 1: missing 'y_m'"),
         ("[[surprise]]\nx_m = 1.0\ny_m = 'a'\n", "surprise 1: 'y_m' must be a number"),
         ("[[ghost]]\n", "unknown section(s) ['ghost']"),
+        # Through exhibit V1 (x 4..5, y 2.5..3.5).
+        (
+            "[[cart]]\npath = [[1.0, 3.0], [8.0, 3.0]]\nloop = false\n",
+            "cart 1: leg 1 from (1, 3) to (8, 3) runs into the map",
+        ),
         ("[[cart\n", "malformed TOML"),
     ],
 )

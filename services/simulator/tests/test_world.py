@@ -209,3 +209,13 @@ def test_set_pose_into_an_obstacle_is_refused(room):
     assert world.true_pose.x_m == 1.0 and world.odometry_pose.x_m == 1.0
     world.set_pose(Pose(2.0, 2.0, 1.0))
     assert (world.true_pose.x_m, world.odometry_pose.yaw_rad) == (2.0, 1.0)
+
+
+def test_min_clearance_is_exact_passing_an_exhibit(room):
+    # Along y = 4.2 the exhibit's top edge (y = 3.5) is the nearest thing: 0.7 - 0.19.
+    world = make(room, start=Pose(1.0, 4.2, 0.0))
+    world.robot.command_setpoints([(9.0, 4.2, 0.0)], batch_id=1, replace=True)
+    world.advance(30.0)
+    assert world.true_pose.x_m == pytest.approx(9.0, abs=0.06)
+    assert world.min_clearance_m == pytest.approx(0.7 - 0.19, abs=1e-6)
+    assert world.collisions == 0
