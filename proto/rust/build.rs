@@ -26,6 +26,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let protoc = protoc_bin_vendored::protoc_bin_path()?;
     let mut config = prost_build::Config::new();
     config.protoc_executable(protoc);
+    // `prost::Name` gives each message its full name: the Zenoh encoding schema.
+    config.enable_type_names();
     config.compile_protos(&protos, &[root])?;
     Ok(())
 }

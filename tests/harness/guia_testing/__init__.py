@@ -1,1 +1,1 @@
-"""guia_testing."""
+"""guia_testing: the pytest plugin of guia (fixtures `mesh`, `service`, `probe`)."""

@@ -1,0 +1,1 @@
+"""Root conftest: the fixtures come from the `guia_testing` plugin (pyproject addopts)."""

@@ -1,0 +1,270 @@
+//! A service's presence on the mesh.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+use prost::{Message, Name};
+use zenoh::bytes::Encoding;
+use zenoh::qos::{CongestionControl, Priority};
+use zenoh::Wait;
+
+use crate::{decode, Clock, MeshArgs, MeshError};
+
+/// A QoS class of `proto/KEYS.md`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Qos {
+    /// Never dropped (congestion control Block), high priority.
+    Event,
+    /// May be dropped under congestion; subscribers keep the latest.
+    Stream,
+}
+
+impl Qos {
+    fn congestion(self) -> CongestionControl {
+        match self {
+            Qos::Event => CongestionControl::Block,
+            Qos::Stream => CongestionControl::Drop,
+        }
+    }
+    fn priority(self) -> Priority {
+        match self {
+            Qos::Event => Priority::InteractiveHigh,
+            Qos::Stream => Priority::Data,
+        }
+    }
+}
+
+fn encoding_for<M: Name>() -> Encoding {
+    Encoding::APPLICATION_PROTOBUF.with_schema(M::full_name())
+}
+
+/// Puts messages of one type on one key.
+pub struct Publisher<M> {
+    key: String,
+    inner: zenoh::pubsub::Publisher<'static>,
+    _type: std::marker::PhantomData<fn(M)>,
+}
+
+impl<M: Message + Name> Publisher<M> {
+    pub fn put(&self, msg: &M) -> Result<(), MeshError> {
+        self.inner.put(msg.encode_to_vec()).wait().map_err(|e| MeshError::Zenoh(format!("{}: {e}", self.key)))
+    }
+    pub fn key(&self) -> &str {
+        &self.key
+    }
+}
+
+/// One service on the mesh: session, clock, liveliness token.
+pub struct Node {
+    name: String,
+    robot_id: String,
+    session: zenoh::Session,
+    clock: Arc<Clock>,
+    malformed: Arc<AtomicU64>,
+    token: std::sync::Mutex<Option<zenoh::liveliness::LivelinessToken>>,
+}
+
+impl Node {
+    /// Open a session from the common flags; follows `clock` in sim mode.
+    pub fn open(name: &str, args: &MeshArgs) -> Result<Node, MeshError> {
+        crate::init_logging(name, &args.log_level);
+        let session = zenoh::open(args.zenoh_config()?).wait()?;
+        let node = Node {
+            name: name.to_string(),
+            robot_id: args.robot_id.clone(),
+            session,
+            clock: Arc::new(Clock::new(args.clock == "sim")),
+            malformed: Arc::new(AtomicU64::new(0)),
+            token: std::sync::Mutex::new(None),
+        };
+        if node.clock.is_sim() {
+            let clock = node.clock.clone();
+            node.subscribe_with::<guia_proto::common::v1::Clock, _>("clock", move |c| {
+                clock.update(c.sim_time_s, c.rate, c.paused)
+            })?;
+        }
+        tracing::info!(robot_id = %node.robot_id, clock = %args.clock, "{name} on the mesh");
+        Ok(node)
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+    pub fn robot_id(&self) -> &str {
+        &self.robot_id
+    }
+    pub fn clock(&self) -> Arc<Clock> {
+        self.clock.clone()
+    }
+    pub fn session(&self) -> &zenoh::Session {
+        &self.session
+    }
+    /// Samples dropped because they did not decode as their key's type.
+    pub fn malformed(&self) -> u64 {
+        self.malformed.load(Ordering::Relaxed)
+    }
+
+    /// `guia/<robot_id>/<rel>`.
+    pub fn key(&self, rel: &str) -> String {
+        format!("guia/{}/{rel}", self.robot_id)
+    }
+
+    pub fn publisher<M: Message + Name>(&self, rel: &str, qos: Qos) -> Result<Publisher<M>, MeshError> {
+        let key = self.key(rel);
+        let inner = self
+            .session
+            .declare_publisher(key.clone())
+            .encoding(encoding_for::<M>())
+            .congestion_control(qos.congestion())
+            .priority(qos.priority())
+            .express(true)
+            .wait()?;
+        Ok(Publisher { key, inner, _type: std::marker::PhantomData })
+    }
+
+    /// Call `f(msg)` on a Zenoh thread for each valid sample; malformed ones
+    /// are logged with their key and dropped.
+    pub fn subscribe_with<M, F>(&self, rel: &str, f: F) -> Result<(), MeshError>
+    where
+        M: Message + Name + Default,
+        F: Fn(M) + Send + Sync + 'static,
+    {
+        let malformed = self.malformed.clone();
+        self.session
+            .declare_subscriber(self.key(rel))
+            .callback(move |sample| {
+                let key = sample.key_expr().as_str();
+                let encoding = sample.encoding().to_string();
+                match decode::<M>(key, &sample.payload().to_bytes(), Some(&encoding)) {
+                    Ok(msg) => f(msg),
+                    Err(e) => {
+                        malformed.fetch_add(1, Ordering::Relaxed);
+                        tracing::warn!(key, error = %e, "dropped malformed message");
+                    }
+                }
+            })
+            .background()
+            .wait()?;
+        Ok(())
+    }
+
+    /// A channel of the valid samples of `rel`.
+    pub fn subscribe<M>(&self, rel: &str) -> Result<flume::Receiver<M>, MeshError>
+    where
+        M: Message + Name + Default + 'static,
+    {
+        let (tx, rx) = flume::unbounded();
+        self.subscribe_with::<M, _>(rel, move |m| {
+            let _ = tx.send(m);
+        })?;
+        Ok(rx)
+    }
+
+    /// Serve `rel`: `handler(request) -> reply`; a malformed request gets an
+    /// error reply naming what is wrong.
+    pub fn queryable<Q, R, F>(&self, rel: &str, handler: F) -> Result<(), MeshError>
+    where
+        Q: Message + Name + Default,
+        R: Message + Name,
+        F: Fn(Q) -> R + Send + Sync + 'static,
+    {
+        let key = self.key(rel);
+        let malformed = self.malformed.clone();
+        let reply_key = key.clone();
+        self.session
+            .declare_queryable(key)
+            .callback(move |query| {
+                let request = match query.payload() {
+                    Some(p) => {
+                        let enc = query.encoding().map(|e| e.to_string());
+                        decode::<Q>(&reply_key, &p.to_bytes(), enc.as_deref())
+                    }
+                    None => Ok(Q::default()),
+                };
+                let result = match request {
+                    Ok(req) => {
+                        let reply = handler(req);
+                        query.reply(reply_key.clone(), reply.encode_to_vec()).encoding(encoding_for::<R>()).wait()
+                    }
+                    Err(e) => {
+                        malformed.fetch_add(1, Ordering::Relaxed);
+                        tracing::warn!(key = %reply_key, error = %e, "dropped malformed query");
+                        query.reply_err(format!("malformed request: {e}")).wait()
+                    }
+                };
+                if let Err(e) = result {
+                    tracing::warn!(key = %reply_key, error = %e, "could not reply");
+                }
+            })
+            .background()
+            .wait()?;
+        Ok(())
+    }
+
+    /// Ask `rel`; the first valid reply, or an error naming the key.
+    pub fn query<Q, R>(&self, rel: &str, request: &Q, timeout: Duration) -> Result<R, MeshError>
+    where
+        Q: Message + Name,
+        R: Message + Name + Default,
+    {
+        let key = self.key(rel);
+        let replies = self
+            .session
+            .get(key.clone())
+            .payload(request.encode_to_vec())
+            .encoding(encoding_for::<Q>())
+            .congestion_control(CongestionControl::Block)
+            .priority(Priority::InteractiveHigh)
+            .timeout(timeout)
+            .wait()?;
+        let mut errors = Vec::new();
+        while let Ok(reply) = replies.recv() {
+            match reply.result() {
+                Ok(sample) => {
+                    let enc = sample.encoding().to_string();
+                    match decode::<R>(&key, &sample.payload().to_bytes(), Some(&enc)) {
+                        Ok(r) => return Ok(r),
+                        Err(e) => errors.push(e.to_string()),
+                    }
+                }
+                Err(err) => errors.push(err.payload().try_to_string().map(|s| s.to_string()).unwrap_or_default()),
+            }
+        }
+        if errors.is_empty() {
+            Err(MeshError::NoReply { key, timeout_s: timeout.as_secs_f64() })
+        } else {
+            Err(MeshError::Reply { key, reason: errors.join("; ") })
+        }
+    }
+
+    /// Declare `alive/<name>`: every interface of the service is declared.
+    pub fn ready(&self) -> Result<(), MeshError> {
+        let mut token = self.token.lock().unwrap_or_else(|e| e.into_inner());
+        if token.is_none() {
+            *token = Some(self.session.liveliness().declare_token(self.key(&format!("alive/{}", self.name))).wait()?);
+        }
+        Ok(())
+    }
+
+    /// Declare readiness, block until SIGINT or SIGTERM, then close.
+    pub fn wait_for_shutdown(&self) -> Result<(), MeshError> {
+        let (tx, rx) = flume::bounded::<()>(1);
+        ctrlc::set_handler(move || {
+            let _ = tx.try_send(());
+        })
+        .map_err(|e| MeshError::Config(format!("signal handler: {e}")))?;
+        self.ready()?;
+        let _ = rx.recv();
+        tracing::info!("{} stopping", self.name);
+        self.close();
+        Ok(())
+    }
+
+    pub fn close(&self) {
+        if let Some(token) = self.token.lock().unwrap_or_else(|e| e.into_inner()).take() {
+            let _ = token.undeclare().wait();
+        }
+        let _ = self.session.close().wait();
+    }
+}
