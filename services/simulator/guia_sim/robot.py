@@ -272,7 +272,12 @@ class Robot:
                 math.atan2(nxt.y_m - head.y_m, nxt.x_m - head.x_m) - math.atan2(dy, dx)
             )
             v_at_head = v_limit * max(0.0, math.cos(turn))
-        v = min(v_limit, math.sqrt(v_at_head * v_at_head + 2 * p.max_accel_m_s2 * dist))
+        # The last setpoint is done on entering its tolerance, the base then stops:
+        # aim the stop at half the tolerance so that it ends near the point, not past it.
+        braking = dist - (p.setpoint_tolerance_m / 2 if len(self.queue) == 1 else 0.0)
+        v = min(
+            v_limit, math.sqrt(v_at_head * v_at_head + 2 * p.max_accel_m_s2 * max(0.0, braking))
+        )
         return v * math.cos(heading_error), w
 
     def step(self, dt_s: float) -> None:
