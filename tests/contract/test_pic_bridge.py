@@ -51,7 +51,8 @@ def bridge(service, pair, *extra: str):
 
 def test_setpoints_drive_the_base_and_telemetry_comes_back(service, probe, line):
     pair, start_pic = line
-    pic = start_pic("--corrupt", "0.02", "--drop", "0.01")
+    # A PIC watchdog of 1 s: on a loaded 2-core CI box a process can stall for 0.5 s.
+    pic = start_pic("--corrupt", "0.02", "--drop", "0.01", "--host-timeout-s", "1.0")
     time.sleep(0.3)  # the PIC reads the map before the bridge syncs
     poses = probe.collect("base/pose", Pose2D)
     progress = probe.collect("base/progress", SetpointProgress)
@@ -91,7 +92,7 @@ def test_watchdog_stops_within_0_6_s_of_the_last_command(service, probe, line):
     stop = incidents.wait(lambda i: i.kind == "watchdog_stop", timeout_s=2)
     fired = incidents.stamps[incidents.messages.index(stop)] - last
     assert 0.45 < fired < 0.6
-    time.sleep(0.4)
+    time.sleep(0.9)
     settled = [m.x_m for m, t in zip(poses.messages, poses.stamps, strict=True) if t > last + 0.8]
     assert len(settled) >= 2 and max(settled) - min(settled) < 1e-3
     assert poses.messages[-1].x_m > 5.05  # it did move before
@@ -128,8 +129,12 @@ def test_unplug_and_replug_reports_and_recovers(service, probe, line):
     start_pic()
     incidents.wait(lambda i: i.kind == "serial_reconnected", timeout_s=5)
     poses.clear()
-    probe.publish("base/velocity", VelocityCommand(linear_m_s=0.2))
-    moved = poses.wait(lambda m: m.x_m > 5.02, timeout_s=5)
+    deadline = time.monotonic() + 5
+    while not [m for m in poses.messages if m.x_m > 5.02]:  # fails until the line is synced
+        assert time.monotonic() < deadline, "the base never moved after the replug"
+        probe.publish("base/velocity", VelocityCommand(linear_m_s=0.2))
+        time.sleep(0.2)
+    moved = poses.wait(lambda m: m.x_m > 5.02, timeout_s=1)
     assert moved.frame == "map"
 
 
@@ -141,6 +146,7 @@ def test_bad_commands_are_refused_with_an_incident(service, probe, line):
     bridge(service, pair)
     probe.publish("base/teleop", TeleopCommand(move=0))
     probe.publish("base/velocity", VelocityCommand(linear_m_s=float("nan")))
-    got = incidents.wait_count(2, timeout_s=3)
-    assert {i.kind for i in got} == {"malformed_message"}
+    incidents.wait(lambda i: "not finite" in i.detail, timeout_s=3)
+    got = [i for i in incidents.messages if i.kind == "malformed_message"]
+    assert len(got) == 2 and all(i.error.code == 704 for i in got)
     assert "TeleopMove" in got[0].detail and "not finite" in got[1].detail

@@ -98,8 +98,12 @@ def main(argv: list[str] | None = None) -> None:
     pending = b""
     release_s = 0.0
     line_gone = False
+    slowest_loop_s = 0.0
+    previous = time.monotonic()
     while state["run"]:
         now = time.monotonic()
+        slowest_loop_s = max(slowest_loop_s, now - previous)
+        previous = now
         if state["reset"]:
             state["reset"] = False
             firmware.reset()
@@ -151,6 +155,7 @@ def main(argv: list[str] | None = None) -> None:
         "rx_faults": asdict(rx_faults.stats),
         "tx_faults": asdict(tx_faults.stats),
         "watchdog_stops": firmware.watchdog_stops,
+        "slowest_loop_s": round(slowest_loop_s, 4),
         "collisions": world.collisions,
     }
     if args.stats_file:

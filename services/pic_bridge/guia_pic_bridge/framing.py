@@ -1,11 +1,14 @@
-"""Serial frames: start byte, length, sequence, type, payload, CRC-16.
+"""Serial frames: start byte, length, sequence, type, header check, payload, CRC-16.
 
-    0xA5 | len | seq | type | payload (len bytes) | crc_hi crc_lo
+    0xA5 | len | seq | type | hcrc | payload (len bytes) | crc_hi crc_lo
 
-The CRC is CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF) over len, seq,
-type and payload. There is no byte stuffing: 0xA5 may appear inside a frame,
-so after a bad CRC the decoder resumes at the byte after the start byte it
-tried, never after the whole would-be frame (a dropped byte must not cost
+`hcrc` is a CRC-8 (poly 0x07) of len, seq and type: a corrupted length is
+refused at once, instead of making the decoder wait for up to 240 bytes that
+belong to the frames behind it (on a slow line, half a second of silence).
+The CRC is CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF) over everything
+after the start byte up to the payload's end. No byte stuffing: 0xA5 may
+appear inside a frame, so after a bad check the decoder resumes at the byte
+after the start byte it tried, never after the whole would-be frame (a dropped byte must not cost
 the frame behind it). See proto/SERIAL.md.
 """
 
@@ -15,7 +18,7 @@ from dataclasses import dataclass
 
 START = 0xA5
 MAX_PAYLOAD = 240
-HEADER_LEN = 4  # start, len, seq, type
+HEADER_LEN = 5  # start, len, seq, type, hcrc
 OVERHEAD = HEADER_LEN + 2
 
 
@@ -30,6 +33,31 @@ def _crc_table() -> list[int]:
 
 
 _TABLE = _crc_table()
+
+
+def _crc8_table() -> list[int]:
+    table = []
+    for byte in range(256):
+        crc = byte
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x07) if crc & 0x80 else (crc << 1)
+        table.append(crc & 0xFF)
+    return table
+
+
+_TABLE8 = _crc8_table()
+
+
+def crc8(data: bytes | bytearray | memoryview) -> int:
+    """CRC-8 (poly 0x07, init 0), the header check.
+
+    >>> hex(crc8(b"123456789"))
+    '0xf4'
+    """
+    crc = 0
+    for byte in data:
+        crc = _TABLE8[crc ^ byte]
+    return crc
 
 
 def crc16(data: bytes | bytearray | memoryview, crc: int = 0xFFFF) -> int:
@@ -53,13 +81,14 @@ class Frame:
         """The bytes on the wire.
 
         >>> Frame(seq=1, type=0x06).encode().hex()
-        'a50001069f6b'
+        'a50001060769b1'
         """
         if len(self.payload) > MAX_PAYLOAD:
             raise ValueError(f"payload of {len(self.payload)} bytes exceeds {MAX_PAYLOAD}")
         if not (0 <= self.seq <= 255 and 0 <= self.type <= 255):
             raise ValueError(f"seq {self.seq} or type {self.type} outside 0..255")
-        body = bytes((len(self.payload), self.seq, self.type)) + self.payload
+        header = bytes((len(self.payload), self.seq, self.type))
+        body = header + bytes((crc8(header),)) + self.payload
         crc = crc16(body)
         return bytes((START,)) + body + bytes((crc >> 8, crc & 0xFF))
 
@@ -107,10 +136,10 @@ class FrameDecoder:
             if start:
                 self.stats.garbage_bytes += start
                 del buf[:start]
-            if len(buf) < 2:
+            if len(buf) < HEADER_LEN:
                 break
             length = buf[1]
-            if length > MAX_PAYLOAD:
+            if length > MAX_PAYLOAD or crc8(memoryview(buf)[1:4]) != buf[4]:
                 self._reject(buf)
                 continue
             total = OVERHEAD + length

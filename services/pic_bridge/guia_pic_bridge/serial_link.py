@@ -45,6 +45,8 @@ class LinkStats:
     lost: int = 0
     bytes_in: int = 0
     bytes_out: int = 0
+    slowest_loop_s: float = 0.0
+    slowest_write_s: float = 0.0
 
 
 @dataclass
@@ -144,7 +146,9 @@ class PicLink:
         if self._port is None:
             return
         try:
+            t0 = time.monotonic()
             self._port.write(data)
+            self.stats.slowest_write_s = max(self.stats.slowest_write_s, time.monotonic() - t0)
             self.stats.bytes_out += len(data)
         except (serial.SerialException, OSError):
             self._port_error.set()
@@ -155,6 +159,7 @@ class PicLink:
         was_open = None
         last_write = 0.0
         pacer = LinePacer(cfg.baud)
+        loop_start = time.monotonic()
         while not self._stop.is_set():
             self._take_inbox(time.monotonic())
             if self._port is None:
@@ -174,6 +179,8 @@ class PicLink:
                     continue
             data = self._buffer.read_available(cfg.tick_s)
             now = time.monotonic()
+            self.stats.slowest_loop_s = max(self.stats.slowest_loop_s, now - loop_start)
+            loop_start = now
             if data:
                 self.stats.bytes_in += len(data)
                 self._handle(self.decoder.feed(data), now)

@@ -92,8 +92,8 @@ def test_ten_thousand_commands_over_a_bad_line(rig):
     rec.wait(lambda: len(rec.delivered) + len(rec.failed) == len(sent), 240)
     stats = pic.stop()
     acted = pic.acted_lines()
-    assert acted[0] == "Sync()"
-    acted_commands = [a for a in acted if a != "Sync()"]
+    assert acted[0].startswith("Sync(session=")
+    acted_commands = [a for a in acted if not a.startswith("Sync(")]
     expected = {i: round_trip(c) for i, c in enumerate(sent)}
     delivered = set(rec.delivered)
     failed = {t for t, _ in rec.failed}
