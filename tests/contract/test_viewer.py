@@ -164,3 +164,41 @@ def test_a_dead_or_hung_viewer_never_holds_the_robot_back(service, probe, mesh, 
     assert dead_s < 10.0
     print(f"puts of {n} events + grids: alone {base_put_s:.2f} s, viewer hung {hung_put_s:.2f} s; "
           f"all delivered: hung {hung_s:.2f} s, dead {dead_s:.2f} s")  # fmt: skip
+
+
+def test_a_viewer_that_connects_late_to_the_served_port_draws_the_robot(service, probe,
+                                                                        tmp_path):  # fmt: skip
+    """Live mode: the bridge serves; a (headless) Rerun viewer connects afterwards, gets the
+    history kept by the server, and draws the robot (blue) with its heading (red)."""
+    import subprocess
+
+    import numpy as np
+    import pytest
+    from guia_testing.mesh import free_port
+    from guia_testing.paths import VENV_BIN
+    from PIL import Image
+
+    serve_port = free_port()
+    service("guia-viewer", f"--serve-port={serve_port}")
+    probe.publish("brain/state", brain_pb2.BrainState(state="guide", mode=brain_pb2.MODE_USER))
+    for i in range(10):
+        probe.publish("base/pose", common_pb2.Pose2D(x_m=1.0 + 0.05 * i, y_m=1.0, yaw_rad=0.5),
+                      qos=STREAM)  # fmt: skip
+        time.sleep(0.05)
+    png = tmp_path / "live.png"
+    proc = subprocess.run(
+        [str(VENV_BIN / "rerun"), "--headless", "--bind", "127.0.0.1", "--port", str(free_port()),
+         "--window-size", "1280x720", f"rerun+http://127.0.0.1:{serve_port}/proxy",
+         "--screenshot-to", str(png)],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    if proc.returncode != 0 and ("wgpu" in proc.stderr.lower() or "adapter" in proc.stderr.lower()):
+        pytest.skip(f"no GPU adapter for the headless viewer here: {proc.stderr[-300:]}")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    pixels = np.asarray(Image.open(png).convert("RGB")).astype(int)
+
+    def count(rgb, tol=40):
+        return int((np.abs(pixels - np.array(rgb)).max(axis=2) < tol).sum())
+
+    assert count((30, 90, 230)) > 2000, "no robot-blue disc in the live view"
+    assert count((230, 30, 30)) > 100, "no red heading arrow in the live view"
