@@ -181,13 +181,19 @@ def test_battery_drains_with_distance_and_charges_at_the_station(room):
     world = make(room, start=Pose(1.0, 1.0, 0.0), battery=params)
     world.advance(10.0)
     assert world.battery.charging and world.battery.fraction == pytest.approx(0.6)
-    world.robot.command_setpoints([(4.0, 1.0, 0.0)], batch_id=1, replace=True)
-    world.advance(15.0)
-    assert not world.battery.charging
-    # 3 m driven and ~15 s: 0.03 + <= 0.015 (minus the few charging steps at the start)
-    assert 0.55 < world.battery.fraction < 0.6 - 0.03
     assert world.battery.charges == 1
     assert 10.0 < world.battery.voltage_v < 14.0
+    # Away from the station: 15 s and the 3 m driven, exactly.
+    far = BatteryParams(
+        initial_fraction=0.5, charger_x_m=9.0, charger_y_m=5.0, drain_per_s=0.001, drain_per_m=0.01
+    )
+    world = make(room, start=Pose(1.0, 1.0, 0.0), battery=far)
+    world.robot.command_setpoints([(4.0, 1.0, 0.0)], batch_id=1, replace=True)
+    world.advance(15.0)
+    assert not world.battery.charging and world.battery.charges == 0
+    driven = world.robot.distance_m
+    assert driven == pytest.approx(3.0, abs=0.05)
+    assert world.battery.fraction == pytest.approx(0.5 - 15 * 0.001 - driven * 0.01, abs=1e-9)
 
 
 def test_skipping_a_quiet_world_equals_stepping_it(room):
