@@ -84,3 +84,26 @@ class EmulatedPic:
 
     def acted_lines(self) -> list[str]:
         return self.acted.read_text().splitlines() if self.acted.exists() else []
+
+
+def check_acted(sent: list, delivered: set, failed: set, acted_lines: list[str]) -> dict[str, int]:
+    """Compare what the PIC acted on (its log) with what the host sent and heard back.
+
+    `corrupt_acted`: commands acted on that were never sent as such, or out of
+    order, or twice. `lost_unreported`: commands neither delivered nor reported
+    failed. A failed one may or may not have been acted on (its ACK was lost).
+    """
+    acted = [a for a in acted_lines if not a.startswith("Sync(")]
+    position = corrupt = 0
+    for i, command in enumerate(sent):
+        want = repr(type(command).unpack(command.pack()))
+        if i in delivered:
+            while position < len(acted) and acted[position] != want:
+                corrupt += 1  # something acted on that does not match the next delivered one
+                position += 1
+            position += 1
+        elif i in failed and position < len(acted) and acted[position] == want:
+            position += 1
+    corrupt += max(0, len(acted) - position)
+    lost = len(sent) - len((delivered | failed) & set(range(len(sent))))
+    return {"corrupt_acted": corrupt, "lost_unreported": lost, "acted": len(acted)}

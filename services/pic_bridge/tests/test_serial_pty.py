@@ -8,7 +8,7 @@ import time
 
 import pytest
 from guia_pic_bridge import protocol as p
-from guia_pic_bridge.rig import EmulatedPic, PtyPair
+from guia_pic_bridge.rig import EmulatedPic, PtyPair, check_acted
 from guia_pic_bridge.serial_link import LinkCallbacks, LinkConfig, PicLink
 
 
@@ -93,7 +93,6 @@ def test_ten_thousand_commands_over_a_bad_line(rig):
     stats = pic.stop()
     acted = pic.acted_lines()
     assert acted[0].startswith("Sync(session=")
-    acted_commands = [a for a in acted if not a.startswith("Sync(")]
     expected = {i: round_trip(c) for i, c in enumerate(sent)}
     delivered = set(rec.delivered)
     failed = {t for t, _ in rec.failed}
@@ -102,19 +101,23 @@ def test_ten_thousand_commands_over_a_bad_line(rig):
     assert delivered | failed == set(expected)
     # Zero corrupt commands acted on: what the PIC did is exactly, in order, what was sent
     # minus the reported ones (a reported command may or may not have been acted on).
-    position = 0
-    matched = 0
-    for i in range(len(sent)):
-        if i in delivered:
-            assert acted_commands[position] == expected[i], (i, rec.failed[:5])
-            position += 1
-            matched += 1
-        elif position < len(acted_commands) and acted_commands[position] == expected[i]:
-            position += 1  # reported, yet it had got through
-    assert position == len(acted_commands)  # nothing acted on that was not sent
-    assert matched == len(delivered) >= 9_900, rec.failed[:5]
+    check = check_acted(sent, delivered, failed, acted)
+    assert check["corrupt_acted"] == 0 and check["lost_unreported"] == 0
+    assert len(delivered) >= 9_900, rec.failed[:5]
+    assert check["acted"] >= len(delivered)
     assert stats["rx_faults"]["corrupted"] > 1000 and stats["decoder"]["corrupt"] > 500
     assert link.decoder.stats.corrupt > 100  # the up direction was damaged too
+
+
+def test_check_acted_catches_corrupt_missing_and_doubled_commands():
+    sent = commands(6)
+    good = ["Sync(session=1)"] + [round_trip(c) for c in sent]
+    everything = set(range(6))
+    assert check_acted(sent, everything, set(), good)["corrupt_acted"] == 0
+    tampered = good[:3] + [repr(p.Velocity(9.0, 0.0))] + good[4:]
+    assert check_acted(sent, everything, set(), tampered)["corrupt_acted"] >= 1
+    assert check_acted(sent, everything, set(), good + good[-1:])["corrupt_acted"] == 1
+    assert check_acted(sent, {0, 1, 2}, {3}, good[:4])["lost_unreported"] == 2
 
 
 def test_watchdog_on_the_pic_stops_within_0_6_s_when_the_host_goes_silent(rig):
