@@ -12,6 +12,7 @@ Needs socat.
 
 from __future__ import annotations
 
+import argparse
 import statistics
 import tempfile
 import threading
@@ -131,8 +132,17 @@ def fault_run(tmp: Path, n: int) -> dict[str, Any]:
     }
 
 
+def _options(args: Any) -> Any:
+    """`just bench serial --commands N`: the dispatcher passes the remaining argv."""
+    if not isinstance(args, list):
+        return args if hasattr(args, "commands") else argparse.Namespace(commands=10000)
+    parser = argparse.ArgumentParser(prog="just bench serial")
+    parser.add_argument("--commands", type=int, default=10000, help="commands in the fault run")
+    return parser.parse_args(args)
+
+
 def run(args: Any) -> dict[str, Any]:
-    n = int(getattr(args, "commands", None) or 10_000)
+    n = _options(args).commands
     bytes_per_s = BAUD / 10
     cmd_frame = OVERHEAD + len(p.Velocity(0, 0).pack())
     ack_frame = OVERHEAD + len(p.Ack(0).pack())
@@ -182,6 +192,6 @@ def run(args: Any) -> dict[str, Any]:
 
 if __name__ == "__main__":
     import json
-    import types
+    import sys
 
-    print(json.dumps(run(types.SimpleNamespace())))
+    print(json.dumps(run(sys.argv[1:])))

@@ -11,6 +11,7 @@ Goal: cpu_percent_of_core < 2. Needs ffmpeg (to make the test MP3).
 
 from __future__ import annotations
 
+import argparse
 import shutil
 import subprocess
 import tempfile
@@ -72,8 +73,19 @@ def streaming(path: Path, seconds: float) -> dict[str, float]:
     return {"play_cpu_per_s": play_cpu / wall, "percent": 100 * play_cpu / wall}
 
 
+def _options(args: Any) -> Any:
+    """`just bench sound --seconds N`: the dispatcher passes the remaining argv."""
+    if not isinstance(args, list):
+        return args if hasattr(args, "seconds") else argparse.Namespace(seconds=15.0)
+    parser = argparse.ArgumentParser(prog="just bench sound")
+    parser.add_argument(
+        "--seconds", type=float, default=15.0, help="seconds of playback measured per method"
+    )
+    return parser.parse_args(args)
+
+
 def run(args: Any) -> dict[str, Any]:
-    seconds = float(getattr(args, "seconds", None) or 15.0)
+    seconds = _options(args).seconds
     with tempfile.TemporaryDirectory() as tmp:
         path = make_mp3(Path(tmp))
         a = ours(path, seconds)
@@ -110,6 +122,6 @@ def run(args: Any) -> dict[str, Any]:
 
 if __name__ == "__main__":
     import json
-    import types
+    import sys
 
-    print(json.dumps(run(types.SimpleNamespace())))
+    print(json.dumps(run(sys.argv[1:])))
