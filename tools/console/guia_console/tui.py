@@ -20,7 +20,7 @@ from textual.app import App, ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.css.query import NoMatches
-from textual.widgets import Input, RichLog, Static
+from textual.widgets import Header, Input, RichLog, Static
 
 from guia_console import commands
 from guia_console.client import ConsoleClient, open_node
@@ -45,12 +45,12 @@ class ConsoleApp(App[None]):
     """The remote console."""
 
     CSS = """
-    #status { width: 1fr; border: round $accent; padding: 0 1; }
-    #logs { width: 2fr; }
+    #status { width: 56; border: round $accent; padding: 0 1; }
+    #logs { width: 1fr; }
     #incidents { height: 1fr; border: round $warning; }
     #log { height: 1fr; border: round $primary; }
-    #cmd { dock: bottom; }
-    #help { dock: bottom; height: 2; color: $text-muted; }
+    #bottom { dock: bottom; height: auto; }
+    #help { height: auto; color: $text-muted; padding: 0 1; }
     """
     TITLE = "guia console"
     BINDINGS = [Binding("ctrl+q", "quit", "quit", priority=True)]
@@ -67,20 +67,23 @@ class ConsoleApp(App[None]):
         self.teleop = KeyRepeat(release_s=release_s, resend_s=resend_s)
         self._pending: dict[int, Pending] = {}
         self._intervals: list[Any] = []
+        self._last_refusal = ""
         self._stop = threading.Event()
         self._incidents_shown = 0
         self._endpoint = ", ".join(options.connect) or "(scouting)"
 
     # -- layout ------------------------------------------------------------------
     def compose(self) -> ComposeResult:
+        yield Header()
         with Horizontal():
             yield Static("connecting…", id="status")
             with Vertical(id="logs"):
                 yield RichLog(id="incidents", max_lines=500, wrap=True, markup=True)
                 yield RichLog(id="log", max_lines=500, wrap=True, markup=True)
-        yield Static(HELP, id="help")
-        yield Input(placeholder="command (e.g. pose 1.0 1.0 90, guide, goto 3 2) — Esc leaves",
-                    id="cmd", select_on_focus=False)  # fmt: skip
+        with Vertical(id="bottom"):
+            yield Static(HELP, id="help")
+            yield Input(placeholder="command (e.g. pose 1.0 1.0 90, guide, goto 3 2) — Esc leaves",
+                        id="cmd", select_on_focus=False)  # fmt: skip
 
     def on_mount(self) -> None:
         self.query_one("#incidents", RichLog).border_title = "incidents"
@@ -147,9 +150,14 @@ class ConsoleApp(App[None]):
             if ack is not None:
                 del self._pending[seq]
                 if not ack.accepted:
-                    self.log_line(f"[red]✗ {pending.text} refused[/]: {ack.reason or '-'}")
-                elif not pending.quiet_if_ok:
-                    self.log_line(f"[green]✓ {pending.text}[/]")
+                    line = f"[red]✗ {pending.text} refused[/]: {ack.reason or '-'}"
+                    if line != self._last_refusal:  # a held key is refused once, not 5 times/s
+                        self.log_line(line)
+                    self._last_refusal = line
+                else:
+                    self._last_refusal = ""
+                    if not pending.quiet_if_ok:
+                        self.log_line(f"[green]✓ {pending.text}[/]")
             elif now - pending.sent_s > self.ack_timeout_s:
                 del self._pending[seq]
                 self.log_line(f"[yellow]? {pending.text}: no ack within {self.ack_timeout_s} s[/]")
