@@ -244,7 +244,7 @@ class CommandReceiver:
             return [], self.ack()
         ahead = seq_distance(frame.seq, self.expected)
         if ahead == 0:
-            acted = [payload]
+            acted: list[p.Payload] = [payload]
             self.expected = (self.expected + 1) & 0xFF
             while self.expected in self._held:
                 acted.append(self._held.pop(self.expected))

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import struct
 from dataclasses import dataclass, field
+from typing import Any
 
 # Down: host -> PIC. Sequenced (acked, resent) except HEARTBEAT.
 SYNC = 0x01
@@ -363,7 +364,7 @@ Payload = (
     | Hello
 )
 
-TYPES: dict[int, type] = {
+TYPES: dict[int, Any] = {
     SYNC: Sync,
     SETPOINTS: Setpoints,
     VELOCITY: Velocity,
@@ -379,7 +380,7 @@ TYPES: dict[int, type] = {
     BUMPERS: BumperState,
     HELLO: Hello,
 }
-TYPE_OF: dict[type, int] = {cls: code for code, cls in TYPES.items()}
+TYPE_OF: dict[Any, int] = {cls: code for code, cls in TYPES.items()}
 
 
 def decode_payload(frame_type: int, payload: bytes) -> Payload:

@@ -138,9 +138,15 @@ class SoundPlayer:
                 continue
             self._token += 1
             token = self._token
-            playback = self._sink.play(clip, lambda: self._volume, lambda t=token: self._on_done(t))
+            playback = self._sink.play(clip, self._current_volume, self._done_callback(token))
             self._playing = (item, playback, token)
             self._emit(Started(item.request_id, item.sound_id, item.info.duration_s, self._now()))
+
+    def _current_volume(self) -> float:
+        return self._volume
+
+    def _done_callback(self, token: int) -> Callable[[], None]:
+        return lambda: self._on_done(token)
 
     def playback_done(self, token: int) -> None:
         """The sink finished the clip started with `token` (stale tokens are ignored)."""

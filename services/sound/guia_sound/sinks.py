@@ -8,7 +8,7 @@ clock, so an accelerated simulation hears "finished" at the simulated time.
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Generator
 from typing import Protocol
 
 import miniaudio
@@ -78,7 +78,7 @@ class NullSink:
 
 def _frames(
     clip: Clip, volume: Callable[[], float], ended: Callable[[], None]
-) -> Iterator[np.ndarray]:
+) -> Generator[np.ndarray, int, None]:
     """miniaudio's callback generator: `send(n)` asks for n frames."""
     samples = clip.samples
     position = 0

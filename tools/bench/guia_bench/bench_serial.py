@@ -150,7 +150,8 @@ def run(args: Any) -> dict[str, Any]:
     wire_ms = 1000 * (cmd_frame + ack_frame) / bytes_per_s
     with tempfile.TemporaryDirectory() as tmp_s:
         tmp = Path(tmp_s)
-        (tmp / "a").mkdir(), (tmp / "b").mkdir(), (tmp / "c").mkdir()
+        for sub in ("a", "b", "c"):
+            (tmp / sub).mkdir()
         thr = throughput(tmp / "a", 3000)
         lat = latency(tmp / "b", 300)
         faults = fault_run(tmp / "c", n)
