@@ -185,6 +185,24 @@ def test_held_key_keeps_moving_and_release_stops(mesh, probe):
     assert len(distinct) == 8
 
 
+def test_quitting_while_a_key_is_held_stops_the_robot(mesh, probe):
+    brain = ProbeBrain(probe)
+    brain.mode = brain_pb2.MODE_USER
+    app = ConsoleApp(mesh.options(), console_id="tui-quit", release_s=5.0)
+
+    async def scenario(pilot):
+        await until(pilot, lambda: app.client is not None and app.client.commands_matched(), 10,
+                    "the console joins the mesh")  # fmt: skip
+        await pilot.press("d")
+        await until(pilot, lambda: brain.of_kind("teleop"), 5, "the move sent")
+        await pilot.press("ctrl+q")  # long before release_s
+
+    run_app(app, scenario)
+    wait_for(lambda: brain.of_kind("teleop")[-1].teleop.move == base_pb2.TELEOP_MOVE_STOP, 5,
+             "a stop on quit")  # fmt: skip
+    assert brain.of_kind("teleop")[0].teleop.move == base_pb2.TELEOP_MOVE_SPIN_RIGHT
+
+
 def test_teleop_refused_outside_user_mode_is_shown(mesh, probe):
     ProbeBrain(probe)
     app = ConsoleApp(mesh.options(), console_id="tui-refused")

@@ -131,6 +131,7 @@ class Bridge:
         self.logged: dict[str, int] = {}
         self.failed = 0
         self._streams = {s.key: s for s in STREAMS}
+        self._annotated: set[str] = set()
         self._draw: dict[str, Callable[[Any], list[Entry]]] = {
             "base/pose": partial(
                 scene.pose, robot_radius_m=robot_radius_m, sensor_radius_m=sensor_radius_m
@@ -207,6 +208,11 @@ class Bridge:
             else:
                 self.rec.set_time(TIMELINE, duration=stamp_s)
         for entry in entries:
+            if isinstance(entry.archetype, rr.AnnotationContext):
+                # The cell classes never change: once per entity, not with every grid.
+                if entry.path in self._annotated:
+                    continue
+                self._annotated.add(entry.path)
             self.rec.log(entry.path, entry.archetype, static=entry.static)
 
 

@@ -115,3 +115,19 @@ def test_unknown_rate_name_is_rejected():
 
     with pytest.raises(ValueError, match="unknown rate stream"):
         rates_by_key({"poses": 1.0})
+
+
+def test_grid_classes_are_logged_once_per_grid_entity(tmp_path):
+    from guia.map.v1 import map_pb2
+
+    bridge, rec, path, wall = make_bridge(tmp_path, "grids", rates_hz={})
+    for i in range(5):
+        grid = map_pb2.Grid(origin_x_m=0.1 * i, cell_m=0.1, width=2, height=2, cells=bytes(4))
+        bridge.handle("local_planner/grid", grid)
+    close(rec)
+    static = (
+        entity_rows(path)["world/map/local_grid"]
+        - entity_rows(path, include_static=False)["world/map/local_grid"]
+    )
+    assert static == 1
+    assert entity_rows(path, include_static=False)["world/map/local_grid"] >= 5
