@@ -17,6 +17,7 @@ one core"; a 2006-era wifi link carries a few hundred kB/s).
 
 from __future__ import annotations
 
+import argparse
 import math
 import tempfile
 import time
@@ -105,8 +106,17 @@ def measure(rates: dict[str, float], seconds: float, folder: Path, name: str) ->
     }
 
 
+def _seconds(args: Any) -> float:
+    """`--seconds S` from the dispatcher's leftover argv (a list) or a namespace."""
+    if isinstance(args, list):
+        parser = argparse.ArgumentParser(prog="just bench viewer")
+        parser.add_argument("--seconds", type=float, default=60.0, help="robot time simulated")
+        return float(parser.parse_known_args(args)[0].seconds)
+    return float(getattr(args, "seconds", None) or 60.0)
+
+
 def run(args: Any) -> dict[str, Any]:
-    seconds = float(getattr(args, "seconds", None) or 60.0)
+    seconds = _seconds(args)
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         base = measure({}, seconds, folder, "baseline")
@@ -137,6 +147,6 @@ def run(args: Any) -> dict[str, Any]:
 
 if __name__ == "__main__":
     import json
-    import types
+    import sys
 
-    print(json.dumps(run(types.SimpleNamespace())))
+    print(json.dumps(run(sys.argv[1:])))
