@@ -150,3 +150,25 @@ def test_bad_commands_are_refused_with_an_incident(service, probe, line):
     got = [i for i in incidents.messages if i.kind == "malformed_message"]
     assert len(got) == 2 and all(i.error.code == 704 for i in got)
     assert "TeleopMove" in got[0].detail and "not finite" in got[1].detail
+
+
+def test_emulated_pic_gives_ground_truth_and_the_clock(service, probe, line, mesh):
+    """`--truth`: what a scenario runner scores on, while the base keys come through the pty."""
+    from guia.common.v1.common_pb2 import Clock
+    from guia.sim.v1.sim_pb2 import SimStats
+
+    pair, start_pic = line
+    clocks = probe.collect("clock", Clock)
+    truth = probe.collect("sim/true_pose", Pose2D)
+    stats = probe.collect("sim/stats", SimStats)
+    start_pic("--truth", *mesh.args(clock="wall"))
+    clocks.wait_count(3, timeout_s=10)
+    poses = probe.collect("base/pose", Pose2D)
+    service("guia-pic-bridge", f"--port={pair.host}", alive_name="pic_bridge", clock="sim")
+    odometry = poses.wait(timeout_s=5)
+    last_clock = clocks.messages[-1]
+    assert last_clock.rate == 1.0 and not last_clock.paused
+    assert abs(odometry.stamp_s - last_clock.sim_time_s) < 1.0  # the bridge follows that clock
+    true = truth.wait(timeout_s=3)
+    assert (true.x_m, true.y_m) == pytest.approx((odometry.x_m, odometry.y_m), abs=0.01)
+    assert stats.wait(timeout_s=3).collisions == 0

@@ -26,6 +26,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 import serial
+from guia_mesh import Node, add_mesh_args
 from guia_sim.config import add_sim_args, build_world
 
 from .faults import FaultConfig, FaultInjector
@@ -60,7 +61,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "--acted-log", default="", help="write every command acted on, one per line"
     )
     parser.add_argument("--stats-file", default="", help="write statistics (JSON) here on exit")
+    parser.add_argument(
+        "--truth",
+        action="store_true",
+        help="join the mesh (flags below): publish clock, sim/true_pose, sim/stats, sim/world",
+    )
     add_sim_args(parser)
+    add_mesh_args(parser)
     return parser.parse_args(argv)
 
 
@@ -80,6 +87,11 @@ def main(argv: list[str] | None = None) -> None:
     acted_log = open(args.acted_log, "w", encoding="utf-8") if args.acted_log else None
     firmware.record_acted = acted_log is not None
     rng = random.Random(args.fault_seed)
+    truth = None
+    if args.truth:
+        from .truth import GroundTruth
+
+        truth = GroundTruth(Node("emulated_pic", args), world)
     rx_faults = FaultInjector(faults, random.Random(rng.random()))
     tx_faults = FaultInjector(faults, random.Random(rng.random()))
     try:
@@ -119,6 +131,8 @@ def main(argv: list[str] | None = None) -> None:
         if data and not state["silent"]:
             replies += firmware.receive(rx_faults.apply(data), now)
         replies += firmware.tick(now)
+        if truth is not None:
+            truth.publish(now)
         if acted_log is not None and firmware.acted:
             acted_log.writelines(repr(c) + "\n" for c in firmware.acted)
             firmware.acted.clear()
@@ -163,6 +177,8 @@ def main(argv: list[str] | None = None) -> None:
     if acted_log is not None:
         acted_log.close()
     port.close()
+    if truth is not None:
+        truth.node.close()
 
 
 if __name__ == "__main__":
