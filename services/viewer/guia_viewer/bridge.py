@@ -30,6 +30,9 @@ from guia_viewer.throttle import Throttle
 
 TIMELINE = "mesh_clock"
 
+#: Text logs of states: a line only when the text changes.
+_CHANGES_ONLY = frozenset({"status/brain", "status/local_planner"})
+
 
 @dataclass(frozen=True)
 class Stream:
@@ -132,6 +135,7 @@ class Bridge:
         self.failed = 0
         self._streams = {s.key: s for s in STREAMS}
         self._annotated: set[str] = set()
+        self._last_text: dict[str, str] = {}
         self._draw: dict[str, Callable[[Any], list[Entry]]] = {
             "base/pose": partial(
                 scene.pose, robot_radius_m=robot_radius_m, sensor_radius_m=sensor_radius_m
@@ -208,6 +212,12 @@ class Bridge:
             else:
                 self.rec.set_time(TIMELINE, duration=stamp_s)
         for entry in entries:
+            if isinstance(entry.archetype, rr.TextLog) and entry.path in _CHANGES_ONLY:
+                # A state republished unchanged is not an event: the log shows changes.
+                text = str(entry.archetype.text.as_arrow_array()[0])
+                if self._last_text.get(entry.path) == text:
+                    continue
+                self._last_text[entry.path] = text
             if isinstance(entry.archetype, rr.AnnotationContext):
                 # The cell classes never change: once per entity, not with every grid.
                 if entry.path in self._annotated:

@@ -131,3 +131,15 @@ def test_grid_classes_are_logged_once_per_grid_entity(tmp_path):
     )
     assert static == 1
     assert entity_rows(path, include_static=False)["world/map/local_grid"] >= 5
+
+
+def test_a_state_republished_unchanged_is_logged_once(tmp_path):
+    from guia.brain.v1 import brain_pb2
+
+    bridge, rec, path, _ = make_bridge(tmp_path, "states")
+    for state in ["user", "user", "user", "guide", "user"]:
+        bridge.handle("brain/state", brain_pb2.BrainState(state=state, mode=brain_pb2.MODE_USER))
+    close(rec)
+    rows = entity_rows(path)
+    assert rows["status/brain"] == 3  # user, guide, user
+    assert rows["now/brain"] == 5  # the current-state document follows every message
