@@ -214,7 +214,8 @@ class Bridge:
         for entry in entries:
             if isinstance(entry.archetype, rr.TextLog) and entry.path in _CHANGES_ONLY:
                 # A state republished unchanged is not an event: the log shows changes.
-                text = str(entry.archetype.text.as_arrow_array()[0])
+                batch = entry.archetype.text
+                text = str(batch.as_arrow_array()[0]) if batch is not None else ""
                 if self._last_text.get(entry.path) == text:
                     continue
                 self._last_text[entry.path] = text
