@@ -40,6 +40,7 @@ class RobotParams:
     setpoint_tolerance_m: float = 0.05
     setpoint_pass_m: float = 0.15
     turn_in_place_rad: float = 0.8
+    lookahead_m: float = 0.25
     heading_gain: float = 3.0
     teleop_speed_m_s: float = 0.3
     teleop_turn_rad_s: float = 0.8
@@ -68,6 +69,10 @@ class RobotParams:
             raise ValueError("robot parameter encoder_pulses_per_rev must be >= 1")
         if self.odometry_noise_m_per_sqrt_m < 0:
             raise ValueError("robot parameter odometry_noise_m_per_sqrt_m must be >= 0")
+
+
+# A setpoint where the path turns more than this is reached, not passed early.
+PASS_TURN_RAD = 0.5
 
 
 class Mode(Enum):
@@ -116,10 +121,6 @@ class Pose:
     yaw_rad: float
 
 
-def _approach(value: float, target: float, max_change: float) -> float:
-    return value + max(-max_change, min(max_change, target - value))
-
-
 class Robot:
     """One differential-drive base. Time advances only through `step(dt_s)`."""
 
@@ -149,6 +150,7 @@ class Robot:
         self.distance_m = 0.0
         self.last_batch_id = 0
         self.last_next_index = 0
+        self._segment_start = (pose.x_m, pose.y_m)
 
     # ----- commands -------------------------------------------------------
     def command_setpoints(
@@ -161,6 +163,8 @@ class Robot:
         """Queue (x_m, y_m, max_speed_m_s) setpoints; max speed <= 0 means the base's max."""
         if replace or self.mode is not Mode.SETPOINTS:
             self.queue.clear()
+        if not self.queue:
+            self._segment_start = (self.odom_pose.x_m, self.odom_pose.y_m)
         for index, (x, y, speed) in enumerate(points):
             self.queue.append(QueuedSetpoint(batch_id, index, x, y, speed))
         self.last_batch_id = batch_id
@@ -236,25 +240,47 @@ class Robot:
             return self._follow_setpoints()
         return 0.0, 0.0
 
+    def _turn_at_head(self) -> float | None:
+        """How sharply the path turns at the head setpoint (None at the end of the queue)."""
+        if len(self.queue) < 2:
+            return None
+        head, nxt = self.queue[0], self.queue[1]
+        sx, sy = self._segment_start
+        if math.hypot(head.x_m - sx, head.y_m - sy) < 1e-9:
+            return 0.0
+        return wrap_angle(
+            math.atan2(nxt.y_m - head.y_m, nxt.x_m - head.x_m)
+            - math.atan2(head.y_m - sy, head.x_m - sx)
+        )
+
     def _follow_setpoints(self) -> tuple[float, float]:
+        """Pure pursuit along the polyline of setpoints, braking for corners and the end.
+
+        A setpoint is passed within `setpoint_pass_m` where the path goes on almost
+        straight; at a corner sharper than `PASS_TURN_RAD` and at the end, the base
+        goes within `setpoint_tolerance_m`: cutting a corner would take it toward
+        the obstacle the path turns around.
+        """
         p = self.params
         pose = self.odom_pose
         while self.queue:
             head = self.queue[0]
             dist = math.hypot(head.x_m - pose.x_m, head.y_m - pose.y_m)
-            last = len(self.queue) == 1
-            if dist > (p.setpoint_tolerance_m if last else p.setpoint_pass_m):
+            turn = self._turn_at_head()
+            gentle = turn is not None and abs(turn) < PASS_TURN_RAD
+            if dist > (p.setpoint_pass_m if gentle else p.setpoint_tolerance_m):
                 break
             self.queue.popleft()
+            self._segment_start = (head.x_m, head.y_m)
             self.last_batch_id = head.batch_id
             self.last_next_index = head.index + 1
         if not self.queue:
             self.mode = Mode.IDLE
             return 0.0, 0.0
         head = self.queue[0]
-        dx, dy = head.x_m - pose.x_m, head.y_m - pose.y_m
-        dist = math.hypot(dx, dy)
-        heading_error = wrap_angle(math.atan2(dy, dx) - pose.yaw_rad)
+        dist = math.hypot(head.x_m - pose.x_m, head.y_m - pose.y_m)
+        cx, cy = self._carrot(pose, head)
+        heading_error = wrap_angle(math.atan2(cy - pose.y_m, cx - pose.x_m) - pose.yaw_rad)
         w = max(
             -p.max_angular_speed_rad_s,
             min(p.max_angular_speed_rad_s, p.heading_gain * heading_error),
@@ -263,37 +289,52 @@ class Robot:
             return 0.0, w
         v_limit = head.max_speed_m_s if head.max_speed_m_s > 0 else p.max_speed_m_s
         v_limit = min(v_limit, p.max_speed_m_s)
-        # Speed allowed when reaching the head: 0 at the end of the queue, lower
-        # the sharper the next corner, so the base brakes in time (v^2 = v0^2 + 2 a d).
+        # Speed allowed at the head: 0 at the end of the queue and before a turn it
+        # must make in place, lower the sharper the corner (v^2 = v0^2 + 2 a d).
+        turn = self._turn_at_head()
         v_at_head = 0.0
-        if len(self.queue) > 1:
-            nxt = self.queue[1]
-            turn = wrap_angle(
-                math.atan2(nxt.y_m - head.y_m, nxt.x_m - head.x_m) - math.atan2(dy, dx)
-            )
-            v_at_head = v_limit * max(0.0, math.cos(turn))
-        # The last setpoint is done on entering its tolerance, the base then stops:
-        # aim the stop at half the tolerance so that it ends near the point, not past it.
-        braking = dist - (p.setpoint_tolerance_m / 2 if len(self.queue) == 1 else 0.0)
+        if turn is not None and abs(turn) <= p.turn_in_place_rad:
+            v_at_head = v_limit * math.cos(turn)
+        # Done on entering the tolerance, then it stops: aim the stop at half of it.
+        braking = dist - (p.setpoint_tolerance_m / 2 if v_at_head == 0.0 else 0.0)
         v = min(
             v_limit, math.sqrt(v_at_head * v_at_head + 2 * p.max_accel_m_s2 * max(0.0, braking))
         )
-        return v * math.cos(heading_error), w
+        # Slow down while still turning toward the path, so the turn does not swing it wide.
+        return v * (1.0 - abs(heading_error) / p.turn_in_place_rad), w
+
+    def _carrot(self, pose: Pose, head: QueuedSetpoint) -> tuple[float, float]:
+        """The point `lookahead_m` ahead of the robot's projection on the current segment."""
+        sx, sy = self._segment_start
+        ex, ey = head.x_m - sx, head.y_m - sy
+        length = math.hypot(ex, ey)
+        if length < 1e-9:
+            return head.x_m, head.y_m
+        along = ((pose.x_m - sx) * ex + (pose.y_m - sy) * ey) / length
+        reach = max(0.0, along) + self.params.lookahead_m
+        if reach >= length:
+            return head.x_m, head.y_m
+        return sx + ex * reach / length, sy + ey * reach / length
 
     def step(self, dt_s: float) -> None:
         """Advance `dt_s`: controller, limits, wheels, true pose and odometry."""
         self._time_s += dt_s
         p = self.params
         v_des, w_des = self._within_wheel_limit(*self.desired_velocity())
-        v = _approach(self.linear_m_s, v_des, p.max_accel_m_s2 * dt_s)
-        w = _approach(self.angular_rad_s, w_des, p.max_angular_accel_rad_s2 * dt_s)
-        # Both targets and the present state respect the wheel limit, so this only
-        # trims the rounding of a simultaneous speed and turn change.
-        v, w = self._within_wheel_limit(v, w)
-        half_base = p.wheel_base_m / 2
-        left, right = v - w * half_base, v + w * half_base
+        # One step straight toward the target, as long as both limits allow: the new
+        # (v, w) lies between two states within the wheel limit, so it is within too.
+        dv, dw = v_des - self.linear_m_s, w_des - self.angular_rad_s
+        fraction = 1.0
+        if abs(dv) > p.max_accel_m_s2 * dt_s:
+            fraction = p.max_accel_m_s2 * dt_s / abs(dv)
+        if abs(dw) > p.max_angular_accel_rad_s2 * dt_s:
+            fraction = min(fraction, p.max_angular_accel_rad_s2 * dt_s / abs(dw))
+        v = self.linear_m_s + fraction * dv
+        w = self.angular_rad_s + fraction * dw
         if abs(v) < 1e-9 and abs(w) < 1e-9 and v_des == 0.0 and w_des == 0.0:
             v = w = 0.0
+        half_base = p.wheel_base_m / 2
+        left, right = v - w * half_base, v + w * half_base
         self.linear_m_s, self.angular_rad_s = v, w
         if v == 0.0 and w == 0.0:
             return

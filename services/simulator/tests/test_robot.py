@@ -135,3 +135,28 @@ def test_set_pose_corrects_odometry_and_optionally_the_body():
 def test_invalid_parameters_are_refused():
     with pytest.raises(ValueError, match="max_speed_m_s must be > 0"):
         Robot(RobotParams(max_speed_m_s=0.0), Pose(0, 0, 0))
+
+
+def _distance_to_polyline(x: float, y: float, points: list[tuple[float, float]]) -> float:
+    best = math.inf
+    for (ax, ay), (bx, by) in zip(points, points[1:], strict=False):
+        ex, ey = bx - ax, by - ay
+        t = max(0.0, min(1.0, ((x - ax) * ex + (y - ay) * ey) / (ex * ex + ey * ey)))
+        best = min(best, math.hypot(ax + t * ex - x, ay + t * ey - y))
+    return best
+
+
+def test_a_path_sampled_every_40_cm_is_followed_closely():
+    # The local planner's style: an L of setpoints 0.4 m apart, a right-angle corner.
+    path = [(0.4 * i, 0.0) for i in range(1, 8)] + [(2.8, 0.4 * j) for j in range(1, 7)]
+    robot = Robot(RobotParams(), Pose(0.0, 0.0, 0.0))
+    robot.command_setpoints([(x, y, 0.0) for x, y in path], batch_id=1, replace=True)
+    worst, fastest = 0.0, 0.0
+    for _ in range(round(30 / DT)):
+        robot.step(DT)
+        pose = robot.true_pose
+        worst = max(worst, _distance_to_polyline(pose.x_m, pose.y_m, [(0.0, 0.0), *path]))
+        fastest = max(fastest, robot.linear_m_s)
+    assert robot.progress().idle and robot.progress().next_index == len(path)
+    assert worst < 0.05, f"strayed {worst:.3f} m from the path"
+    assert fastest > 0.45, "it crawled along straight stretches"
