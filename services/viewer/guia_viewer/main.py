@@ -8,6 +8,7 @@ mesh: nothing on the robot waits for it, so its absence or death changes nothing
 from __future__ import annotations
 
 import argparse
+import socket
 import sys
 import threading
 from functools import partial
@@ -128,6 +129,7 @@ def open_recording(args: argparse.Namespace) -> tuple[rr.RecordingStream, list[s
     if port is None and not sinks:
         port = DEFAULT_SERVE_PORT
     if port:
+        _check_free(args.serve_bind, port)
         server = rr.GrpcServerSink(
             args.serve_bind, port, server_memory_limit=args.serve_memory_limit
         )
@@ -137,6 +139,17 @@ def open_recording(args: argparse.Namespace) -> tuple[rr.RecordingStream, list[s
         raise ValueError("no sink: give --record, --spawn, --connect-viewer or --serve-port")
     rec.set_sinks(*sinks)
     return rec, described
+
+
+def _check_free(host: str, port: int) -> None:
+    """Raise OSError naming the address when it is taken: Rerun's server only logs that
+    from its own thread, after which the sink silently drops everything."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind((host, port))
+        except OSError as exc:
+            raise OSError(f"cannot serve viewers on {host}:{port}: {exc.strerror}") from None
 
 
 class MapFetcher:
