@@ -16,9 +16,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import random
 import select
+import shutil
 import signal
+import subprocess
 import sys
 import time
 from collections import deque
@@ -32,6 +35,33 @@ from guia_sim.config import add_sim_args, build_world
 from .faults import FaultConfig, FaultInjector
 from .firmware import FirmwareParams, PicFirmware
 from .pacing import LinePacer
+
+
+def _bool(text: str) -> bool:
+    if text.lower() in ("true", "1", "yes"):
+        return True
+    if text.lower() in ("false", "0", "no"):
+        return False
+    raise argparse.ArgumentTypeError(f"expected true or false, got {text!r}")
+
+
+def start_socat(host_link: str, device_link: str) -> subprocess.Popen:
+    """A pty pair: `host_link` for the bridge, `device_link` for us. Raises OSError."""
+    socat = shutil.which("socat")
+    if socat is None:
+        raise OSError("socat is not installed (apt-get install socat)")
+    proc = subprocess.Popen(
+        [socat, f"pty,raw,echo=0,link={host_link}", f"pty,raw,echo=0,link={device_link}"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    deadline = time.monotonic() + 5.0
+    while not (os.path.exists(host_link) and os.path.exists(device_link)):
+        if proc.poll() is not None or time.monotonic() > deadline:
+            proc.kill()
+            raise OSError(f"socat made no pty pair at {host_link} / {device_link}")
+        time.sleep(0.01)
+    return proc
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -63,8 +93,16 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--stats-file", default="", help="write statistics (JSON) here on exit")
     parser.add_argument(
         "--truth",
-        action="store_true",
+        type=_bool,
+        nargs="?",
+        const=True,
+        default=False,
         help="join the mesh (flags below): publish clock, sim/true_pose, sim/stats, sim/world",
+    )
+    parser.add_argument(
+        "--socat-link",
+        default="",
+        help="make the pty pair here: run socat with this host end and --port as the device end",
     )
     add_sim_args(parser)
     add_mesh_args(parser)
@@ -94,6 +132,12 @@ def main(argv: list[str] | None = None) -> None:
         truth = GroundTruth(Node("emulated_pic", args), world)
     rx_faults = FaultInjector(faults, random.Random(rng.random()))
     tx_faults = FaultInjector(faults, random.Random(rng.random()))
+    socat = None
+    if args.socat_link:
+        try:
+            socat = start_socat(args.socat_link, args.port)
+        except OSError as exc:
+            sys.exit(f"guia-emulated-pic: {exc}")
     try:
         port = serial.Serial(args.port, args.baud, timeout=0, write_timeout=0)
     except serial.SerialException as exc:
@@ -177,6 +221,9 @@ def main(argv: list[str] | None = None) -> None:
     if acted_log is not None:
         acted_log.close()
     port.close()
+    if socat is not None:
+        socat.terminate()
+        socat.wait(5)
     if truth is not None:
         truth.node.close()
 

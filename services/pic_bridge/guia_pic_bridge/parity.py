@@ -1,0 +1,61 @@
+"""The sim manifest with the base behind the serial line: sim-to-real parity runs.
+
+`emulated_pic_manifest(sim)` turns a `deploy/sim.toml`-style manifest (its
+`[services.base]` the simulator) into one where `base` is the PIC bridge
+and a new service `pic` is the emulated PIC, standing on the same world
+(every simulator parameter is passed on), making its own pty pair with
+socat, damaging the line, and publishing the ground truth a scenario is
+judged on (`--truth`). Nothing else in the manifest changes: the same map,
+planners, brain, sounds. The PIC is hardware: it runs in real time, so the
+simulator's `speedup` is dropped.
+"""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any
+
+# Liveliness names, for whoever waits for the services to be up.
+ALIVE = {"pic_bridge": "pic_bridge", "emulated_pic": "emulated_pic"}
+
+
+def emulated_pic_manifest(
+    sim: dict[str, Any],
+    *,
+    run_dir: Path,
+    corrupt: float = 0.05,
+    drop: float = 0.02,
+    fault_seed: int = 7,
+) -> dict[str, Any]:
+    manifest = copy.deepcopy(sim)
+    services = manifest.get("services", {})
+    base = services.get("base")
+    if base is None or base.get("impl", "base") != "simulator":
+        raise ValueError("the manifest's [services.base] is not the simulator (impl = 'simulator')")
+    world = dict(base.get("params", {}))
+    world.pop("speedup", None)
+    host_end, device_end = run_dir / "pic-host", run_dir / "pic-dev"
+    services["base"] = {
+        "host": base.get("host", "robot"),
+        "impl": "pic_bridge",
+        "params": {
+            "port": str(host_end),
+            "sensor_range_m": world.get("sensor_range_m", 2.0),
+            "reconnect_s": 0.2,
+        },
+    }
+    services["pic"] = {
+        "host": base.get("host", "robot"),
+        "impl": "emulated_pic",
+        "params": {
+            **world,
+            "port": str(device_end),
+            "socat_link": str(host_end),
+            "truth": True,
+            "corrupt": corrupt,
+            "drop": drop,
+            "fault_seed": fault_seed,
+        },
+    }
+    return manifest

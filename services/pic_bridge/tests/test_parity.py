@@ -1,0 +1,34 @@
+"""The manifest swap for parity runs (pure: a dict in, a dict out)."""
+
+import tomllib
+from pathlib import Path
+
+import pytest
+from guia_pic_bridge.emulated_pic import parse_args
+from guia_pic_bridge.parity import emulated_pic_manifest
+
+SIM = Path(__file__).resolve().parents[3] / "deploy" / "sim.toml"
+
+
+def test_only_the_base_changes_and_the_pic_gets_the_world():
+    sim = tomllib.loads(SIM.read_text())
+    out = emulated_pic_manifest(sim, run_dir=Path("/tmp/x"), corrupt=0.05, drop=0.02)
+    assert {k: v for k, v in out["services"].items() if k not in ("base", "pic")} == {
+        k: v for k, v in sim["services"].items() if k != "base"
+    }
+    assert out["services"]["base"]["impl"] == "pic_bridge"
+    pic = out["services"]["pic"]["params"]
+    assert pic["map"] == sim["services"]["base"]["params"]["map"] and "speedup" not in pic
+    assert pic["socat_link"] == out["services"]["base"]["params"]["port"]
+    # Every parameter is one the emulated PIC takes, as the launcher passes it.
+    flags = []
+    for name, value in pic.items():
+        value = ("true" if value else "false") if isinstance(value, bool) else value
+        flags.append(f"--{name.replace('_', '-')}={value}")
+    args = parse_args(flags)
+    assert args.truth is True and args.corrupt == 0.05
+
+
+def test_refuses_a_manifest_without_the_simulator():
+    with pytest.raises(ValueError, match="not the simulator"):
+        emulated_pic_manifest({"services": {"base": {"impl": "pic_bridge"}}}, run_dir=Path("/t"))
