@@ -322,3 +322,26 @@ def test_visitors_and_scenario_obstacles_are_in_the_world_and_sensed(
         timeout_s=5,
     )
     assert sensed.frame == "map"
+
+
+def test_set_pose_places_the_robot_and_stop_halts_it(service, probe, map_path):
+    service("guia-sim", *sim_flags(map_path, "--speedup=5"))
+    poses = probe.collect("base/pose", common_pb2.Pose2D)
+    truth = probe.collect("sim/true_pose", common_pb2.Pose2D)
+    probe.publish("base/set_pose", common_pb2.Pose2D(x_m=2.0, y_m=1.0, yaw_rad=math.pi / 2))
+    placed = poses.wait(lambda p: abs(p.x_m - 2.0) < 1e-9 and abs(p.y_m - 1.0) < 1e-9, timeout_s=5)
+    assert placed.yaw_rad == pytest.approx(math.pi / 2) and placed.frame == "map"
+    truth.wait(lambda p: abs(p.x_m - 2.0) < 1e-9, timeout_s=5)
+    # Into the panel (x 6.0..6.2): refused with an incident, the robot stays.
+    incidents = probe.collect("incidents", common_pb2.Incident)
+    probe.publish("base/set_pose", common_pb2.Pose2D(x_m=6.1, y_m=2.0))
+    refused = incidents.wait(lambda i: i.kind == "rejected_command", timeout_s=5)
+    assert "inside an obstacle" in refused.detail
+    probe.publish("base/setpoints", batch([(2.0, 3.5)]))
+    moving = truth.wait(lambda p: p.y_m > 1.3, timeout_s=10)
+    probe.publish("base/stop", base_pb2.StopCommand(reason="test"))
+    progress = probe.collect("base/progress", base_pb2.SetpointProgress)
+    progress.wait(lambda p: p.idle and p.remaining == 0, timeout_s=5)
+    stopped = truth.wait(lambda p: p.stamp_s > moving.stamp_s + 2.0, timeout_s=5)
+    # Braking from <= 0.4 m/s at 0.5 m/s^2 takes <= 0.16 m (plus the message's trip).
+    assert stopped.y_m < moving.y_m + 0.5 < 3.5

@@ -83,7 +83,8 @@ class World:
         radius = params.robot.radius_m
         if scene.clearance(start.x_m, start.y_m) < radius:
             raise ValueError(
-                f"start pose ({start.x_m:.2f}, {start.y_m:.2f}) puts the robot inside an obstacle"
+                f"start pose ({start.x_m:.2f}, {start.y_m:.2f}) (--start-x-m, --start-y-m) "
+                f"puts the robot (radius {radius} m) inside an obstacle or a wall"
             )
         self.crowd.add_walkers(params.walkers, params.walker, (start.x_m, start.y_m, radius))
         self.crowd.set_random_mode(params.random_mode)
