@@ -202,3 +202,16 @@ def test_a_viewer_that_connects_late_to_the_served_port_draws_the_robot(service,
 
     assert count((30, 90, 230)) > 2000, "no robot-blue disc in the live view"
     assert count((230, 30, 30)) > 100, "no red heading arrow in the live view"
+
+
+def test_the_sim_manifest_gives_flags_the_viewer_accepts():
+    from guia_launcher.manifest import load
+    from guia_testing.paths import REPO
+    from guia_viewer.main import build_parser
+
+    manifest = load(REPO / "deploy" / "sim.toml", resolve=False)
+    spec = manifest.services["viewer"]
+    args = build_parser().parse_args(spec.argv(manifest.mesh_flags(spec.host))[1:])
+    assert args.clock == "sim" and args.show_all is True
+    assert args.pose_rate_hz == 10.0 and args.local_grid_rate_hz == 1.0
+    assert args.serve_port is None and args.record is None  # serves on 9877 by default
