@@ -34,7 +34,7 @@ def main(argv: list[str] | None = None) -> None:
         sys.exit(f"guia-sound: {exc}")
     node = Node("sound", args)
     try:
-        sink = open_sink(args.output, node.clock)
+        sink = open_sink(args.output, node.clock, sim_clock=node.clock.sim)
     except SinkError as exc:
         node.close()
         sys.exit(f"guia-sound: --output {args.output}: {exc}")

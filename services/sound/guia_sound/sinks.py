@@ -155,15 +155,50 @@ class DeviceSink:
         return playback
 
 
-def open_sink(output: str, clock: _ClockLike) -> Sink:
-    """`auto`: the sound card if one opens, else null; `device`: the card or SinkError."""
+class _PacedPlayback:
+    def __init__(self, device: Playback, timer: _NullPlayback) -> None:
+        self._device, self._timer = device, timer
+
+    def stop(self) -> None:
+        self._timer.stop()
+        self._device.stop()
+
+
+class ClockPacedSink:
+    """The card, with "finished" on the mesh clock (for `--clock sim`).
+
+    At speedup 1 the two agree; faster, the clip is cut when its simulated
+    duration is over, so the brain's timing matches a run with the null sink.
+    """
+
+    def __init__(self, device: Sink, clock: _ClockLike) -> None:
+        self._device = device
+        self._clock = clock
+        self.name = f"{device.name}+clock"
+
+    def play(self, clip: Clip, volume: Callable[[], float], done: Callable[[], None]) -> Playback:
+        device = self._device.play(clip, volume, lambda: None)
+
+        def finish() -> None:
+            device.stop()
+            done()
+
+        return _PacedPlayback(device, _NullPlayback(self._clock, clip.info.duration_s, finish))
+
+
+def open_sink(output: str, clock: _ClockLike, *, sim_clock: bool = False) -> Sink:
+    """`auto`: the sound card if one opens, else null; `device`: the card or SinkError.
+
+    With `sim_clock` a card's clips end on the mesh clock (ClockPacedSink).
+    """
     if output == "null":
         return NullSink(clock)
-    if output == "device":
-        return DeviceSink()
-    if output == "auto":
-        try:
-            return DeviceSink()
-        except SinkError:
-            return NullSink(clock)
-    raise SinkError(f"--output {output!r}: expected auto, null or device")
+    if output not in ("auto", "device"):
+        raise SinkError(f"--output {output!r}: expected auto, null or device")
+    try:
+        device = DeviceSink()
+    except SinkError:
+        if output == "device":
+            raise
+        return NullSink(clock)
+    return ClockPacedSink(device, clock) if sim_clock else device

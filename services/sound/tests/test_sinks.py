@@ -52,6 +52,21 @@ def test_device_sink_plays_at_real_pace_and_stop_suppresses_done():
     assert not stopped.is_set()
 
 
+def test_clock_paced_device_ends_on_the_sim_clock():
+    from guia_mesh.clock import Clock
+    from guia_sound.sinks import ClockPacedSink
+
+    clock = Clock(sim=True)
+    clock.update(0.0, 10.0, False)  # 10x: a 2 s clip ends after 0.2 s of wall time
+    sink = ClockPacedSink(DeviceSink(backends=[miniaudio.Backend.NULL], buffer_ms=20), clock)
+    done = threading.Event()
+    t0 = time.monotonic()
+    sink.play(tone(2.0), lambda: 1.0, done.set)
+    assert done.wait(2.0)
+    assert 0.15 < time.monotonic() - t0 < 0.6
+    clock.close()
+
+
 def test_output_choice():
     assert open_sink("null", clock=None).name == "null"
     with pytest.raises(SinkError, match="expected auto, null or device"):
