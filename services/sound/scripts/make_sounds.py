@@ -8,8 +8,8 @@ and every `maps/*/tour.xml` (the `sonido` attribute of each `objetivo`).
 For each id it speaks the Spanish text, a short pause, then the English one
 (espeak-ng), and encodes the result at 16 kHz mono as WAV, OGG Vorbis or MP3
 (ffmpeg) into `maps/sounds/<id>.<format>`. Then it writes
-`maps/<map>/sounds.xml` for each map directory: the ids its tour uses plus
-the shared ones (`COMMON_IDS`). A tour id with no text is an error naming
+`maps/<map>/sounds.xml` for each map directory: the shared ids
+(`COMMON_IDS`), those its tour uses, then every other id with a text. A tour id with no text is an error naming
 the tour file and line. `--check` only verifies that every id has a text
 and a file. Needs `espeak-ng` and `ffmpeg` (Debian packages of those names).
 """
@@ -127,6 +127,8 @@ def main() -> None:
                     missing.append(f"{tour}:{line}: sound '{sound_id}' has no text in {TEXTS}")
                 elif sound_id not in ids:
                     ids.append(sound_id)
+        # Then every other id with a text: the brain may ask for any of them.
+        ids += [i for i in texts if i not in ids]
         per_map[map_dir] = ids
     missing += [f"{TEXTS}: common sound '{i}' has no text" for i in COMMON_IDS if i not in texts]
     if missing:
