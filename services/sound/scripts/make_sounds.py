@@ -9,8 +9,8 @@ For each id it speaks the Spanish text, a short pause, then the English one
 (espeak-ng), and encodes the result at 16 kHz mono as WAV, OGG Vorbis or MP3
 (ffmpeg) into `maps/sounds/<id>.<format>`. Then it writes
 `maps/<map>/sounds.xml` for each map directory: the shared ids
-(`COMMON_IDS`), those its tour uses, then every other id with a text. A tour id with no text is an error naming
-the tour file and line. `--check` only verifies that every id has a text
+(`COMMON_IDS`), those its tour uses, then every other id with a text. A
+tour id with no text is an error naming the tour file and line. `--check` only verifies that every id has a text
 and a file. Needs `espeak-ng` and `ffmpeg` (Debian packages of those names).
 """
 
