@@ -10,8 +10,9 @@ For each id it speaks the Spanish text, a short pause, then the English one
 (ffmpeg) into `maps/sounds/<id>.<format>`. Then it writes
 `maps/<map>/sounds.xml` for each map directory: the shared ids
 (`COMMON_IDS`), those its tour uses, then every other id with a text. A
-tour id with no text is an error naming the tour file and line. `--check` only verifies that every id has a text
-and a file. Needs `espeak-ng` and `ffmpeg` (Debian packages of those names).
+tour id with no text is an error naming the tour file and line. `--check`
+only verifies that every id has a text and a file. Needs `espeak-ng` and
+`ffmpeg` (Debian packages of those names).
 """
 
 from __future__ import annotations
