@@ -17,6 +17,7 @@ import json
 import sys
 import time
 
+from guia.brain.v1 import brain_pb2
 from guia_mesh import MeshOptions, add_mesh_args
 
 from guia_console import commands
@@ -92,11 +93,15 @@ def run_send(args: argparse.Namespace) -> int:
     return 0 if ack.accepted else EXIT_REFUSED
 
 
-def _send_when_heard(client: ConsoleClient, cmd, ack_timeout_s: float, reach_s: float):  # type: ignore[no-untyped-def]
+def _send_when_heard(
+    client: ConsoleClient, cmd: brain_pb2.Command, ack_timeout_s: float, reach_s: float
+) -> brain_pb2.CommandAck:
     """Send once the brain's subscription is matched (a fresh session needs a moment)."""
     deadline = time.monotonic() + reach_s
     while not client.commands_matched() and time.monotonic() < deadline:
         time.sleep(0.02)
+    if not client.commands_matched():
+        client.refresh_alive(timeout_s=0.5)  # for the error message: who is there
     return client.send(cmd, timeout_s=ack_timeout_s)
 
 
