@@ -201,19 +201,29 @@ class Node:
         if qos.keep_last:
             latest = _Latest(deliver, self.log, key)
 
+        expected = encoding_for(msg_type)
+        parse = msg_type.FromString
+        log = self.log
+
         def on_sample(sample: zenoh.Sample) -> None:
-            sample_key = str(sample.key_expr)
+            # Hot path: the expected encoding compares equal without string work.
             try:
-                msg = decode(msg_type, sample.payload.to_bytes(), str(sample.encoding))
-            except ValueError as exc:
+                if sample.encoding == expected:
+                    msg = parse(sample.payload.to_bytes())
+                else:
+                    msg = decode(msg_type, sample.payload.to_bytes(), str(sample.encoding))
+            except (ValueError, DecodeError) as exc:
                 self.malformed += 1
-                self.log.warning("dropped malformed message", key=sample_key, error=str(exc))
+                log.warning("dropped malformed message", key=str(sample.key_expr), error=str(exc))
                 return
-            item = (msg, sample_key) if with_key else msg
+            item = (msg, str(sample.key_expr)) if with_key else msg
             if latest is not None:
                 latest.offer(item)
-            else:
-                _call(deliver, item, self.log, sample_key)
+                return
+            try:
+                deliver(item)
+            except Exception as exc:  # a handler's bug is logged, the service goes on
+                log.error("handler failed", key=str(sample.key_expr), error=f"{type(exc).__name__}: {exc}")
 
         sub = self.session.declare_subscriber(key, on_sample)
         self._closers.append(sub.undeclare)

@@ -26,7 +26,11 @@ fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
     let node = Node::open("mesh_echo", &args.mesh)?;
     if args.raw {
         let session = node.session().clone();
-        let publisher = session.declare_publisher(node.key("bench/pong")).express(true).wait()?;
+        let publisher = session
+            .declare_publisher(node.key("bench/pong"))
+            .express(true)
+            .congestion_control(zenoh::qos::CongestionControl::Block)
+            .wait()?;
         session
             .declare_subscriber(node.key("bench/ping"))
             .callback(move |sample| {
