@@ -160,6 +160,7 @@ class MapFetcher:
         self._bridge = bridge
         self._retry_s = max(retry_s, 0.1)
         self._wanted = threading.Event()
+        self._failing = False
         self._thread = threading.Thread(target=self._run, name="map-fetch", daemon=True)
 
     def start(self) -> None:
@@ -179,9 +180,15 @@ class MapFetcher:
             self._wanted.clear()
             drawing = fetch_map(self._query)
             self._bridge.log_map(drawing.entries)
-            if not drawing.complete:
+            if drawing.complete:
+                if self._failing:
+                    self._node.log.info("map drawn")
+                self._failing = False
+                continue
+            if not self._failing:  # once per outage, not every retry
                 self._node.log.warning("map not (fully) drawn, retrying", errors=drawing.errors)
-                threading.Timer(self._retry_s, self._wanted.set).start()
+            self._failing = True
+            threading.Timer(self._retry_s, self._wanted.set).start()
 
 
 def _ticker(stop: threading.Event, bridge: Bridge) -> None:
