@@ -399,6 +399,10 @@ def test_teleop_drives_the_simulated_robot_and_the_viewer_records_it(service, pr
         await until(pilot, lambda: app.client is not None and app.client.commands_matched(), 10,
                     "the console joins the mesh")  # fmt: skip
         await until(pilot, lambda: "x 1.00 m" in status_text(app), 10, "the sim's pose shown")
+        # The operator's initial pose (seed Fig 42): 2.0, 1.5 facing +y.
+        await pilot.press("o", *keys("2 1.5 90"), "enter")
+        await until(pilot, lambda: "x 2.00 m  y 1.50 m  heading 90°" in status_text(app), 10,
+                    "the set pose reported back by the simulator")  # fmt: skip
         await pilot.press("u")
         await until(pilot, lambda: "(user)" in status_text(app), 5, "user mode")
         start = time.monotonic()
@@ -408,11 +412,13 @@ def test_teleop_drives_the_simulated_robot_and_the_viewer_records_it(service, pr
         await pilot.pause(1.5)  # released: the console stops it
 
     run_app(app, scenario)
-    xs = [p.x_m for p in poses.messages]
-    assert max(xs) > 1.4, f"the robot did not move forward: max x {max(xs):.2f}"
-    # Stopped after the release: the last second of poses barely moves.
+    after_set = [p for p in poses.messages if abs(p.x_m - 2.0) < 0.05]
+    assert after_set, "the simulator never reported the set pose"
+    ys = [p.y_m for p in after_set]
+    assert max(ys) > 1.9, f"the robot did not move forward (+y): max y {max(ys):.2f}"
+    # Stopped after the release: the last poses barely move.
     tail = poses.messages[-5:]
-    assert max(p.x_m for p in tail) - min(p.x_m for p in tail) < 0.05
+    assert max(p.y_m for p in tail) - min(p.y_m for p in tail) < 0.05
     time.sleep(0.5)
     rows = entity_rows(rrd)
     assert rows["world/map/robot/body"] >= 20
