@@ -1,0 +1,95 @@
+"""`just bench idle`: CPU of every deploy/sim service, idle, over 10 s.
+
+The whole of deploy/sim runs under the launcher (its own router port and
+robot id); once every liveliness token is up and a settling second has
+passed, the CPU time of each service (all threads, and any child it spawned)
+is read from /proc before and after 10 s. Baseline, same run: one bare
+Python node on the mesh, idle, over the same 10 s. Goal: all services
+together under 1 % of one core.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import tempfile
+import time
+import uuid
+from pathlib import Path
+from typing import Any
+
+from guia_launcher import Launcher, load
+from guia_launcher.main import open_router
+from guia_mesh import MeshOptions
+from guia_testing.mesh import free_port
+from guia_testing.probe import Probe
+
+from .procstat import cpu_s, descendants
+
+REPO = Path(__file__).resolve().parents[3]
+WINDOW_S = 10.0
+
+
+def run(args: Any = None) -> dict[str, Any]:
+    manifest = load(REPO / "deploy" / "sim.toml")
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    manifest.robot_id = f"idle{uuid.uuid4().hex[:6]}"
+    tmp = Path(tempfile.mkdtemp(prefix="guia-idle-"))
+    zconf = tmp / "zenoh.json5"
+    zconf.write_text(
+        '{ mode: "peer", connect: { endpoints: ["%s"] }, listen: { endpoints: ["tcp/127.0.0.1:0"] },'
+        " scouting: { multicast: { enabled: false } } }" % endpoint
+    )
+    for host in manifest.hosts.values():
+        host.zenoh = zconf
+    router = open_router(endpoint, None)
+    launcher = Launcher(manifest, log_dir=tmp / "logs", echo=None)
+    probe = Probe(MeshOptions(mode="peer", connect=[endpoint], listen=["tcp/127.0.0.1:0"],
+                              no_multicast_scouting=True, robot_id=manifest.robot_id, log_level="warning"))
+    baseline = subprocess.Popen(
+        [sys.executable, "-m", "guia_bench.mesh_echo", "--mode", "peer", "--connect", endpoint,
+         "--listen", "tcp/127.0.0.1:0", "--no-multicast-scouting", "--robot-id", manifest.robot_id,
+         "--log-level", "warning"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )
+    try:
+        launcher.start()
+        names = [c.spec.name for c in launcher.children]
+        expected = {c.spec.impl for c in launcher.children}  # node names are implementation names
+        deadline = time.monotonic() + 60
+        while not expected <= probe.alive() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        missing = expected - probe.alive()
+        if missing:
+            print(f"warning: not alive after 60 s: {sorted(missing)} (see {tmp / 'logs'})")
+        time.sleep(1.0)
+        pids = {c.spec.name: c.proc.pid for c in launcher.children if c.proc is not None}
+        trees = {name: descendants([pid]) for name, pid in pids.items()}
+        before = {name: sum(cpu_s(p) for p in tree) for name, tree in trees.items()}
+        base_before = cpu_s(baseline.pid)
+        t0 = time.monotonic()
+        time.sleep(WINDOW_S)
+        dt = time.monotonic() - t0
+        after = {name: sum(cpu_s(p) for p in tree) for name, tree in trees.items()}
+        base_after = cpu_s(baseline.pid)
+        crashed = launcher.crashed()
+    finally:
+        launcher.stop()
+        baseline.terminate()
+        baseline.wait(10)
+        probe.close()
+        router.close()
+    per = {n: 100.0 * (after[n] - before[n]) / dt for n in names if n in before}
+    base = 100.0 * (base_after - base_before) / dt
+    total = sum(per.values())
+    print(f"{'service':16} {'% of a core':>12} {'x bare node':>12}")
+    for name, pct in per.items():
+        ratio = f"{pct / base:.1f}" if base > 0 else "-"
+        print(f"{name:16} {pct:12.3f} {ratio:>12}")
+    print(f"{'bare node':16} {base:12.3f} {'1.0':>12}")
+    print(f"{'total':16} {total:12.3f}   (goal < 1 %; window {dt:.1f} s; crashed: {crashed or 'none'})")
+    if missing or crashed:
+        print(f"INCOMPLETE: not every service ran (missing {sorted(missing)}, crashed {crashed}); logs in {tmp / 'logs'}")
+        return {"cpu_percent_of_core": None, "incomplete": sorted(set(missing) | set(crashed))}
+    return {"cpu_percent_of_core": round(total, 3)}
