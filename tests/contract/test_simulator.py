@@ -79,6 +79,13 @@ def test_setpoints_converge_within_limits(service, probe, map_path):
     final = truth.wait(lambda p: math.hypot(p.x_m - 4.0, p.y_m - 1.5) < 0.06, timeout_s=20)
     done = progress.wait(lambda p: p.batch_id == 7 and p.idle and p.remaining == 0, timeout_s=5)
     assert done.next_index == 3
+    # Coming to rest is told at once, not at the next slow republish: the first pose
+    # at rest follows the last one in motion by at most the pose period.
+    rest = truth.wait(lambda p: p.stamp_s >= done.stamp_s, timeout_s=5)
+    at_rest = [p.stamp_s for p in truth.messages if (p.x_m, p.y_m) == (rest.x_m, rest.y_m)]
+    in_motion = [p.stamp_s for p in truth.messages if (p.x_m, p.y_m) != (rest.x_m, rest.y_m)]
+    assert min(at_rest) - max(in_motion) <= 0.1 + 0.011
+    assert done.stamp_s - min(at_rest) <= 0.011
     assert math.hypot(final.x_m - 4.0, final.y_m - 1.5) < 0.06
     poses = sorted(truth.messages, key=lambda p: p.stamp_s)
     speeds = []

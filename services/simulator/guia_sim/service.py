@@ -141,6 +141,7 @@ class SimService:
                 world.skip_quiet(count)
                 self._next_pose_s = max(self._next_pose_s, world.time_s)
                 self._next_sensor_s = max(self._next_sensor_s, world.time_s)
+            self._flush_changed()
             return
         started = self._now()
         count = 0
@@ -150,6 +151,9 @@ class SimService:
             count += 1
             if count % 64 == 0 and self._now() - started > 0.05:
                 break
+            if world.quiet:
+                # It just came to rest: say so now, not at the next period.
+                self._flush_changed()
         behind = target - world.time_s
         if behind > max(0.5, 0.5 * self.pacer.speedup):
             # Slower than the speedup asks: carry on from here rather than race to catch up.
@@ -199,6 +203,18 @@ class SimService:
                 self._publish_sensors()
             if world.crowd.version != self._last_world_version:
                 self._publish_world()
+
+    def _flush_changed(self) -> None:
+        """Publish whatever differs from what was last published (cheap when nothing does)."""
+        world = self.world
+        pose = world.true_pose
+        if (pose.x_m, pose.y_m, pose.yaw_rad, world.odometry_pose.x_m) != self._last_pose:
+            self._publish_pose()
+        self._publish_progress(only_changed=True)
+        if world.scan_version != self._last_scan_version:
+            self._publish_sensors()
+        if world.crowd.version != self._last_world_version:
+            self._publish_world()
 
     def _wall_outputs(self, now: float) -> None:
         if now >= self._next_clock_wall:
