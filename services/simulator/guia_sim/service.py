@@ -166,9 +166,15 @@ class SimService:
             self._lagging = False
 
     def _run_steps(self, count: int) -> None:
-        for _ in range(count):
-            self.world.step()
+        """`count` steps as fast as possible (a `sim/control` step), outputs on their cadence."""
+        world = self.world
+        for done in range(count):
+            if world.quiet:
+                world.skip_quiet(count - done)
+                break
+            world.step()
             self._sim_outputs()
+        self._flush_changed()
 
     # ----- outputs --------------------------------------------------------
     def _sim_outputs(self) -> None:
