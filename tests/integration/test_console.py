@@ -319,9 +319,10 @@ def test_console_connects_late_and_reconnects_after_the_link_drops():
         start_robot(1.0)
         await until(pilot, lambda: "x 1.00 m" in status_text(app), 15, "connected late")
         stop_robot()
-        await until(pilot, lambda: "silent for" in status_text(app), 10, "the silence shown")
+        await until(pilot, lambda: "disconnected" in status_text(app), 10, "the loss shown")
         start_robot(2.0)
         await until(pilot, lambda: "x 2.00 m" in status_text(app), 15, "reconnected")
+        assert "disconnected" not in status_text(app)
 
     try:
         run_app(app, scenario)

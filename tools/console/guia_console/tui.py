@@ -33,6 +33,9 @@ HELP = (
 )
 
 
+LINK_LOST_S = 2.0
+
+
 @dataclass
 class Pending:
     seq: int
@@ -178,8 +181,15 @@ class ConsoleApp(App[None]):
         snap = self.client.status.to_dict(time.monotonic())
         lines = format_lines(snap)
         age = snap["age_s"]
-        link = "no data yet" if age is None else ("up" if age < 2.0 else f"silent for {age:.0f} s")
-        self.sub_title = f"{self._endpoint} · link {link} · {self.client.console_id}"
+        # The base publishes its pose every 0.1 s: 2 s without any message is a lost link.
+        if age is None:
+            link = "no data yet"
+        elif age < LINK_LOST_S:
+            link = "up"
+        else:
+            link = f"[red]disconnected[/] (nothing for {age:.0f} s; pose is stale)"
+        plain_link = "disconnected" if age is not None and age >= LINK_LOST_S else link
+        self.sub_title = f"{self._endpoint} · link {plain_link} · {self.client.console_id}"
         teleop = commands.describe(commands.teleop(self.teleop.move)).removeprefix("teleop ")
         status.update(
             "\n".join(
