@@ -114,6 +114,17 @@ class Progress:
     idle: bool
 
 
+@dataclass(frozen=True)
+class Snapshot:
+    """What a step changes in the body and its sensing, to undo a blocked step."""
+
+    true_pose: Pose
+    odom_pose: Pose
+    distance_m: float
+    encoder_ticks: tuple[int, int]
+    tick_residue: tuple[float, float]
+
+
 @dataclass
 class Pose:
     x_m: float
@@ -216,6 +227,23 @@ class Robot:
         """Bumper hit: motors off at once and the queue cleared."""
         self.stop()
         self.linear_m_s = self.angular_rad_s = 0.0
+
+    def snapshot(self) -> Snapshot:
+        t, o = self.true_pose, self.odom_pose
+        return Snapshot(
+            Pose(t.x_m, t.y_m, t.yaw_rad),
+            Pose(o.x_m, o.y_m, o.yaw_rad),
+            self.distance_m,
+            (self.encoder_ticks[0], self.encoder_ticks[1]),
+            (self._tick_residue[0], self._tick_residue[1]),
+        )
+
+    def restore(self, snap: Snapshot) -> None:
+        """Undo the motion since `snap` (the commands and speeds are left as they are)."""
+        self.true_pose, self.odom_pose = snap.true_pose, snap.odom_pose
+        self.distance_m = snap.distance_m
+        self.encoder_ticks = list(snap.encoder_ticks)
+        self._tick_residue = list(snap.tick_residue)
 
     # ----- state ----------------------------------------------------------
     @property

@@ -158,9 +158,8 @@ class World:
                 self._refresh_bodies()
                 self._score_contact(*self._clearance(pose.x_m, pose.y_m))
             return
-        before_true = Pose(pose.x_m, pose.y_m, pose.yaw_rad)
-        odom = robot.odom_pose
-        before_odom = Pose(odom.x_m, odom.y_m, odom.yaw_rad)
+        before = robot.snapshot()
+        before_true = before.true_pose
         distance_before = robot.distance_m
         robot.step(dt)
         if self.crowd.version != self._bodies_version:
@@ -169,8 +168,7 @@ class World:
         clearance, what, angle = self._clearance(after.x_m, after.y_m)
         if clearance < 0:
             # The body would overlap: it stays where it was and the bumper cuts the motors.
-            robot.true_pose, robot.odom_pose = before_true, before_odom
-            robot.distance_m = distance_before
+            robot.restore(before)  # blocked wheels do not turn: no pulses, no odometry
             robot.halt()
             if not self.in_contact:
                 self.collisions += 1

@@ -22,6 +22,10 @@ def test_driving_into_a_wall_is_one_collision_and_the_body_stays_out(room):
     assert hit.what == "wall" and hit.x_m == pytest.approx(9.9 - 0.19, abs=0.01)
     assert world.true_pose.x_m <= 9.9 - 0.19
     assert world.bumpers == (True, False, False, False)  # front
+    ticks = list(world.robot.encoder_ticks)
+    world.robot.command_velocity(0.3, 0.0)
+    world.advance(0.5)
+    assert world.robot.encoder_ticks == ticks, "blocked wheels counted pulses"
     # Backing off releases the bumper and ends the contact; a second push is a second hit.
     world.robot.command_velocity(-0.2, 0.0)
     world.advance(1.0)
