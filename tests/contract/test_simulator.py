@@ -352,3 +352,29 @@ def test_set_pose_places_the_robot_and_stop_halts_it(service, probe, map_path):
     stopped = truth.wait(lambda p: p.stamp_s > moving.stamp_s + 2.0, timeout_s=5)
     # Braking from <= 0.4 m/s at 0.5 m/s^2 takes <= 0.16 m (plus the message's trip).
     assert stopped.y_m < moving.y_m + 0.5 < 3.5
+
+
+def test_random_mode_can_put_an_obstacle_inside_the_robot(service, probe, map_path):
+    service(
+        "guia-sim",
+        *sim_flags(
+            map_path,
+            "--speedup=5",
+            "--random-obstacle-probability=1",
+            "--random-obstacle-period-s=0.5",
+            "--random-obstacle-inside-fraction=1",
+        ),
+    )
+    stats = probe.collect("sim/stats", sim_pb2.SimStats)
+    sensed = probe.expect(
+        "sensors/obstacles",
+        base_pb2.SensedObstacles,
+        lambda s: any(
+            math.hypot(o.center.x_m - 1.0, o.center.y_m - 2.0) < 0.01 for o in s.obstacles
+        ),
+        timeout_s=5,
+    )
+    assert sensed.robot_pose.x_m == pytest.approx(1.0)
+    world = probe.expect("sim/world", sim_pb2.World, lambda w: len(w.visitors) > 0, timeout_s=5)
+    assert {v.kind for v in world.visitors} == {"random"}
+    assert stats.wait(lambda s: s.stamp_s > sensed.stamp_s, timeout_s=5).collisions == 0
