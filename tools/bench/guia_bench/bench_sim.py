@@ -9,6 +9,7 @@ Goal: real_time_factor >= 20 (sim seconds per wall second).
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import time
@@ -134,6 +135,11 @@ def cast_bench(scene: StaticScene, repeats: int) -> dict:
 
 
 def run(args: Any = None) -> dict:
+    """`args`: the dispatcher's leftover flags (`--sim-s S`, sim seconds per world)."""
+    if isinstance(args, list):
+        parser = argparse.ArgumentParser(prog="just bench sim")
+        parser.add_argument("--sim-s", type=float, default=120.0)
+        args = parser.parse_args(args)
     sim_s = float(getattr(args, "sim_s", None) or 120.0)
     scene = StaticScene(parse_map(museum_xml(), "bench museum"))
     bare = run_world(scene, sensors=0, visitors=0, sim_s=sim_s)
