@@ -109,6 +109,22 @@ def test_ten_thousand_commands_over_a_bad_line(rig):
     assert link.decoder.stats.corrupt > 100  # the up direction was damaged too
 
 
+def test_duplicated_and_delayed_bytes(rig):
+    _pair, pic, link, rec = rig(
+        "--duplicate", "0.02", "--delay", "0.05", "--delay-s", "0.15", "--corrupt", "0.01"
+    )
+    sent = commands(2000)
+    for i, command in enumerate(sent):
+        link.send(command, i)
+    rec.wait(lambda: len(rec.delivered) + len(rec.failed) == len(sent), 120)
+    stats = pic.stop()
+    check = check_acted(sent, set(rec.delivered), {t for t, _ in rec.failed}, pic.acted_lines())
+    assert check["corrupt_acted"] == 0 and check["lost_unreported"] == 0
+    assert len(rec.delivered) >= 1990
+    assert stats["tx_faults"]["duplicated"] > 50 and stats["tx_faults"]["delayed_writes"] > 5
+    assert stats["receiver"]["duplicates"] > 0
+
+
 def test_check_acted_catches_corrupt_missing_and_doubled_commands():
     sent = commands(6)
     good = ["Sync(session=1)"] + [round_trip(c) for c in sent]
