@@ -156,11 +156,18 @@ def reach(request: dict[str, Any], reachability: Reachability) -> Reply:
             radius_m=float(request.get("radius_m", 0.20)),
             safety_m=float(request.get("safety_m", 0.60)),
             max_replan=int(request.get("max_replan", 3)),
+            min_safety_m=None
+            if request.get("min_safety_m") is None
+            else float(request["min_safety_m"]),
         )
     except (TypeError, ValueError):
-        raise RequestError("radius_m, safety_m and max_replan must be numbers") from None
+        raise RequestError(
+            "radius_m, safety_m, max_replan and min_safety_m must be numbers"
+        ) from None
     if settings.radius_m <= 0 or settings.safety_m < 0 or settings.max_replan < 0:
         raise RequestError("radius_m must be > 0, safety_m and max_replan >= 0")
+    if settings.min_safety_m is not None and not 0 <= settings.min_safety_m <= settings.safety_m:
+        raise RequestError("min_safety_m must be between 0 and safety_m")
     map_errors = [i for i in check_all(doc, None) if i.level == ERROR]
     if map_errors:
         return 200, {

@@ -154,7 +154,12 @@ export function reachSettings() {
     const v = parseFloat(document.getElementById(id).value);
     return Number.isFinite(v) ? v : fallback;
   };
-  return { radius_m: num("reach-radius", 0.2), safety_m: num("reach-safety", 0.6), max_replan: Math.round(num("reach-replan", 3)) };
+  return {
+    radius_m: num("reach-radius", 0.2),
+    safety_m: num("reach-safety", 0.6),
+    max_replan: Math.round(num("reach-replan", 3)),
+    min_safety_m: num("reach-min-safety", null),
+  };
 }
 
 export function scheduleReach(force = false) {

@@ -338,7 +338,7 @@ export function bindPanels() {
   });
   $("tour-path").addEventListener("change", (e) => { S.tourPath = e.target.value.trim(); S.tourDigest = null; });
   $("tour-load").addEventListener("click", () => loadTour($("tour-path").value.trim()));
-  for (const id of ["reach-radius", "reach-safety", "reach-replan"]) $(id).addEventListener("change", () => scheduleReach(true));
+  for (const id of ["reach-radius", "reach-safety", "reach-replan", "reach-min-safety"]) $(id).addEventListener("change", () => scheduleReach(true));
   $("reach-auto").addEventListener("change", () => scheduleReach());
   $("reach-now").addEventListener("click", () => scheduleReach(true));
   const typed = (kind) => {

@@ -34,6 +34,8 @@ class PlanSettings:
     radius_m: float = 0.20
     safety_m: float = 0.60
     max_replan: int = 3
+    # Lowest safety a replan may reduce to; None leaves guia-plan's own default.
+    min_safety_m: float | None = None
 
 
 def repo_root() -> Path:
@@ -100,6 +102,8 @@ class Reachability:
             "--radius", repr(settings.radius_m), "--safety", repr(settings.safety_m),
             "--max-replan", str(settings.max_replan),
         ]  # fmt: skip
+        if settings.min_safety_m is not None:
+            argv += ["--min-safety", repr(settings.min_safety_m)]
         try:
             done = subprocess.run(argv, capture_output=True, text=True, timeout=PLAN_TIMEOUT_S)
         except subprocess.TimeoutExpired:
@@ -107,10 +111,13 @@ class Reachability:
         except OSError as err:
             return {"status": "planner_failed", "reason": str(err)}
         answer = _last_json_object(done.stdout)
+        stderr = done.stderr.strip().splitlines()
         if answer is None or "status" not in answer:
-            stderr = done.stderr.strip().splitlines()
             reason = stderr[-1] if stderr else f"exit code {done.returncode}, no JSON on stdout"
             return {"status": "planner_failed", "reason": reason}
+        if answer.get("status") != "ok" and not _reason(answer) and stderr:
+            # guia-plan explains a refusal on stderr ("start_blocked: start (x, y) is ...").
+            answer = {**answer, "reason": stderr[-1].split(": ", 1)[-1]}
         with self._lock:
             self._cache[key] = answer
             while len(self._cache) > self._cache_size:
@@ -161,7 +168,9 @@ class Reachability:
         return {
             "available": True,
             "message": f"{message} (planner {self.planner.name}, radius {settings.radius_m} m, "
-            f"safety {settings.safety_m} m, max {settings.max_replan} replans)",
+            f"safety {settings.safety_m} m, max {settings.max_replan} replans"
+            + ("" if settings.min_safety_m is None else f" down to {settings.min_safety_m} m")
+            + ")",
             "legs": legs,
             "issues": [i.to_json() for i in issues],
         }
@@ -181,8 +190,12 @@ def _leg(answer: dict[str, Any], a: int, b: int, scale: float) -> dict[str, Any]
         "safety_m": answer.get("safety_m"),
         "replans": answer.get("replans"),
         "cost_m": answer.get("cost_m"),
-        "reason": answer.get("reason") or answer.get("error") or answer.get("message") or "",
+        "reason": _reason(answer),
     }
+
+
+def _reason(answer: dict[str, Any]) -> str:
+    return str(answer.get("reason") or answer.get("error") or answer.get("message") or "")
 
 
 def _leg_issues(

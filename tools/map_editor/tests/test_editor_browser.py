@@ -13,7 +13,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
-from guia_map_editor.planner import Reachability
+from guia_map_editor.planner import Reachability, find_planner
 from guia_map_editor.server import EditorServer
 
 CHROMIUM = Path(os.environ.get("GUIA_CHROMIUM", "/usr/bin/chromium"))
@@ -335,3 +335,32 @@ def test_museum_floor_loads_clean_and_screenshot(editor, tmp_path):
     page.wait_for_selector("#issues li")
     page.screenshot(path=str(tmp_path / "museo.png"))
     assert (tmp_path / "museo.png").stat().st_size > 10_000
+
+
+PLANNER, PLANNER_SEARCHED = find_planner()
+
+
+def wait_reach(page, text):
+    page.wait_for_function(
+        "t => document.getElementById('reach-status').textContent.includes(t)", arg=text
+    )
+
+
+@pytest.mark.skipif(
+    PLANNER is None, reason="guia-plan not built (cargo build -p guia-global-planner)"
+)
+def test_reachability_paths_are_drawn_and_a_blocked_leg_is_flagged(editor):
+    page, _ = editor(reachability=Reachability(PLANNER, PLANNER_SEARCHED))
+    new_map(page)
+    page.click("#tool-goal")
+    click_world(page, 1000, 2000)
+    click_world(page, 5000, 2000)
+    wait_reach(page, "all 2 legs reachable")
+    assert page.locator("#canvas polyline.path-ok").count() == 1
+    # A wall across the room: the second leg is now unreachable, drawn red and listed.
+    page.fill("#typed-points", "2900, 0\n3100, 0\n3100, 4000\n2900, 4000")
+    page.click("#typed-obstacle")
+    wait_reach(page, "1 of 2 legs not reachable")
+    assert page.locator("#canvas polyline.path-bad").count() == 1
+    assert "no path for the robot" in page.text_content("#issues")
+    assert page.locator("#canvas circle.goal.bad").count() == 1

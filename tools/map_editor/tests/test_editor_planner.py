@@ -19,6 +19,7 @@ def planta3() -> MapDoc:
 
 
 def ends_tour() -> Tour:
+    """Both ends of planta3, 40 cm from the border."""
     return Tour(goals=[TourGoal("oeste", 400, 1000), TourGoal("este", 5600, 1000)])
 
 
@@ -53,26 +54,37 @@ REAL, _ = find_planner()
 needs_planner = pytest.mark.skipif(
     REAL is None, reason="guia-plan not built (cargo build --release -p guia-global-planner)"
 )
+# Away from everything in an empty 6 m x 2 m corridor.
+INNER = Tour(goals=[TourGoal("oeste", 1000, 1000), TourGoal("este", 5000, 1000)])
 
 
 @needs_planner
 def test_real_planner_open_corridor_is_reachable():
     doc = MapDoc(id="vacio", ancho=6000, alto=2000, pxcm=10, pared=0)
-    reply = Reachability(REAL, str(REAL)).check(doc, ends_tour(), PlanSettings())
+    reply = Reachability(REAL, str(REAL)).check(doc, INNER, PlanSettings())
     assert [leg["status"] for leg in reply["legs"]] == ["ok", "ok"]
     assert reply["issues"] == []
     path = reply["legs"][1]["path"]
-    # Back in map units: from (400, 1000) to (5600, 1000).
-    assert path[0] == pytest.approx([400, 1000], abs=1) and path[-1] == pytest.approx(
-        [5600, 1000], abs=1
-    )
+    # Back in map units.
+    assert path[0] == pytest.approx([1000, 1000], abs=1)
+    assert path[-1] == pytest.approx([5000, 1000], abs=1)
+    assert reply["legs"][1]["cost_m"] == pytest.approx(4.0, abs=1e-6)
+
+
+@needs_planner
+def test_real_planner_goal_too_close_to_the_border_is_blocked_with_the_reason():
+    # 40 cm from the border: closer than radius + the lowest safety the replans reach.
+    reply = Reachability(REAL, str(REAL)).check(planta3(), ends_tour(), PlanSettings())
+    assert reply["legs"][0]["status"] == "start_blocked"
+    first = reply["issues"][0]
+    assert first["index"] == 0 and "free area" in first["message"]
 
 
 @needs_planner
 def test_real_planner_wall_across_the_corridor_is_unreachable():
     wall = Obstacle([(2900.0, 0.0), (3100.0, 0.0), (3100.0, 2000.0), (2900.0, 2000.0)])
     doc = MapDoc(id="cortado", ancho=6000, alto=2000, pxcm=10, pared=0, obstacles=[wall])
-    reply = Reachability(REAL, str(REAL)).check(doc, ends_tour(), PlanSettings())
+    reply = Reachability(REAL, str(REAL)).check(doc, INNER, PlanSettings())
     statuses = [leg["status"] for leg in reply["legs"]]
     assert statuses[0] == "ok" and statuses[1] != "ok"
     [issue] = reply["issues"]
@@ -81,8 +93,34 @@ def test_real_planner_wall_across_the_corridor_is_unreachable():
 
 
 @needs_planner
+def test_real_planner_planta3_needs_reduced_safety_through_the_gaps():
+    # The seed's chapter 6 demo: 50 cm gaps look closed at 0.20 + 0.60 m; the robot
+    # (radius 0.20 m) fits a 0.25 m half-gap only once safety is under 0.05 m, which
+    # 20 % reductions from 0.60 m reach after 12 replans.
+    reply = Reachability(REAL, str(REAL)).check(planta3(), ends_tour(), PlanSettings(max_replan=12))
+    leg = reply["legs"][1]
+    assert leg["status"] == "ok" and leg["replans"] == 12 and leg["safety_m"] < 0.05
+    [warning] = [i for i in reply["issues"] if i["index"] == 1]
+    assert warning["level"] == "warning" and warning["code"] == "reduced_safety"
+    assert "0.04 m (12 replans)" in warning["message"]
+
+
+@needs_planner
 def test_real_planner_goal_next_to_the_table_is_blocked():
-    tour = Tour(goals=[TourGoal("oeste", 400, 1000), TourGoal("pegado", 3000, 1520)])
-    reply = Reachability(REAL, str(REAL)).check(planta3(), tour, PlanSettings(max_replan=0))
-    assert reply["legs"][1]["status"] in ("goal_blocked", "no_path")
-    assert any(i["index"] == 1 and i["level"] == "error" for i in reply["issues"])
+    table = [(800.0, 500.0), (5200.0, 500.0), (5200.0, 1500.0), (800.0, 1500.0)]
+    doc = MapDoc(id="sala", ancho=6000, alto=4000, pxcm=10, pared=0, obstacles=[Obstacle(table)])
+    tour = Tour(goals=[TourGoal("libre", 3000, 3000), TourGoal("pegado", 3000, 1520)])
+    reply = Reachability(REAL, str(REAL)).check(doc, tour, PlanSettings(max_replan=0))
+    assert [leg["status"] for leg in reply["legs"]] == ["ok", "goal_blocked"]
+    [issue] = reply["issues"]
+    assert issue["index"] == 1 and "does not fit" in issue["message"]
+    assert "inflated obstacle" in issue["message"]
+
+
+@needs_planner
+def test_real_planner_min_safety_is_passed_on():
+    # With the floor at 0.30 m the gaps of planta3 never open, however many replans.
+    settings = PlanSettings(max_replan=12, min_safety_m=0.3)
+    reply = Reachability(REAL, str(REAL)).check(planta3(), ends_tour(), settings)
+    assert reply["legs"][1]["status"] != "ok"
+    assert "down to 0.3 m" in reply["message"]
