@@ -2,7 +2,7 @@
 //! model and the planners share. Exact-enough f64 arithmetic; tolerances are
 //! explicit arguments or named constants.
 
-use nalgebra::{Point2, Vector2};
+use parry2d::na::{Point2, Vector2};
 
 /// A point of the map plane, metres ("map" frame).
 pub type Point = Point2<f64>;

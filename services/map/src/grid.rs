@@ -69,7 +69,8 @@ impl Grid {
 
     /// Columns and rows whose cells may lie within `reach` of the box [lo, hi].
     fn range(&self, lo: &Point, hi: &Point, reach: f64) -> (usize, usize, usize, usize) {
-        let c = |v: f64, o: f64, n: usize| (((v - o) / self.cell_m).floor().max(0.0) as usize).min(n);
+        let c =
+            |v: f64, o: f64, n: usize| (((v - o) / self.cell_m).floor().max(0.0) as usize).min(n);
         (
             c(lo.x - reach, self.origin.x, self.width),
             c(hi.x + reach, self.origin.x, self.width.saturating_sub(1)) + 1,
@@ -131,12 +132,18 @@ pub fn rasterize(
     for row in 0..height {
         for col in 0..width {
             let p = grid.center(col, row);
-            let inner = (p.x - h).min(p.y - h).min(map.width_m - (p.x + h)).min(map.height_m - (p.y + h));
+            let inner = (p.x - h)
+                .min(p.y - h)
+                .min(map.width_m - (p.x + h))
+                .min(map.height_m - (p.y + h));
             if inner < w - 1e-9 {
                 grid.mark(col, row, Cell::Obstacle);
                 continue;
             }
-            let to_band = (p.x - w).min(p.y - w).min(map.width_m - w - p.x).min(map.height_m - w - p.y);
+            let to_band = (p.x - w)
+                .min(p.y - w)
+                .min(map.width_m - w - p.x)
+                .min(map.height_m - w - p.y);
             if to_band <= global_reach {
                 grid.mark(col, row, Cell::Safety);
             }
@@ -249,7 +256,12 @@ mod tests {
             center: Point::new(5.6, 1.0),
             radius_m: 0.1,
         };
-        let g = rasterize(&planta3(), &[local], &params, Some((Point::new(5.6, 1.0), 0.5)));
+        let g = rasterize(
+            &planta3(),
+            &[local],
+            &params,
+            Some((Point::new(5.6, 1.0), 0.5)),
+        );
         assert_eq!((g.width, g.height), (10, 10));
         assert!((g.origin.x - 5.1).abs() < 1e-9 && (g.origin.y - 0.5).abs() < 1e-9);
         assert_eq!(g.at(5, 5), Cell::LocalObstacle);

@@ -35,7 +35,10 @@ pub struct Inflation {
 impl Inflation {
     /// True when p is inside the free bounds (closed).
     pub fn in_bounds(&self, p: &Point) -> bool {
-        p.x >= self.free_lo.x && p.x <= self.free_hi.x && p.y >= self.free_lo.y && p.y <= self.free_hi.y
+        p.x >= self.free_lo.x
+            && p.x <= self.free_hi.x
+            && p.y >= self.free_lo.y
+            && p.y <= self.free_hi.y
     }
 
     /// The free bounds as a counter-clockwise rectangle.
@@ -97,10 +100,21 @@ mod tests {
         let map = parse_map(text, "planta3.xml").unwrap().value;
         let inf = inflate(&map, &[], 0.20, 0.60);
         // The table's inflation reaches y = 0.5 - 0.8 < 0: below the free bound at y = 0.8.
-        let lowest = inf.polygons[0].points.iter().map(|p| p.y).fold(f64::INFINITY, f64::min);
+        let lowest = inf.polygons[0]
+            .points
+            .iter()
+            .map(|p| p.y)
+            .fold(f64::INFINITY, f64::min);
         assert!(lowest < inf.free_lo.y);
         let narrow = inflate(&map, &[], 0.20, 0.04);
-        let lowest = narrow.polygons[0].points.iter().map(|p| p.y).fold(f64::INFINITY, f64::min);
-        assert!(lowest > narrow.free_lo.y, "0.24 m each side fits in the 0.50 m gap");
+        let lowest = narrow.polygons[0]
+            .points
+            .iter()
+            .map(|p| p.y)
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            lowest > narrow.free_lo.y,
+            "0.24 m each side fits in the 0.50 m gap"
+        );
     }
 }

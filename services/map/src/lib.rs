@@ -15,6 +15,6 @@ pub mod state;
 pub mod xml;
 
 pub use geom::Point;
-pub use inflate::{inflate, Circle, Inflation, InflatedPolygon};
+pub use inflate::{inflate, Circle, InflatedPolygon, Inflation};
 pub use model::{load_map, load_tour, Map, Obstacle, ObstacleKind, Tour, TourGoal};
 pub use xml::{FileError, Warning};

@@ -47,7 +47,11 @@ impl LocalObstacles {
         let mut changed = false;
         let mut refreshed = vec![false; self.items.len()];
         for s in sightings {
-            if !(s.radius_m.is_finite() && s.radius_m >= 0.0 && s.center.x.is_finite() && s.center.y.is_finite()) {
+            if !(s.radius_m.is_finite()
+                && s.radius_m >= 0.0
+                && s.center.x.is_finite()
+                && s.center.y.is_finite())
+            {
                 continue;
             }
             let found = self.items.iter().position(|o| {

@@ -92,7 +92,11 @@ pub fn parse_map(text: &str, file: &str) -> Result<Loaded<Map>, FileError> {
     if root.name != "mapa" {
         return Err(root.fail(file, "the root element must be <mapa>"));
     }
-    root.unknown_attrs(&["id", "ruta", "ancho", "alto", "pxcm", "pared"], file, &mut warnings);
+    root.unknown_attrs(
+        &["id", "ruta", "ancho", "alto", "pxcm", "pared"],
+        file,
+        &mut warnings,
+    );
     let pxcm = root.number("pxcm", file)?;
     if pxcm <= 0.0 {
         return Err(root.fail(file, format!("`pxcm`=\"{pxcm}\" must be > 0")));
@@ -134,14 +138,22 @@ pub fn parse_map(text: &str, file: &str) -> Result<Loaded<Map>, FileError> {
                 warnings.push(item.unknown(&section.name, file));
                 continue;
             }
-            let known: &[&str] = if kind == ObstacleKind::Exhibit { &["id"] } else { &["id"] };
+            let known: &[&str] = if kind == ObstacleKind::Exhibit {
+                &["id"]
+            } else {
+                &["id"]
+            };
             item.unknown_attrs(known, file, &mut warnings);
             let obstacle = read_polygon(item, kind, &map, file, &mut warnings)?;
             map.obstacles.push(obstacle);
         }
     }
     let mut ids: Vec<(&str, usize)> = Vec::new();
-    for o in map.obstacles.iter().filter(|o| o.kind == ObstacleKind::Exhibit) {
+    for o in map
+        .obstacles
+        .iter()
+        .filter(|o| o.kind == ObstacleKind::Exhibit)
+    {
         if let Some((_, first)) = ids.iter().find(|(id, _)| *id == o.id) {
             return Err(FileError {
                 file: file.to_string(),
@@ -152,7 +164,10 @@ pub fn parse_map(text: &str, file: &str) -> Result<Loaded<Map>, FileError> {
         }
         ids.push((&o.id, o.line));
     }
-    Ok(Loaded { value: map, warnings })
+    Ok(Loaded {
+        value: map,
+        warnings,
+    })
 }
 
 fn read_polygon(
@@ -186,11 +201,18 @@ fn read_polygon(
         }
         points.push(Point::new(x, y));
     }
-    let label = if id.is_empty() { String::new() } else { format!(" \"{id}\"") };
+    let label = if id.is_empty() {
+        String::new()
+    } else {
+        format!(" \"{id}\"")
+    };
     if points.len() < 3 {
         return Err(item.fail(
             file,
-            format!("polygon{label} has {} point(s); at least 3 are needed", points.len()),
+            format!(
+                "polygon{label} has {} point(s); at least 3 are needed",
+                points.len()
+            ),
         ));
     }
     if let Some((i, j)) = geom::first_self_intersection(&points) {
@@ -242,7 +264,15 @@ pub fn parse_tour(text: &str, file: &str, map: &Map) -> Result<Loaded<Tour>, Fil
             continue;
         }
         g.unknown_attrs(
-            &["id", "x", "y", "sonido", "tipo", "tiempo_accion", "tiempo_salida"],
+            &[
+                "id",
+                "x",
+                "y",
+                "sonido",
+                "tipo",
+                "tiempo_accion",
+                "tiempo_salida",
+            ],
             file,
             &mut warnings,
         );
@@ -277,7 +307,10 @@ pub fn parse_tour(text: &str, file: &str, map: &Map) -> Result<Loaded<Tour>, Fil
             let what = if o.id.is_empty() {
                 format!("the obstacle at line {} of {}", o.line, map.source_path)
             } else {
-                format!("exhibit \"{}\" (line {} of {})", o.id, o.line, map.source_path)
+                format!(
+                    "exhibit \"{}\" (line {} of {})",
+                    o.id, o.line, map.source_path
+                )
             };
             return Err(g.fail(
                 file,
@@ -297,7 +330,10 @@ pub fn parse_tour(text: &str, file: &str, map: &Map) -> Result<Loaded<Tour>, Fil
             line: g.line,
         });
     }
-    Ok(Loaded { value: tour, warnings })
+    Ok(Loaded {
+        value: tour,
+        warnings,
+    })
 }
 
 #[cfg(test)]
@@ -342,15 +378,22 @@ pxcm="10" ruta="">
         assert_eq!((e.line, e.element.as_str()), (3, "obstaculo"));
         assert!(e.message.contains("at least 3"), "{e}");
         let bow = "<obstaculos>\n<obstaculo>\n<punto x=\"0\" y=\"0\"/><punto x=\"10\" y=\"10\"/><punto x=\"10\" y=\"0\"/><punto x=\"0\" y=\"10\"/></obstaculo>\n</obstaculos>\n";
-        assert!(map_with(bow).unwrap_err().message.contains("intersects itself"));
+        assert!(map_with(bow)
+            .unwrap_err()
+            .message
+            .contains("intersects itself"));
         let out = "<obstaculos>\n<obstaculo>\n<punto x=\"0\" y=\"0\"/><punto x=\"2000\" y=\"0\"/><punto x=\"0\" y=\"10\"/></obstaculo>\n</obstaculos>\n";
         let e = map_with(out).unwrap_err();
         assert_eq!(e.element, "punto");
         assert!(e.message.contains("outside the map"), "{e}");
-        let nan = "<obstaculos>\n<obstaculo>\n<punto x=\"a\" y=\"0\"/></obstaculo>\n</obstaculos>\n";
+        let nan =
+            "<obstaculos>\n<obstaculo>\n<punto x=\"a\" y=\"0\"/></obstaculo>\n</obstaculos>\n";
         assert!(map_with(nan).unwrap_err().message.contains("not a number"));
         let missing = "<obstaculos>\n<obstaculo>\n<punto y=\"0\"/></obstaculo>\n</obstaculos>\n";
-        assert!(map_with(missing).unwrap_err().message.contains("missing attribute `x`"));
+        assert!(map_with(missing)
+            .unwrap_err()
+            .message
+            .contains("missing attribute `x`"));
     }
 
     #[test]

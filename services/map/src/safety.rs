@@ -87,7 +87,10 @@ mod tests {
         }
         assert_eq!(s.global_m, 0.04);
         assert_eq!(s.apply(Scope::Global, Change::Reduce(10)), Ok(true));
-        assert_eq!(s.apply(Scope::Local, Change::Reduce(30)), Err(SafetyError::BadPercent(30)));
+        assert_eq!(
+            s.apply(Scope::Local, Change::Reduce(30)),
+            Err(SafetyError::BadPercent(30))
+        );
         s.apply(Scope::Global, Change::Restore).unwrap();
         assert_eq!(s.global_m, 0.60);
     }

@@ -38,11 +38,36 @@ impl Config {
     /// Checks every number once, at start.
     pub fn validate(&self) -> Result<(), ConfigError> {
         let checks: [(&'static str, f64, bool, &'static str); 5] = [
-            ("robot-radius-m", self.robot_radius_m, self.robot_radius_m > 0.0, "must be > 0"),
-            ("safety-m", self.safety_m, self.safety_m >= 0.0, "must be >= 0"),
-            ("local-safety-m", self.local_safety_m, self.local_safety_m >= 0.0, "must be >= 0"),
-            ("min-safety-m", self.min_safety_m, self.min_safety_m >= 0.0, "must be >= 0"),
-            ("cell-m", self.cell_m, self.cell_m >= 0.01 && self.cell_m <= 10.0, "must be in [0.01, 10]"),
+            (
+                "robot-radius-m",
+                self.robot_radius_m,
+                self.robot_radius_m > 0.0,
+                "must be > 0",
+            ),
+            (
+                "safety-m",
+                self.safety_m,
+                self.safety_m >= 0.0,
+                "must be >= 0",
+            ),
+            (
+                "local-safety-m",
+                self.local_safety_m,
+                self.local_safety_m >= 0.0,
+                "must be >= 0",
+            ),
+            (
+                "min-safety-m",
+                self.min_safety_m,
+                self.min_safety_m >= 0.0,
+                "must be >= 0",
+            ),
+            (
+                "cell-m",
+                self.cell_m,
+                self.cell_m >= 0.01 && self.cell_m <= 10.0,
+                "must be in [0.01, 10]",
+            ),
         ];
         for (name, value, ok, reason) in checks {
             if !(ok && value.is_finite()) {
@@ -154,15 +179,31 @@ impl MapState {
 
     /// Inflated obstacles; zero radius/safety take the current values.
     pub fn inflated(&self, radius_m: f64, safety_m: f64, include_local: bool) -> Inflation {
-        let r = if radius_m > 0.0 { radius_m } else { self.config.robot_radius_m };
-        let s = if safety_m > 0.0 { safety_m } else { self.safety.global_m };
-        let circles = if include_local { self.locals.circles() } else { Vec::new() };
+        let r = if radius_m > 0.0 {
+            radius_m
+        } else {
+            self.config.robot_radius_m
+        };
+        let s = if safety_m > 0.0 {
+            safety_m
+        } else {
+            self.safety.global_m
+        };
+        let circles = if include_local {
+            self.locals.circles()
+        } else {
+            Vec::new()
+        };
         inflate::inflate(&self.map, &circles, r, s)
     }
 
     /// The grid (whole or a window); `cell_m` 0 takes the configured cell.
     pub fn grid(&mut self, cell_m: f64, window: Option<(Point, f64)>) -> Grid {
-        let cell = if cell_m > 0.0 { cell_m } else { self.config.cell_m };
+        let cell = if cell_m > 0.0 {
+            cell_m
+        } else {
+            self.config.cell_m
+        };
         let params = GridParams {
             cell_m: cell,
             robot_radius_m: self.config.robot_radius_m,

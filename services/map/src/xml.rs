@@ -27,7 +27,11 @@ pub struct Warning {
 
 impl std::fmt::Display for Warning {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}:{}: <{}>: {}", self.file, self.line, self.element, self.message)
+        write!(
+            f,
+            "{}:{}: <{}>: {}",
+            self.file, self.line, self.element, self.message
+        )
     }
 }
 
@@ -119,7 +123,11 @@ pub fn parse(text: &str, file: &str) -> Result<Element, FileError> {
             Event::Text(t) => {
                 let content = String::from_utf8_lossy(t.as_ref()).trim().to_string();
                 if !content.is_empty() && stack.is_empty() {
-                    return Err(err(line, "document", format!("text outside the root: {content:?}")));
+                    return Err(err(
+                        line,
+                        "document",
+                        format!("text outside the root: {content:?}"),
+                    ));
                 }
             }
             _ => {}
@@ -129,7 +137,10 @@ pub fn parse(text: &str, file: &str) -> Result<Element, FileError> {
         return Err(err(
             open.line,
             &open.name,
-            format!("malformed XML: <{}> is never closed (file ends first)", open.name),
+            format!(
+                "malformed XML: <{}> is never closed (file ends first)",
+                open.name
+            ),
         ));
     }
     root.ok_or_else(|| err(1, "document", "no root element".into()))
@@ -190,9 +201,8 @@ impl Element {
         let raw = self
             .attr(key)
             .ok_or_else(|| self.error(file, format!("missing attribute `{key}`")))?;
-        parse_number(raw).ok_or_else(|| {
-            self.error(file, format!("attribute `{key}`=\"{raw}\" is not a number"))
-        })
+        parse_number(raw)
+            .ok_or_else(|| self.error(file, format!("attribute `{key}`=\"{raw}\" is not a number")))
     }
 
     /// An optional number attribute with its default.
@@ -270,6 +280,10 @@ mod tests {
         let root = parse("<a x=\"abc\"/>", "t.xml").unwrap();
         let e = root.number("x", "t.xml").unwrap_err();
         assert!(e.to_string().contains("`x`=\"abc\" is not a number"));
-        assert!(root.number("y", "t.xml").unwrap_err().message.contains("missing"));
+        assert!(root
+            .number("y", "t.xml")
+            .unwrap_err()
+            .message
+            .contains("missing"));
     }
 }

@@ -1,0 +1,1 @@
+//! The mesh adapter: filled in when guia-mesh lands.
