@@ -5,6 +5,7 @@
 //! (benchmark files). The mesh adapter lives in the binary's `node` module.
 
 pub mod config;
+pub mod convert;
 pub mod geometry;
 pub mod local_grid;
 pub mod movingai;

@@ -24,8 +24,6 @@
 //! assert_eq!(result.path.last(), Some(&(3, 2)));
 //! ```
 
-use std::cmp::Ordering;
-use std::collections::BinaryHeap;
 use std::fmt;
 use std::sync::atomic::{AtomicBool, Ordering as AtomicOrdering};
 
@@ -179,31 +177,74 @@ const SQRT_2: f64 = std::f64::consts::SQRT_2;
 const NO_PARENT: u32 = u32::MAX;
 const CANCEL_CHECK_EVERY: usize = 256;
 
-#[derive(Clone, Copy)]
-struct Open {
-    f: f64,
-    g: f64,
-    index: u32,
+/// The open list: a radix heap (Ahuja et al. 1990) over the bit patterns
+/// of `f` (for non-negative floats the bit order is the numeric order, so
+/// keys compare exactly). A* with a consistent heuristic pops `f` in
+/// non-decreasing order, which is all a radix heap needs; pushes are O(1)
+/// and a pop touches one bucket, far cheaper than a binary heap. Equal keys
+/// pop last-in first-out, which goes deep along ties (fewer expansions).
+#[derive(Default)]
+struct RadixHeap {
+    last: u64,
+    len: usize,
+    buckets: Vec<Vec<(u64, u32)>>,
 }
 
-impl PartialEq for Open {
-    fn eq(&self, other: &Self) -> bool {
-        self.cmp(other) == Ordering::Equal
+impl RadixHeap {
+    fn bucket(&self, key: u64) -> usize {
+        (64 - (key ^ self.last).leading_zeros()) as usize
+    }
+
+    fn clear(&mut self) {
+        if self.buckets.len() != 65 {
+            self.buckets = (0..65).map(|_| Vec::new()).collect();
+        }
+        for b in &mut self.buckets {
+            b.clear();
+        }
+        self.last = 0;
+        self.len = 0;
+    }
+
+    fn push(&mut self, f: f64, index: u32) {
+        // Rounding can put a successor's f one ulp below its parent's;
+        // such a key is, for the search, equal to the last one popped.
+        let key = f.to_bits().max(self.last);
+        let b = self.bucket(key);
+        self.buckets[b].push((key, index));
+        self.len += 1;
+    }
+
+    fn pop(&mut self) -> Option<(f64, u32)> {
+        if self.len == 0 {
+            return None;
+        }
+        if self.buckets[0].is_empty() {
+            let b = (1..65).find(|&b| !self.buckets[b].is_empty())?;
+            let bucket = std::mem::take(&mut self.buckets[b]);
+            self.last = bucket.iter().map(|&(k, _)| k).min()?;
+            for &(k, i) in &bucket {
+                let nb = self.bucket(k);
+                self.buckets[nb].push((k, i));
+            }
+            // Give the emptied bucket its allocation back.
+            let mut bucket = bucket;
+            bucket.clear();
+            self.buckets[b] = bucket;
+        }
+        let (key, index) = self.buckets[0].pop()?;
+        self.len -= 1;
+        Some((f64::from_bits(key), index))
     }
 }
-impl Eq for Open {}
-impl PartialOrd for Open {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
-    }
-}
-impl Ord for Open {
-    // BinaryHeap is a max-heap: the "greatest" entry is the smallest f;
-    // on equal f the deeper one (larger g) goes first, which expands far
-    // fewer cells on open floors.
-    fn cmp(&self, other: &Self) -> Ordering {
-        other.f.total_cmp(&self.f).then(self.g.total_cmp(&other.g))
-    }
+
+/// Per-cell bookkeeping, one cache line access per neighbour.
+#[derive(Clone, Copy, Default)]
+struct Node {
+    g: f64,
+    parent: u32,
+    /// `2 * generation` when seen in this search, `+ 1` once closed.
+    stamp: u32,
 }
 
 /// A reusable grid A*. Keep one per thread and call it many times: its
@@ -211,11 +252,8 @@ impl Ord for Open {
 #[derive(Default)]
 pub struct GridSearch {
     generation: u32,
-    seen: Vec<u32>,
-    closed: Vec<u32>,
-    g: Vec<f64>,
-    parent: Vec<u32>,
-    heap: BinaryHeap<Open>,
+    nodes: Vec<Node>,
+    heap: RadixHeap,
     run: Option<Run>,
 }
 
@@ -290,31 +328,25 @@ impl GridSearch {
             }
         }
         let cells = width * height;
-        if self.seen.len() < cells {
-            self.seen.resize(cells, 0);
-            self.closed.resize(cells, 0);
-            self.g.resize(cells, 0.0);
-            self.parent.resize(cells, NO_PARENT);
+        if self.nodes.len() < cells {
+            self.nodes.resize(cells, Node::default());
         }
-        self.generation = self.generation.wrapping_add(1);
-        if self.generation == 0 {
-            // Wrapped after 4 billion searches: stale stamps could match.
-            self.seen.fill(0);
-            self.closed.fill(0);
+        self.generation += 1;
+        if self.generation >= u32::MAX / 2 {
+            // After two billion searches stale stamps could match: reset.
+            self.nodes.fill(Node::default());
             self.generation = 1;
         }
         self.heap.clear();
         let start_index = start.1 * width + start.0;
         let goal_index = goal.1 * width + goal.0;
         let h = octile(start.0, start.1, goal.0, goal.1);
-        self.seen[start_index] = self.generation;
-        self.g[start_index] = 0.0;
-        self.parent[start_index] = NO_PARENT;
-        self.heap.push(Open {
-            f: h,
+        self.nodes[start_index] = Node {
             g: 0.0,
-            index: start_index as u32,
-        });
+            parent: NO_PARENT,
+            stamp: 2 * self.generation,
+        };
+        self.heap.push(h, start_index as u32);
         self.run = Some(Run {
             width,
             height,
@@ -332,51 +364,50 @@ impl GridSearch {
         let Some(run) = self.run.as_mut() else {
             return Err(SearchError::NotRunning);
         };
-        let (width, height, generation) = (run.width, run.height, self.generation);
+        let (width, height) = (run.width, run.height);
+        let (seen, closed) = (2 * self.generation, 2 * self.generation + 1);
         let (goal_x, goal_y) = (run.goal % width, run.goal / width);
+        let nodes = &mut self.nodes;
+        let heap = &mut self.heap;
         for _ in 0..budget {
-            let Some(open) = self.heap.pop() else {
+            let Some((f, index)) = heap.pop() else {
                 return self.stop(Status::Unreachable).map(Step::Done);
             };
-            let index = open.index as usize;
-            if self.closed[index] == generation {
+            let index = index as usize;
+            let node = &mut nodes[index];
+            if node.stamp == closed {
                 continue; // a stale duplicate: this cell was closed cheaper
             }
-            self.closed[index] = generation;
+            node.stamp = closed;
+            let g = node.g;
             run.expanded += 1;
             if index == run.goal {
                 run.best = index;
                 return self.stop(Status::Found).map(Step::Done);
             }
             let (x, y) = (index % width, index / width);
-            let h = open.f - open.g;
+            let h = f - g;
             if h < run.best_h {
                 run.best_h = h;
                 run.best = index;
             }
-            let g = open.g;
             let left = x > 0 && grid.is_free(x - 1, y);
             let right = x + 1 < width && grid.is_free(x + 1, y);
             let down = y > 0 && grid.is_free(x, y - 1);
             let up = y + 1 < height && grid.is_free(x, y + 1);
             let mut relax = |nx: usize, ny: usize, step: f64| {
                 let n = ny * width + nx;
-                if self.closed[n] == generation {
-                    return;
-                }
+                let next = &mut nodes[n];
                 let ng = g + step;
-                if self.seen[n] == generation && self.g[n] <= ng {
+                if next.stamp == closed || (next.stamp == seen && next.g <= ng) {
                     return;
                 }
-                self.seen[n] = generation;
-                self.g[n] = ng;
-                self.parent[n] = index as u32;
-                let f = ng + octile(nx, ny, goal_x, goal_y);
-                self.heap.push(Open {
-                    f,
+                *next = Node {
                     g: ng,
-                    index: n as u32,
-                });
+                    parent: index as u32,
+                    stamp: seen,
+                };
+                heap.push(ng + octile(nx, ny, goal_x, goal_y), n as u32);
             };
             if left {
                 relax(x - 1, y, 1.0);
@@ -425,13 +456,13 @@ impl GridSearch {
             if i == run.start {
                 break;
             }
-            at = self.parent[i];
+            at = self.nodes[i].parent;
         }
         path.reverse();
         Ok(SearchResult {
             status,
             path,
-            cost: self.g[end],
+            cost: self.nodes[end].g,
             expanded: run.expanded,
         })
     }
