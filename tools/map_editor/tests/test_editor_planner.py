@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import json
+import random
 import shutil
+import subprocess
 from pathlib import Path
 
 import pytest
-from guia_map_editor.model import MapDoc, Obstacle, Tour, TourGoal
+from guia_map_editor.checks import check_map
+from guia_map_editor.fileformats import write_map
+from guia_map_editor.model import Case, MapDoc, Obstacle, Tour, TourGoal
 from guia_map_editor.planner import PlanSettings, Reachability, find_planner
 
 
@@ -124,3 +129,42 @@ def test_real_planner_min_safety_is_passed_on():
     reply = Reachability(REAL, str(REAL)).check(planta3(), ends_tour(), settings)
     assert reply["legs"][1]["status"] != "ok"
     assert "down to 0.3 m" in reply["message"]
+
+
+@needs_planner
+@pytest.mark.parametrize("seed", range(2))
+def test_editor_errors_agree_with_the_map_loader_of_the_robot(seed, tmp_path):
+    """An independent check of the checks: guia-plan loads maps with services/map's loader.
+
+    Random small polygons on a coarse lattice (so touching, collinear and repeated
+    vertices are common), some poking out of the map, some cases sharing an id: the
+    editor flags an error exactly when the robot's loader refuses the map.
+    """
+    rng = random.Random(seed)
+    disagreements = []
+    for k in range(120):
+        n = rng.randint(3, 6)
+        points = [
+            (1000 + 100 * rng.randint(0, 6), 1000 + 100 * rng.randint(0, 6)) for _ in range(n)
+        ]
+        if rng.random() < 0.1:
+            points[0] = (rng.choice([-100, 9100]), points[0][1])
+        doc = MapDoc(id="m", ancho=9000, alto=9000, pxcm=10, pared=0)
+        if rng.random() < 0.3:
+            doc.cases = [
+                Case("V", [(100, 100), (200, 100), (150, 200)]),
+                Case(rng.choice("VW"), points),
+            ]
+        else:
+            doc.obstacles = [Obstacle(points)]
+        errors = [i.code for i in check_map(doc) if i.level == "error"]
+        map_file = tmp_path / f"m{k}.xml"
+        map_file.write_bytes(write_map(doc))
+        done = subprocess.run(
+            [str(REAL), "--map", str(map_file), "--from", "0.5,0.5", "--to", "0.6,0.5"],
+            capture_output=True, text=True, timeout=30,
+        )  # fmt: skip
+        refused = json.loads(done.stdout.strip().splitlines()[-1])["status"] == "map_error"
+        if bool(errors) != refused:
+            disagreements.append((points, errors, done.stderr.strip()))
+    assert disagreements == []
