@@ -20,13 +20,12 @@ from .manifest import (
     Overrides,
     ScenarioError,
     apply_overrides,
-    dumps,
     first_goal_pose,
     load_manifest,
 )
 from .observe import Observer
 from .report import build_report
-from .stack import LocalStack
+from .stack import Stack
 
 # The services a run waits for (liveliness names) when the manifest has them.
 _ALIVE = {
@@ -123,7 +122,6 @@ def run_scenario(options: ScenarioOptions) -> ScenarioResult:
     speedup = float(manifest["services"]["base"]["params"].get("speedup", 1.0))
     log_dir = options.keep_logs or Path(tempfile.mkdtemp(prefix="guia-scenario-"))
     log_dir.mkdir(parents=True, exist_ok=True)
-    (log_dir / "manifest.toml").write_text(dumps(manifest))
     endpoint = f"tcp/127.0.0.1:{_free_port()}"
     robot_id = f"scn{uuid.uuid4().hex[:8]}"
     mesh = MeshOptions(
@@ -136,7 +134,7 @@ def run_scenario(options: ScenarioOptions) -> ScenarioResult:
         clock="sim" if manifest.get("clock") == "sim" else "wall",
     )
     router = _router(endpoint)
-    stack = LocalStack(manifest, mesh_flags=_flags(mesh), log_dir=log_dir)
+    stack = Stack(manifest, robot_id=robot_id, endpoint=endpoint, log_dir=log_dir)
     wall0 = time.monotonic()
     obs: Observer | None = None
     error = ""
@@ -221,10 +219,3 @@ def run_scenario(options: ScenarioOptions) -> ScenarioResult:
     if not math.isfinite(observed.min_clearance_m):
         observed.min_clearance_m = math.inf
     return ScenarioResult(build_report(observed), log_dir, takeover, error)
-
-
-def _flags(mesh: MeshOptions) -> list[str]:
-    """The mesh flags for the services, without `--clock` (the stack adds the manifest's)."""
-    flags = mesh.to_flags()
-    i = flags.index("--clock")
-    return flags[:i] + flags[i + 2 :]

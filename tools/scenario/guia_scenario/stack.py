@@ -1,117 +1,78 @@
-"""Starting and stopping a manifest's services for one scenario run.
-
-The lead's launcher (`tools/launcher/guia_launcher`) owns starting manifests;
-until its library API is in place the runner uses this small starter, which
-follows the same rules (deploy/implementations.toml, `[services.X.params]` as
-`--name=value` flags, the manifest's clock) on an isolated mesh.
-"""
+"""Starting and stopping a scenario's services through the launcher's library
+(`tools/launcher/guia_launcher`): the run's manifest is written to the log
+directory with a unique robot id, a Zenoh config pointing at the run's own
+router, and restarts off (a crash during a scenario is a failure, not
+something to hide)."""
 
 from __future__ import annotations
 
-import os
-import shutil
-import signal
-import subprocess
-import sys
-import time
-import tomllib
-from dataclasses import dataclass
+import copy
+import json
 from pathlib import Path
 from typing import Any
 
-from .manifest import REPO, ScenarioError
+from guia_launcher.manifest import ManifestError, load
+from guia_launcher.supervisor import Launcher
 
-IMPLEMENTATIONS = REPO / "deploy" / "implementations.toml"
-
-
-def rust_dir() -> Path:
-    target = Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target"))
-    return target / ("release" if os.environ.get("GUIA_PROFILE") == "release" else "debug")
+from .manifest import ScenarioError, dumps
 
 
-def resolve(argv0: str) -> str:
-    if "{rust}" in argv0:
-        path = Path(argv0.replace("{rust}", str(rust_dir())))
-        if not path.is_file():
-            raise ScenarioError(f"{path} is not built: run `just build`")
-        return str(path)
-    if "/" in argv0:
-        return str(REPO / argv0)
-    venv_bin = Path(sys.executable).parent / argv0
-    if venv_bin.is_file():
-        return str(venv_bin)
-    found = shutil.which(argv0)
-    if found is None:
-        raise ScenarioError(f"command {argv0!r} not found (venv bin or PATH): run `just setup`")
-    return found
+def zenoh_config(endpoint: str) -> str:
+    """JSON5 for every service of the run: a peer on loopback, connected to `endpoint`."""
+    return json.dumps(
+        {
+            "mode": "peer",
+            "connect": {"endpoints": [endpoint]},
+            "listen": {"endpoints": ["tcp/127.0.0.1:0"]},
+            "scouting": {"multicast": {"enabled": False}},
+            "transport": {"link": {"tx": {"lease": 1000}}},
+        },
+        indent=2,
+    )
 
 
-def param_flags(params: dict[str, Any]) -> list[str]:
-    flags = []
-    for name, value in params.items():
-        if isinstance(value, bool):
-            value = "true" if value else "false"
-        flags.append(f"--{name.replace('_', '-')}={value}")
-    return flags
+def run_manifest(
+    manifest: dict[str, Any], *, robot_id: str, endpoint: str, log_dir: Path
+) -> dict[str, Any]:
+    """The manifest as this run starts it (a new dict)."""
+    m = copy.deepcopy(manifest)
+    m["robot_id"] = robot_id
+    zpath = log_dir / "zenoh.json5"
+    zpath.write_text(zenoh_config(endpoint))
+    for host in m.get("hosts", {}).values():
+        host["zenoh"] = str(zpath)
+        host.pop("router", None)
+    for svc in m.get("services", {}).values():
+        svc["restart"] = False
+    return m
 
 
-@dataclass
-class Process:
-    name: str
-    argv: list[str]
-    proc: subprocess.Popen[bytes]
-    log_path: Path
+class Stack:
+    """The run's services, started and watched by the launcher."""
 
-
-class LocalStack:
-    """The manifest's services as child processes, logs in `log_dir`."""
-
-    def __init__(self, manifest: dict[str, Any], *, mesh_flags: list[str], log_dir: Path):
-        self.manifest = manifest
-        self.mesh_flags = mesh_flags
+    def __init__(self, manifest: dict[str, Any], *, robot_id: str, endpoint: str, log_dir: Path):
         self.log_dir = log_dir
-        self.processes: list[Process] = []
-        impls = tomllib.loads(IMPLEMENTATIONS.read_text(encoding="utf-8"))
-        self.commands: list[tuple[str, list[str]]] = []
-        clock = ["--clock", "sim"] if manifest.get("clock") == "sim" else []
-        for name, svc in manifest.get("services", {}).items():
-            impl = svc.get("impl", name)
-            if impl not in impls:
-                raise ScenarioError(f"[services.{name}] impl {impl!r} is not in {IMPLEMENTATIONS}")
-            argv = list(impls[impl]["command"])
-            argv[0] = resolve(argv[0])
-            self.commands.append(
-                (name, [*argv, *mesh_flags, *clock, *param_flags(svc.get("params", {}))])
-            )
+        self.manifest = run_manifest(
+            manifest, robot_id=robot_id, endpoint=endpoint, log_dir=log_dir
+        )
+        path = log_dir / "manifest.toml"
+        path.write_text(dumps(self.manifest))
+        try:
+            self.launcher = Launcher(load(path), log_dir=log_dir, echo=None)
+        except ManifestError as err:
+            raise ScenarioError(str(err)) from err
 
     def start(self) -> None:
-        self.log_dir.mkdir(parents=True, exist_ok=True)
-        for name, argv in self.commands:
-            log_path = self.log_dir / f"{name}.log"
-            log = open(log_path, "wb")  # noqa: SIM115 - closed with the process
-            proc = subprocess.Popen(
-                argv, stdout=log, stderr=subprocess.STDOUT, cwd=REPO, start_new_session=True
-            )
-            log.close()
-            self.processes.append(Process(name, argv, proc, log_path))
+        self.launcher.start()
 
     def crashed(self) -> list[str]:
-        """Services that exited, with the end of their log."""
+        """Services that exited, each with the end of its log."""
         out = []
-        for p in self.processes:
-            if p.proc.poll() is not None:
-                tail = p.log_path.read_text(errors="replace")[-1500:]
-                out.append(f"{p.name} exited with {p.proc.returncode}:\n{tail}")
+        for name in self.launcher.crashed():
+            log = self.log_dir / f"{name}.log"
+            tail = log.read_text(errors="replace")[-1500:] if log.is_file() else ""
+            out.append(f"{name} exited:\n{tail}")
         return out
 
-    def stop(self, timeout_s: float = 5.0) -> None:
-        for p in self.processes:
-            if p.proc.poll() is None:
-                os.killpg(p.proc.pid, signal.SIGTERM)
-        deadline = time.monotonic() + timeout_s
-        for p in self.processes:
-            try:
-                p.proc.wait(max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                os.killpg(p.proc.pid, signal.SIGKILL)
-                p.proc.wait(timeout_s)
+    def stop(self) -> None:
+        self.launcher.stop()

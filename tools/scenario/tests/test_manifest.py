@@ -13,7 +13,7 @@ from guia_scenario.manifest import (
     load_manifest,
 )
 from guia_scenario.report import GoalResult, Observed, build_report, passed
-from guia_scenario.stack import param_flags
+from guia_scenario.stack import run_manifest
 
 
 def test_overrides_reach_the_right_services_and_the_viewer_goes_headless():
@@ -64,12 +64,15 @@ def test_bad_set_is_a_clear_error(bad):
         apply_overrides(load_manifest(), Overrides(settings=[bad]))
 
 
-def test_params_become_flags():
-    assert param_flags({"robot_radius_m": 0.2, "accept_requests": True, "map": "m.xml"}) == [
-        "--robot-radius-m=0.2",
-        "--accept-requests=true",
-        "--map=m.xml",
-    ]
+def test_run_manifest_is_isolated_and_loads_in_the_launcher(tmp_path):
+    from guia_launcher.manifest import load
+
+    m = run_manifest(load_manifest(), robot_id="scnx", endpoint="tcp/127.0.0.1:9", log_dir=tmp_path)
+    assert m["robot_id"] == "scnx" and all(not s["restart"] for s in m["services"].values())
+    assert "tcp/127.0.0.1:9" in (tmp_path / "zenoh.json5").read_text()
+    (tmp_path / "m.toml").write_text(dumps(m))
+    loaded = load(tmp_path / "m.toml", resolve=False)
+    assert loaded.robot_id == "scnx" and set(loaded.services) == set(m["services"])
 
 
 def test_default_start_is_the_first_goal_in_metres(tmp_path):
