@@ -66,12 +66,14 @@ class Stack:
         self.launcher.start()
 
     def crashed(self) -> list[str]:
-        """Services that exited, each with the end of its log."""
+        """Services that exited, each with its exit code and the end of its log."""
         out = []
-        for name in self.launcher.crashed():
-            log = self.log_dir / f"{name}.log"
+        for st in self.launcher.status():
+            if st["state"] != "crashed":
+                continue
+            log = self.log_dir / f"{st['service']}.log"
             tail = log.read_text(errors="replace")[-1500:] if log.is_file() else ""
-            out.append(f"{name} exited:\n{tail}")
+            out.append(f"{st['service']} exited with {st['last_exit']}:\n{tail or '(no output)'}")
         return out
 
     def stop(self) -> None:
