@@ -69,6 +69,8 @@ class NavigationActions:
         self._pose_stamp: float | None = None
         self._progress: tuple[float, float, float] | None = None  # x, y, t
         self._alarms: set[str] = set()
+        self._timing_index = -1
+        self._no_charge_reported = False
 
     # --- alarms (the timer service, reply on brain/alarm) ---------------------
 
@@ -257,9 +259,12 @@ class NavigationActions:
             return None
         assert run is not None
         run.record.status = ACTIVE
-        self.timing = GoalTiming(
-            goal.action_time_s, goal.leave_time_s, self.cfg.arrival_estimate_error_s
-        )
+        # Back on the same goal after a blocked spell: its action may have started already.
+        if self.timing is None or self._timing_index != run.index:
+            self.timing = GoalTiming(
+                goal.action_time_s, goal.leave_time_s, self.cfg.arrival_estimate_error_s
+            )
+            self._timing_index = run.index
         return goal
 
     def _a_navigate_with_map(self) -> None:
@@ -452,8 +457,12 @@ class NavigationActions:
         self.end_navigation()
         if self.run and self.run.current and self.run.record.status == ACTIVE:
             rec = self.run.record
-            rec.status = PENDING
-            rec.arrived_s = rec.action_started_s = rec.action_s = None
+            if rec.arrived_s is not None:
+                # Already there (waiting at it): it counts as reached; on with the next one.
+                self.run.close_current(REACHED, self.ports.now())
+            else:
+                rec.status = PENDING
+                rec.action_started_s = rec.action_s = None
         self._restore_safety()
         self.timing = None
         self.charge_attempts = 0
@@ -492,6 +501,7 @@ class NavigationActions:
         self.bump_generation()
         self.leg_goal = None
         self.at_charger = True
+        self._no_charge_reported = False
         self.ports.stop_base("charging")
         self._restore_safety()
         self.detail = "charging"

@@ -290,17 +290,28 @@ class Brain(NavigationActions):
     def on_battery(self, fraction: float, charging: bool) -> None:
         self.battery = fraction
         self.charging_now = charging
-        if fraction < self.cfg.battery_low_fraction and self.machine.accepts("battery_low"):
-            if self.state != "charging":
-                self.ports.incident(
-                    "battery_low",
-                    f"battery at {fraction:.0%}, going to charge",
-                    severity="warning",
-                    where=self.pose[:2] if self.pose else None,
-                    code=0,
-                )
-                self.fire("battery_low", detail=f"battery {fraction:.0%}")
-        elif self.at_charger and fraction >= self.cfg.battery_full_fraction:
+        low = self.machine.states[self.state].transitions.get("battery_low")
+        # Only where the machine leaves the state for it (the charging state keeps it internal).
+        if fraction < self.cfg.battery_low_fraction and low is not None and low.next_state:
+            self.ports.incident(
+                "battery_low",
+                f"battery at {fraction:.0%}, going to charge",
+                severity="warning",
+                where=self.pose[:2] if self.pose else None,
+                code=0,
+            )
+            self.fire("battery_low", detail=f"battery {fraction:.0%}")
+        elif self.at_charger and not charging and not self._no_charge_reported:
+            self._no_charge_reported = True
+            self.ports.incident(
+                "not_charging",
+                "at the charging station but the base reports no charging "
+                f"(charger_x_m/charger_y_m = {self.cfg.charger_x_m}, {self.cfg.charger_y_m}?)",
+                severity="warning",
+                where=(self.cfg.charger_x_m, self.cfg.charger_y_m),
+                code=E_CHARGER,
+            )
+        if self.at_charger and fraction >= self.cfg.battery_full_fraction:
             self.at_charger = False
             self.charges += 1
             self.fire("charged", detail=f"charged to {fraction:.0%}")

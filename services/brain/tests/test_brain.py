@@ -301,3 +301,33 @@ def test_bumper_stops_at_once_and_counts_as_blocked(world, make_brain):
     brain.on_bumpers([False, False, False])
     brain.on_bumpers([True, False, False])
     assert len(world.named("incident")) == 2
+
+
+def test_blocked_then_retry_keeps_an_action_already_started(world, make_brain):
+    brain = make_brain(sound_timeout_s=100.0)
+    start(world, brain, [g("a", 5.0, 0.0, sound="vitrina1", action=-4.0)])
+    world.drive(brain, (3.5, 0.0))  # ETA 3 s at 0.5 m/s: the action starts
+    assert len(world.named("play_sound")) == 1
+    brain.on_local_status(world.last_goal_id(), "blocked", "")
+    world.advance(3.05 + 1.6)  # wait, escape, retry
+    assert brain.state == "navigate_with_map"
+    world.drive(brain, (5.0, 0.0))
+    plays = [c for c in world.named("play_sound") if c[2] == "vitrina1"]
+    assert len(plays) == 1  # not said twice
+
+
+def test_battery_low_while_waiting_at_a_goal_counts_it_reached(world, make_brain):
+    brain = make_brain(charger_x_m=0.0, charger_y_m=0.0, sound_timeout_s=100.0)
+    start(world, brain, [g("a", 2.0, 0.0, sound="vitrina1", leave=5.0), g("b", 2.0, 2.0)])
+    arrive(world, brain, (2.0, 0.0))
+    brain.on_battery(0.1, False)
+    assert brain.state == "charging"
+    assert brain.run.records[0].status == "reached" and brain.run.current.id == "b"
+
+
+def test_no_charging_at_the_station_is_reported_once(world, make_brain):
+    brain = make_brain(charger_x_m=0.0, charger_y_m=0.0)
+    brain.on_pose(0.0, 0.0, 0.0, 0.0)
+    brain.on_battery(0.1, False)
+    brain.on_battery(0.1, False)
+    assert [c[1] for c in world.named("incident")].count("not_charging") == 1
