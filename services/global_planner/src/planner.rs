@@ -206,6 +206,25 @@ pub struct GraphCache {
 pub const CACHE_SIZE: usize = 8;
 
 impl GraphCache {
+    /// The cached graph for the key, marked most recent.
+    pub fn get(&mut self, version: u64, radius_m: f64, safety_m: f64) -> Option<Arc<VisGraph>> {
+        let key = (version, radius_m.to_bits(), safety_m.to_bits());
+        let i = self.entries.iter().position(|(k, _)| *k == key)?;
+        let e = self.entries.remove(i);
+        let g = e.1.clone();
+        self.entries.push(e);
+        Some(g)
+    }
+
+    /// Keeps a graph, forgetting the least recent beyond [`CACHE_SIZE`].
+    pub fn insert(&mut self, version: u64, radius_m: f64, safety_m: f64, graph: Arc<VisGraph>) {
+        if self.entries.len() >= CACHE_SIZE {
+            self.entries.remove(0);
+        }
+        self.entries
+            .push(((version, radius_m.to_bits(), safety_m.to_bits()), graph));
+    }
+
     /// The cached graph or a new one from `make`.
     pub fn get_or_build<F>(
         &mut self,
@@ -217,18 +236,11 @@ impl GraphCache {
     where
         F: FnOnce() -> Result<VisGraph, String>,
     {
-        let key = (version, radius_m.to_bits(), safety_m.to_bits());
-        if let Some(i) = self.entries.iter().position(|(k, _)| *k == key) {
-            let e = self.entries.remove(i);
-            let g = e.1.clone();
-            self.entries.push(e);
+        if let Some(g) = self.get(version, radius_m, safety_m) {
             return Ok(g);
         }
         let g = Arc::new(make()?);
-        if self.entries.len() >= CACHE_SIZE {
-            self.entries.remove(0);
-        }
-        self.entries.push((key, g.clone()));
+        self.insert(version, radius_m, safety_m, g.clone());
         Ok(g)
     }
 
