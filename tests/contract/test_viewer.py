@@ -215,3 +215,25 @@ def test_the_sim_manifest_gives_flags_the_viewer_accepts():
     assert args.clock == "sim" and args.show_all is True
     assert args.pose_rate_hz == 10.0 and args.local_grid_rate_hz == 1.0
     assert args.serve_port is None and args.record is None  # serves on 9877 by default
+
+
+def test_with_the_real_map_service_the_recording_holds_planta3(service, probe, tmp_path):
+    """guia-map serves the seed's planta3; the viewer draws its obstacle, inflation, grid."""
+    from guia_testing.paths import REPO
+
+    rrd = tmp_path / "planta3.rrd"
+    service("guia-map", f"--map={REPO / 'maps' / 'planta3' / 'map.xml'}", "--safety-m=0.2")
+    viewer = service("guia-viewer", f"--record={rrd}")
+    deadline = time.monotonic() + 15
+    while time.monotonic() < deadline:
+        probe.publish("base/pose", common_pb2.Pose2D(x_m=0.4, y_m=1.0), qos=STREAM)
+        time.sleep(0.2)
+        rows = entity_rows(rrd)
+        if rows["world/map/grid"] and rows["world/map/inflated"]:
+            break
+    assert viewer.stop() == 0, viewer.log_text()
+    rows = entity_rows(rrd)
+    assert rows["world/map/obstacles"] >= 1, rows
+    assert rows["world/map/inflated"] >= 1 and rows["world/map/grid"] >= 1, rows
+    assert rows["world/map/robot/body"] >= 1
+    assert "status/viewer" not in rows  # nothing it could not draw
