@@ -103,6 +103,20 @@ def test_recording_holds_the_map_the_robot_the_paths_and_the_events(service, pro
     assert rows["status/map"] == 1
 
 
+def test_a_burst_of_map_changes_is_one_refetch_and_the_last_is_never_lost(service, probe,
+                                                                            tmp_path):  # fmt: skip
+    fake_map = FakeMap(probe)
+    service("guia-viewer", f"--record={tmp_path / 'burst.rrd'}", "--map-rate-hz=0.5")
+    wait_for(lambda: fake_map.asked["grid"] >= 1, 10.0, "the first fetch")
+    for version in range(2, 22):  # 20 changes in 1 s: local obstacles refreshed at 20 Hz
+        info = map_pb2.MapInfo(id="planta3", version=version)
+        probe.publish("map/changed", map_pb2.MapChanged(info=info, reason="local_obstacles"))
+        time.sleep(0.05)
+    wait_for(lambda: fake_map.asked["grid"] >= 2, 5.0, "the coalesced refetch")
+    time.sleep(2.5)  # a period and more: nothing else was asked for
+    assert fake_map.asked == {"obstacles": 2, "inflated": 2, "grid": 2}
+
+
 def test_viewer_waits_for_a_map_that_comes_late(service, probe, tmp_path):
     rrd = tmp_path / "late.rrd"
     viewer = service("guia-viewer", f"--record={rrd}", "--refresh-s=0.2")

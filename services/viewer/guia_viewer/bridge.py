@@ -31,7 +31,7 @@ from guia_viewer.throttle import Throttle
 TIMELINE = "mesh_clock"
 
 #: Text logs of states: a line only when the text changes.
-_CHANGES_ONLY = frozenset({"status/brain", "status/local_planner"})
+_CHANGES_ONLY = frozenset({"status/brain", "status/local_planner", "status/map"})
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,7 @@ import argparse
 import socket
 import sys
 import threading
+import time
 from functools import partial
 
 import rerun as rr
@@ -65,6 +66,12 @@ def build_parser() -> argparse.ArgumentParser:
         type=_non_negative,
         default=0.5,
         help="retry period of the map queries until the map service answers",
+    )
+    p.add_argument(
+        "--map-rate-hz",
+        type=_non_negative,
+        default=0.5,
+        help="max rate of whole-map refetches after map/changed (0: every change)",
     )
     p.add_argument("--record", metavar="PATH.rrd", help="write everything to this .rrd file")
     p.add_argument("--spawn", action="store_true", help="start a local Rerun viewer and feed it")
@@ -153,12 +160,23 @@ def _check_free(host: str, port: int) -> None:
 
 
 class MapFetcher:
-    """Refetches the map on request (start, `map/changed`), retrying every `retry_s`."""
+    """Refetches the map on request (start, `map/changed`), retrying every `retry_s`.
 
-    def __init__(self, node: Node, bridge: Bridge, retry_s: float) -> None:
+    Requests coalesce, and fetches are at least `min_period_s` apart: the map
+    service announces every refresh of the local obstacles (about 2 Hz while the
+    robot senses things), and a whole map each time would swamp the wifi. A
+    request inside the period is served when it ends, never dropped.
+    """
+
+    def __init__(self, node: Node, bridge: Bridge, *, retry_s: float, min_period_s: float,
+                 stop: threading.Event) -> None:  # fmt: skip
         self._node = node
+        self._stop = stop
         self._bridge = bridge
         self._retry_s = max(retry_s, 0.1)
+        self._min_period_s = min_period_s
+        self._last_fetch_s = float("-inf")
+        self.fetches = 0
         self._wanted = threading.Event()
         self._failing = False
         self._thread = threading.Thread(target=self._run, name="map-fetch", daemon=True)
@@ -174,10 +192,15 @@ class MapFetcher:
         return self._node.query(key, request, reply_type, timeout_s=2.0)  # type: ignore[arg-type]
 
     def _run(self) -> None:
-        while not self._node.stopping:
+        while not self._stop.is_set():
             if not self._wanted.wait(timeout=0.5):
                 continue
+            wait_s = self._last_fetch_s + self._min_period_s - time.monotonic()
+            if wait_s > 0 and self._stop.wait(wait_s):
+                return
             self._wanted.clear()
+            self._last_fetch_s = time.monotonic()
+            self.fetches += 1
             drawing = fetch_map(self._query)
             self._bridge.log_map(drawing.entries)
             if drawing.complete:
@@ -223,7 +246,10 @@ def main(argv: list[str] | None = None) -> int:
         now_mesh_s=node.clock.now,
         wall_clock=wall,
     )
-    fetcher = MapFetcher(node, bridge, args.refresh_s)
+    stop = threading.Event()
+    fetcher = MapFetcher(node, bridge, retry_s=args.refresh_s,
+                         min_period_s=1.0 / args.map_rate_hz if args.map_rate_hz > 0 else 0.0,
+                         stop=stop)  # fmt: skip
     for stream in bridge.streams():
         on_msg = partial(bridge.handle, stream.key)
         if stream.key == "map/changed":
@@ -231,7 +257,6 @@ def main(argv: list[str] | None = None) -> int:
         node.subscribe(stream.key, stream.message, on_msg,
                        qos=STREAM if stream.qos == "stream" else EVENT)  # fmt: skip
     fetcher.start()
-    stop = threading.Event()
     threading.Thread(target=_ticker, args=(stop, bridge), name="throttle", daemon=True).start()
     node.log.info("viewer bridge up", sinks="; ".join(sinks), show_all=args.show_all)
     node.run(on_stop=stop.set)

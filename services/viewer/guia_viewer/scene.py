@@ -415,5 +415,6 @@ def safety_state(msg: map_pb2.SafetyState) -> list[Entry]:
 
 
 def map_changed(msg: map_pb2.MapChanged) -> list[Entry]:
-    text = f"map {msg.info.id} version {msg.info.version}: {msg.reason}"
+    # No version in the line: a run of identical reasons (local obstacles, ~2 Hz) is one line.
+    text = f"map {msg.info.id}: {msg.reason}"
     return [Entry("status/map", rr.TextLog(text, level=rr.TextLogLevel.INFO))]
