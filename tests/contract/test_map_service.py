@@ -7,7 +7,6 @@ import time
 from guia.base.v1.base_pb2 import SensedObstacle
 from guia.common.v1.common_pb2 import Incident, Point2
 from guia.map.v1 import map_pb2 as pm
-
 from guia_testing.mesh import wait_until
 
 PLANTA3 = "--map=maps/planta3/map.xml"
