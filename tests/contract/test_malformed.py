@@ -13,7 +13,6 @@ from pathlib import Path
 
 import pytest
 from guia.common.v1.common_pb2 import Clock, Pose2D
-
 from guia_testing.mesh import wait_until
 
 REPO = Path(__file__).resolve().parents[2]

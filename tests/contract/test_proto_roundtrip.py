@@ -8,7 +8,6 @@ fails the comparison, so a proto change that one side does not follow fails.
 from __future__ import annotations
 
 import pytest
-
 from guia_testing.messages import all_message_types, differences, samples
 
 TYPES = all_message_types()
@@ -16,9 +15,16 @@ TYPES = all_message_types()
 
 def test_every_package_has_messages():
     names = {t.DESCRIPTOR.full_name for t in TYPES}
-    for expected in ("guia.common.v1.Pose2D", "guia.base.v1.SetpointBatch", "guia.map.v1.Grid",
-                     "guia.nav.v1.PlanResult", "guia.brain.v1.Command", "guia.sound.v1.SoundDuration",
-                     "guia.timer.v1.TimerRequest", "guia.sim.v1.SimControl"):
+    for expected in (
+        "guia.common.v1.Pose2D",
+        "guia.base.v1.SetpointBatch",
+        "guia.map.v1.Grid",
+        "guia.nav.v1.PlanResult",
+        "guia.brain.v1.Command",
+        "guia.sound.v1.SoundDuration",
+        "guia.timer.v1.TimerRequest",
+        "guia.sim.v1.SimControl",
+    ):
         assert expected in names
     assert len(names) >= 60
 
@@ -32,7 +38,9 @@ def test_filler_sets_every_field():
             if f.is_repeated:
                 if len(value) != 2:
                     unset.append(f.name)
-            elif f.containing_oneof is None and f.type != f.TYPE_MESSAGE and value == f.default_value:
+            elif (
+                f.containing_oneof is None and f.type != f.TYPE_MESSAGE and value == f.default_value
+            ):
                 unset.append(f.name)
         assert not unset, f"{t.DESCRIPTOR.full_name}: filler left {unset} at default"
 

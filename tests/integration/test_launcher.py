@@ -12,10 +12,9 @@ import uuid
 from pathlib import Path
 
 import pytest
-
 from guia_launcher import ManifestError, load
 from guia_mesh import MeshOptions
-from guia_testing.mesh import free_port, wait_until
+from guia_testing.mesh import free_port, peer_config_json5, wait_until
 from guia_testing.probe import Probe
 
 REPO = Path(__file__).resolve().parents[2]
@@ -25,10 +24,7 @@ def write_manifest(tmp: Path, *, services: str) -> tuple[Path, str, str]:
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     robot_id = f"t{uuid.uuid4().hex[:10]}"
-    (tmp / "zenoh.json5").write_text(
-        '{ mode: "peer", connect: { endpoints: ["%s"] }, listen: { endpoints: ["tcp/127.0.0.1:0"] },'
-        " scouting: { multicast: { enabled: false } }, transport: { link: { tx: { lease: 1000 } } } }" % endpoint
-    )
+    (tmp / "zenoh.json5").write_text(peer_config_json5(endpoint))
     manifest = tmp / "manifest.toml"
     manifest.write_text(
         f'robot_id = "{robot_id}"\nclock = "wall"\n'
@@ -66,11 +62,24 @@ def launched(tmp_path):
     manifest, endpoint, robot_id = write_manifest(tmp_path, services=SERVICES)
     state = tmp_path / "state.json"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "guia_launcher.main", str(manifest), "--state-file", str(state),
-         "--log-dir", str(tmp_path / "logs")],
-        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True,
+        [
+            sys.executable,
+            "-m",
+            "guia_launcher.main",
+            str(manifest),
+            "--state-file",
+            str(state),
+            "--log-dir",
+            str(tmp_path / "logs"),
+        ],
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
     )
-    options = MeshOptions(mode="client", connect=[endpoint], no_multicast_scouting=True, robot_id=robot_id)
+    options = MeshOptions(
+        mode="client", connect=[endpoint], no_multicast_scouting=True, robot_id=robot_id
+    )
     deadline = time.monotonic() + 20
     while True:  # the launcher's router comes up in a moment
         try:
@@ -131,8 +140,8 @@ def test_launcher_killed_takes_its_children_along(launched):
 @pytest.mark.parametrize(
     "body, message",
     [
-        ("[services.x]\nhost = \"moon\"\n", "host 'moon' is not one of robot"),
-        ("[services.x]\nhost = \"robot\"\nimpl = \"warp_drive\"\n", "impl 'warp_drive' is unknown"),
+        ('[services.x]\nhost = "moon"\n', "host 'moon' is not one of robot"),
+        ('[services.x]\nhost = "robot"\nimpl = "warp_drive"\n', "impl 'warp_drive' is unknown"),
         ("[services.x\n", "not valid TOML"),
     ],
 )

@@ -6,7 +6,6 @@ import threading
 
 from guia.common.v1.common_pb2 import Clock, Pose2D
 from guia.map.v1.map_pb2 import TourReply, TourRequest
-
 from guia_mesh import EVENT, MeshError, Node
 from guia_testing.mesh import wait_until
 
@@ -37,6 +36,7 @@ def test_wrong_type_and_garbage_are_dropped_and_counted(mesh, probe):
 
 def test_query_and_errors(mesh, probe):
     with Node("map", mesh.options()) as m:
+
         def handle(req: TourRequest) -> TourReply:
             if req.path == "boom":
                 raise RuntimeError("no such tour")

@@ -11,7 +11,6 @@ import uuid
 from pathlib import Path
 
 import zenoh
-
 from guia_mesh import MeshOptions
 
 from .paths import REPO, resolve_command
@@ -21,6 +20,16 @@ def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
+
+
+def peer_config_json5(router: str) -> str:
+    """A Zenoh config file's text: a peer on loopback connected to `router`, no multicast."""
+    return (
+        f'{{ mode: "peer", connect: {{ endpoints: ["{router}"] }},'
+        ' listen: { endpoints: ["tcp/127.0.0.1:0"] },'
+        " scouting: { multicast: { enabled: false } },"
+        " transport: { link: { tx: { lease: 1000 } } } }"
+    )
 
 
 def open_router(endpoint: str) -> zenoh.Session:
@@ -64,7 +73,9 @@ class Mesh:
 class Service:
     """A real service binary running on a Mesh; its log goes to a file."""
 
-    def __init__(self, command: str, args: list[str], log_path: Path, env: dict[str, str] | None = None) -> None:
+    def __init__(
+        self, command: str, args: list[str], log_path: Path, env: dict[str, str] | None = None
+    ) -> None:
         self.command = command
         self.log_path = log_path
         self._log = open(log_path, "wb")

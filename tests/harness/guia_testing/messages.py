@@ -38,7 +38,11 @@ def _value(field: FieldDescriptor, depth: int, salt: int):  # type: ignore[no-un
         return bytes([1, 2, n % 256])
     if t == FieldDescriptor.TYPE_ENUM:
         return field.enum_type.values[-1].number
-    if t in (FieldDescriptor.TYPE_INT32, FieldDescriptor.TYPE_SINT32, FieldDescriptor.TYPE_SFIXED32):
+    if t in (
+        FieldDescriptor.TYPE_INT32,
+        FieldDescriptor.TYPE_SINT32,
+        FieldDescriptor.TYPE_SFIXED32,
+    ):
         return -(n + 7)
     return n + 7  # unsigned and 64-bit ints
 

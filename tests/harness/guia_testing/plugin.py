@@ -27,7 +27,9 @@ def probe(mesh: Mesh) -> Iterator[Probe]:
 
 
 @pytest.fixture
-def service(mesh: Mesh, probe: Probe, tmp_path: Path, request: pytest.FixtureRequest) -> Iterator[Callable[..., Service]]:
+def service(
+    mesh: Mesh, probe: Probe, tmp_path: Path, request: pytest.FixtureRequest
+) -> Iterator[Callable[..., Service]]:
     """Start a real service: `service("guia-map", "--map=maps/x.xml", clock="sim")`.
 
     Waits until its liveliness token is up (pass `wait_alive=False` not to),
@@ -35,9 +37,15 @@ def service(mesh: Mesh, probe: Probe, tmp_path: Path, request: pytest.FixtureReq
     """
     started: list[Service] = []
 
-    def start(command: str, *params: str, clock: str = "wall", wait_alive: bool = True,
-              alive_name: str | None = None, timeout_s: float = 30.0,
-              env: dict[str, str] | None = None) -> Service:
+    def start(
+        command: str,
+        *params: str,
+        clock: str = "wall",
+        wait_alive: bool = True,
+        alive_name: str | None = None,
+        timeout_s: float = 30.0,
+        env: dict[str, str] | None = None,
+    ) -> Service:
         name = alive_name or service_name(command)
         log = tmp_path / f"{name}-{len(started)}.log"
         svc = Service(command, [*mesh.args(clock=clock), *params], log, env)

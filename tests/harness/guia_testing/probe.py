@@ -9,7 +9,6 @@ from typing import Any, Generic, TypeVar
 
 import zenoh
 from google.protobuf.message import Message
-
 from guia_mesh import EVENT, MeshOptions, Node, Qos
 
 M = TypeVar("M", bound=Message)
@@ -31,8 +30,13 @@ class Collector(Generic[M]):
             self.stamps.append(time.monotonic())
             self._cond.notify_all()
 
-    def wait(self, predicate: Callable[[M], bool] | None = None, timeout_s: float = 5.0,
-             *, after: int = 0) -> M:
+    def wait(
+        self,
+        predicate: Callable[[M], bool] | None = None,
+        timeout_s: float = 5.0,
+        *,
+        after: int = 0,
+    ) -> M:
         """The first message (index >= `after`) matching `predicate`; AssertionError on timeout."""
         deadline = time.monotonic() + timeout_s
         with self._cond:
@@ -54,7 +58,9 @@ class Collector(Generic[M]):
             while len(self.messages) < n:
                 left = deadline - time.monotonic()
                 if left <= 0:
-                    raise AssertionError(f"{len(self.messages)} of {n} messages within {timeout_s} s")
+                    raise AssertionError(
+                        f"{len(self.messages)} of {n} messages within {timeout_s} s"
+                    )
                 self._cond.wait(left)
             return list(self.messages)
 
@@ -75,7 +81,9 @@ class Probe:
         self.node = Node("probe", options)
         self._pubs: dict[str, Any] = {}
 
-    def publish(self, rel: str, msg: Message, *, qos: Qos = EVENT, wait_matching_s: float = 5.0) -> None:
+    def publish(
+        self, rel: str, msg: Message, *, qos: Qos = EVENT, wait_matching_s: float = 5.0
+    ) -> None:
         """Put `msg` on `rel`, first waiting (bounded) until some subscriber matches."""
         pub = self._pubs.get(rel)
         if pub is None or pub.msg_type is not type(msg):
@@ -84,8 +92,9 @@ class Probe:
         self._wait_matching(pub._pub, wait_matching_s)
         pub.put(msg)
 
-    def publish_raw(self, rel: str, payload: bytes, *, encoding: str | None = None,
-                    wait_matching_s: float = 5.0) -> None:
+    def publish_raw(
+        self, rel: str, payload: bytes, *, encoding: str | None = None, wait_matching_s: float = 5.0
+    ) -> None:
         """Put raw bytes (a malformed message on purpose)."""
         enc = zenoh.Encoding(encoding) if encoding else zenoh.Encoding.APPLICATION_PROTOBUF
         pub = self.node.session.declare_publisher(self.node.key(rel), encoding=enc)
@@ -104,15 +113,25 @@ class Probe:
         self.node.subscribe(rel, msg_type, collector._add, with_key=True)
         return collector
 
-    def expect(self, rel: str, msg_type: type[M], predicate: Callable[[M], bool] | None = None,
-               *, timeout_s: float = 5.0) -> M:
+    def expect(
+        self,
+        rel: str,
+        msg_type: type[M],
+        predicate: Callable[[M], bool] | None = None,
+        *,
+        timeout_s: float = 5.0,
+    ) -> M:
         """Subscribe and wait for one matching message (for streams already flowing)."""
         return self.collect(rel, msg_type).wait(predicate, timeout_s)
 
-    def query(self, rel: str, request: Message, reply_type: type[M], *, timeout_s: float = 5.0) -> M:
+    def query(
+        self, rel: str, request: Message, reply_type: type[M], *, timeout_s: float = 5.0
+    ) -> M:
         return self.node.query(rel, request, reply_type, timeout_s=timeout_s)
 
-    def query_until(self, rel: str, request: Message, reply_type: type[M], *, timeout_s: float = 10.0) -> M:
+    def query_until(
+        self, rel: str, request: Message, reply_type: type[M], *, timeout_s: float = 10.0
+    ) -> M:
         """Query until a queryable answers (a service that is still starting)."""
         deadline = time.monotonic() + timeout_s
         while True:
@@ -123,8 +142,13 @@ class Probe:
                     raise
                 time.sleep(0.05)
 
-    def queryable(self, rel: str, request_type: type[Message], reply_type: type[Message],
-                  handler: Callable[[Any], Any]) -> Any:
+    def queryable(
+        self,
+        rel: str,
+        request_type: type[Message],
+        reply_type: type[Message],
+        handler: Callable[[Any], Any],
+    ) -> Any:
         return self.node.queryable(rel, request_type, reply_type, handler)
 
     def alive(self) -> set[str]:
@@ -142,7 +166,9 @@ class Probe:
         while (name in self.alive()) != present:
             if time.monotonic() - start > timeout_s:
                 state = "up" if present else "gone"
-                raise AssertionError(f"alive/{name} not {state} within {timeout_s} s (alive: {self.alive()})")
+                raise AssertionError(
+                    f"alive/{name} not {state} within {timeout_s} s (alive: {self.alive()})"
+                )
             time.sleep(0.05)
         return time.monotonic() - start
 

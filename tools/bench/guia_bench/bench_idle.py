@@ -21,7 +21,7 @@ from typing import Any
 from guia_launcher import Launcher, load
 from guia_launcher.main import open_router
 from guia_mesh import MeshOptions
-from guia_testing.mesh import free_port
+from guia_testing.mesh import free_port, peer_config_json5
 from guia_testing.probe import Probe
 
 from .procstat import cpu_s, descendants
@@ -37,21 +37,40 @@ def run(args: Any = None) -> dict[str, Any]:
     manifest.robot_id = f"idle{uuid.uuid4().hex[:6]}"
     tmp = Path(tempfile.mkdtemp(prefix="guia-idle-"))
     zconf = tmp / "zenoh.json5"
-    zconf.write_text(
-        '{ mode: "peer", connect: { endpoints: ["%s"] }, listen: { endpoints: ["tcp/127.0.0.1:0"] },'
-        " scouting: { multicast: { enabled: false } } }" % endpoint
-    )
+    zconf.write_text(peer_config_json5(endpoint))
     for host in manifest.hosts.values():
         host.zenoh = zconf
     router = open_router(endpoint, None)
     launcher = Launcher(manifest, log_dir=tmp / "logs", echo=None)
-    probe = Probe(MeshOptions(mode="peer", connect=[endpoint], listen=["tcp/127.0.0.1:0"],
-                              no_multicast_scouting=True, robot_id=manifest.robot_id, log_level="warning"))
+    probe = Probe(
+        MeshOptions(
+            mode="peer",
+            connect=[endpoint],
+            listen=["tcp/127.0.0.1:0"],
+            no_multicast_scouting=True,
+            robot_id=manifest.robot_id,
+            log_level="warning",
+        )
+    )
     baseline = subprocess.Popen(
-        [sys.executable, "-m", "guia_bench.mesh_echo", "--mode", "peer", "--connect", endpoint,
-         "--listen", "tcp/127.0.0.1:0", "--no-multicast-scouting", "--robot-id", manifest.robot_id,
-         "--log-level", "warning"],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        [
+            sys.executable,
+            "-m",
+            "guia_bench.mesh_echo",
+            "--mode",
+            "peer",
+            "--connect",
+            endpoint,
+            "--listen",
+            "tcp/127.0.0.1:0",
+            "--no-multicast-scouting",
+            "--robot-id",
+            manifest.robot_id,
+            "--log-level",
+            "warning",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
     )
     try:
         launcher.start()
@@ -88,8 +107,12 @@ def run(args: Any = None) -> dict[str, Any]:
         ratio = f"{pct / base:.1f}" if base > 0 else "-"
         print(f"{name:16} {pct:12.3f} {ratio:>12}")
     print(f"{'bare node':16} {base:12.3f} {'1.0':>12}")
-    print(f"{'total':16} {total:12.3f}   (goal < 1 %; window {dt:.1f} s; crashed: {crashed or 'none'})")
+    print(
+        f"{'total':16} {total:12.3f}   (goal < 1 %; window {dt:.1f} s; crashed: {crashed or 'none'})"
+    )
     if missing or crashed:
-        print(f"INCOMPLETE: not every service ran (missing {sorted(missing)}, crashed {crashed}); logs in {tmp / 'logs'}")
+        print(
+            f"INCOMPLETE: not every service ran (missing {sorted(missing)}, crashed {crashed}); logs in {tmp / 'logs'}"
+        )
         return {"cpu_percent_of_core": None, "incomplete": sorted(set(missing) | set(crashed))}
     return {"cpu_percent_of_core": round(total, 3)}

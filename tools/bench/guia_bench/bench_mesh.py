@@ -16,12 +16,10 @@ import subprocess
 import sys
 import threading
 import time
-from pathlib import Path
 from typing import Any
 
 import zenoh
 from guia.common.v1.common_pb2 import Pose2D
-
 from guia_mesh import EVENT, MeshOptions, Node
 from guia_testing.mesh import free_port
 from guia_testing.paths import resolve_command
@@ -46,7 +44,9 @@ class Pinger:
         self.count = 0
         if raw:
             pub = node.session.declare_publisher(
-                node.key("bench/ping"), express=True, congestion_control=zenoh.CongestionControl.BLOCK
+                node.key("bench/ping"),
+                express=True,
+                congestion_control=zenoh.CongestionControl.BLOCK,
             )
             self.send = lambda i: pub.put(_pose(i).SerializeToString())
             node.session.declare_subscriber(node.key("bench/pong"), lambda s: self._pong())
@@ -63,7 +63,7 @@ class Pinger:
 
     def wait_matched(self, timeout_s: float = 20.0) -> None:
         deadline = time.monotonic() + timeout_s
-        while not self._pub.matching_status.matching:
+        while not self._pub.matching_status.matching:  # type: ignore[attr-defined]
             if time.monotonic() > deadline:
                 raise RuntimeError("the echo never subscribed")
             time.sleep(0.01)
@@ -106,9 +106,22 @@ def _pctl(xs: list[float], q: float) -> float:
 def measure(pair: str, raw: bool) -> dict[str, float]:
     port = free_port()
     rid = f"bench{port}"
-    ping_opts = MeshOptions(mode="peer", listen=[f"tcp/127.0.0.1:{port}"], no_multicast_scouting=True, robot_id=rid)
-    echo_flags = ["--mode", "peer", "--connect", f"tcp/127.0.0.1:{port}", "--listen", "tcp/127.0.0.1:0",
-                  "--no-multicast-scouting", "--robot-id", rid, "--log-level", "warning"]
+    ping_opts = MeshOptions(
+        mode="peer", listen=[f"tcp/127.0.0.1:{port}"], no_multicast_scouting=True, robot_id=rid
+    )
+    echo_flags = [
+        "--mode",
+        "peer",
+        "--connect",
+        f"tcp/127.0.0.1:{port}",
+        "--listen",
+        "tcp/127.0.0.1:0",
+        "--no-multicast-scouting",
+        "--robot-id",
+        rid,
+        "--log-level",
+        "warning",
+    ]
     if raw:
         echo_flags.append("--raw")
     if pair == "rust_python":
@@ -138,12 +151,15 @@ def run(args: Any = None) -> dict[str, Any]:
         k: {f: statistics.median(r[f] for r in v) for f in ("p50", "p99", "msgs_per_s")}
         for k, v in runs.items()
     }
-    print(f"{REPS} alternating repetitions of {ROUNDS} round trips and a {BURST}-message burst; medians")
+    print(
+        f"{REPS} alternating repetitions of {ROUNDS} round trips and a {BURST}-message burst; medians"
+    )
     print(f"{'pair':15} {'via':5} {'p50 us':>9} {'p99 us':>9} {'msgs/s':>10} {'p50 ours/raw':>13}")
     # The ratio pairs runs taken next to each other, then takes the median.
     ratios = {
         pair: statistics.median(
-            o["p50"] / r["p50"] for o, r in zip(runs[(pair, "ours")], runs[(pair, "raw")], strict=True)
+            o["p50"] / r["p50"]
+            for o, r in zip(runs[(pair, "ours")], runs[(pair, "raw")], strict=True)
         )
         for pair in ("rust_python", "python_python")
     }
@@ -151,15 +167,21 @@ def run(args: Any = None) -> dict[str, Any]:
         raw, ours = results[(pair, "raw")], results[(pair, "ours")]
         for via, r in (("raw", raw), ("ours", ours)):
             ratio = f"{ratios[pair]:.3f}" if via == "ours" else ""
-            print(f"{pair:15} {via:5} {r['p50']:9.1f} {r['p99']:9.1f} {r['msgs_per_s']:10.0f} {ratio:>13}")
-    print(f"goal: ours/raw p50 <= 1.10 (worst {max(ratios.values()):.3f}); "
-          f"rust<->python p50 < 300 us ({results[('rust_python', 'ours')]['p50']:.0f} us)")
+            print(
+                f"{pair:15} {via:5} {r['p50']:9.1f} {r['p99']:9.1f} {r['msgs_per_s']:10.0f} {ratio:>13}"
+            )
+    print(
+        f"goal: ours/raw p50 <= 1.10 (worst {max(ratios.values()):.3f}); "
+        f"rust<->python p50 < 300 us ({results[('rust_python', 'ours')]['p50']:.0f} us)"
+    )
     return {
         "overhead_ratio": round(max(ratios.values()), 3),
         "rust_python_rtt_p50_us": round(results[("rust_python", "ours")]["p50"], 1),
         "rust_python_rtt_p99_us": round(results[("rust_python", "ours")]["p99"], 1),
         "python_python_rtt_p50_us": round(results[("python_python", "ours")]["p50"], 1),
-        "msgs_per_s": round(min(results[(p, "ours")]["msgs_per_s"] for p in ("rust_python", "python_python"))),
+        "msgs_per_s": round(
+            min(results[(p, "ours")]["msgs_per_s"] for p in ("rust_python", "python_python"))
+        ),
     }
 
 

@@ -6,7 +6,6 @@ import argparse
 import threading
 
 import zenoh
-
 from guia_mesh import EVENT, Node, add_mesh_args
 
 

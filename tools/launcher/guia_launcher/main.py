@@ -35,7 +35,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("manifest", type=Path, help="deploy/sim.toml, deploy/robot.toml, ...")
     p.add_argument("--host", default="all", help="which host's services to run (default all)")
     p.add_argument("--log-dir", type=Path, help="service logs (default out/logs)")
-    p.add_argument("--state-file", type=Path, help="JSON status of every service, rewritten on change")
+    p.add_argument(
+        "--state-file", type=Path, help="JSON status of every service, rewritten on change"
+    )
     p.add_argument("--list", action="store_true", help="print what would run, and exit")
     return p
 
@@ -50,7 +52,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.list:
         for s in specs:
-            print(f"{s.name:16} host={s.host:8} impl={s.impl:16} {' '.join(s.argv(manifest.mesh_flags(s.host)))}")
+            print(
+                f"{s.name:16} host={s.host:8} impl={s.impl:16} {' '.join(s.argv(manifest.mesh_flags(s.host)))}"
+            )
         return 0
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -63,7 +67,9 @@ def main(argv: list[str] | None = None) -> int:
             routers.append(open_router(host.router, host.zenoh))
             print(f"launcher: router for host {name} on {host.router}")
     try:
-        launcher = Launcher(manifest, host=args.host, log_dir=args.log_dir, state_file=args.state_file)
+        launcher = Launcher(
+            manifest, host=args.host, log_dir=args.log_dir, state_file=args.state_file
+        )
     except ManifestError as exc:
         print(f"guia-launch: {exc}", file=sys.stderr)
         return 2
@@ -79,10 +85,12 @@ def main(argv: list[str] | None = None) -> int:
         watch.liveliness().declare_subscriber(f"{prefix}*", on_alive)
     launcher.start()
     for spec in launcher.manual:
-        argv = " ".join(spec.argv(manifest.mesh_flags(spec.host)))
-        print(f"launcher: {spec.name} is run by hand on {spec.host}: {argv}", flush=True)
+        command = " ".join(spec.argv(manifest.mesh_flags(spec.host)))
+        print(f"launcher: {spec.name} is run by hand on {spec.host}: {command}", flush=True)
     start = time.monotonic()
-    print(f"launcher: {len(specs)} services for host {args.host}; Ctrl-C stops them all", flush=True)
+    print(
+        f"launcher: {len(specs)} services for host {args.host}; Ctrl-C stops them all", flush=True
+    )
     stop.wait()
     print(f"launcher: stopping after {time.monotonic() - start:.1f} s", flush=True)
     launcher.stop()

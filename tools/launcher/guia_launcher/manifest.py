@@ -20,6 +20,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .wifi import WifiClient, WifiError, WifiServer
+from .wifi import parse as parse_wifi
+
 REPO = Path(__file__).resolve().parents[3]
 IMPLEMENTATIONS = REPO / "deploy" / "implementations.toml"
 
@@ -34,6 +37,8 @@ class Host:
     zenoh: Path | None
     router: str | None
     rate_limits: dict[str, float] = field(default_factory=dict)
+    # `[hosts.X.wifi]`: the robot's TLS gateway, or a laptop's certificate and login (wifi.py).
+    wifi: WifiServer | WifiClient | None = None
 
 
 @dataclass
@@ -109,7 +114,9 @@ def resolve_argv0(argv0: str, where: str) -> str:
         return str(venv_bin)
     found = shutil.which(argv0)
     if found is None:
-        raise ManifestError(f"{where}: command {argv0!r} not found in the venv or PATH (run `just setup`)")
+        raise ManifestError(
+            f"{where}: command {argv0!r} not found in the venv or PATH (run `just setup`)"
+        )
     return found
 
 
@@ -161,7 +168,7 @@ def load(path: str | Path, *, resolve: bool = True) -> Manifest:
     impls.update(_table(doc, "implementations", str(path)))
     clock = doc.get("clock", "wall")
     if clock not in ("wall", "sim"):
-        raise ManifestError(f"{path}: clock must be \"wall\" or \"sim\", not {clock!r}")
+        raise ManifestError(f'{path}: clock must be "wall" or "sim", not {clock!r}')
     hosts: dict[str, Host] = {}
     for name, h in _table(doc, "hosts", str(path)).items():
         zenoh = h.get("zenoh")
@@ -172,7 +179,13 @@ def load(path: str | Path, *, resolve: bool = True) -> Manifest:
                 raise ManifestError(f"{path}: [hosts.{name}] zenoh config {zpath} does not exist")
         if not h.get("enabled", True):
             continue
-        hosts[name] = Host(name, zpath, h.get("router"), dict(h.get("rate_limits", {})))
+        wifi = None
+        if "wifi" in h:
+            try:
+                wifi = parse_wifi(h["wifi"], f"{path}: [hosts.{name}.wifi]", REPO)
+            except WifiError as exc:
+                raise ManifestError(str(exc)) from None
+        hosts[name] = Host(name, zpath, h.get("router"), dict(h.get("rate_limits", {})), wifi)
     if not hosts:
         raise ManifestError(f"{path}: no [hosts.*] table")
     services: dict[str, ServiceSpec] = {}
@@ -185,7 +198,9 @@ def load(path: str | Path, *, resolve: bool = True) -> Manifest:
             raise ManifestError(f"{where}: host {host!r} is not one of {', '.join(hosts)}")
         impl = s.get("impl", name)
         if impl not in impls:
-            raise ManifestError(f"{where}: impl {impl!r} is unknown (known: {', '.join(sorted(impls))})")
+            raise ManifestError(
+                f"{where}: impl {impl!r} is unknown (known: {', '.join(sorted(impls))})"
+            )
         command = list(impls[impl].get("command", []))
         if not command:
             raise ManifestError(f"{where}: implementation {impl!r} has no command")
@@ -195,7 +210,13 @@ def load(path: str | Path, *, resolve: bool = True) -> Manifest:
         if not isinstance(params, dict):
             raise ManifestError(f"{where}: params must be a table")
         services[name] = ServiceSpec(
-            name, host, impl, command, dict(params), bool(s.get("restart", True)), bool(s.get("manual", False))
+            name,
+            host,
+            impl,
+            command,
+            dict(params),
+            bool(s.get("restart", True)),
+            bool(s.get("manual", False)),
         )
     robot_id = doc.get("robot_id", "guia")
     if not isinstance(robot_id, str) or not robot_id or "/" in robot_id:

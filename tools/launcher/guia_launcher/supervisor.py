@@ -157,7 +157,9 @@ class Launcher:
             if self._stopping.is_set():
                 return
             child.restarts += 1
-            self.echo(f"launcher: restarting {child.spec.name} (restart {child.restarts}, back-off {delay:.1f} s)")
+            self.echo(
+                f"launcher: restarting {child.spec.name} (restart {child.restarts}, back-off {delay:.1f} s)"
+            )
             self._spawn(child)
             self._write_state()
 

@@ -22,9 +22,15 @@ class Log:
     def _emit(self, level: str, message: str, fields: dict[str, Any]) -> None:
         if _LEVELS[level] < self.threshold:
             return
-        stamp = time.strftime("%H:%M:%S", time.localtime()) + f".{int(time.time() * 1000) % 1000:03d}"
-        extra = " ".join(f"{k}={v!r}" if isinstance(v, str) else f"{k}={v}" for k, v in fields.items())
-        line = f"{stamp} {level.upper():7} {self.service}: {message}" + (f" {extra}" if extra else "")
+        stamp = (
+            time.strftime("%H:%M:%S", time.localtime()) + f".{int(time.time() * 1000) % 1000:03d}"
+        )
+        extra = " ".join(
+            f"{k}={v!r}" if isinstance(v, str) else f"{k}={v}" for k, v in fields.items()
+        )
+        line = f"{stamp} {level.upper():7} {self.service}: {message}" + (
+            f" {extra}" if extra else ""
+        )
         with self._lock:
             print(line, file=self.stream, flush=True)
 

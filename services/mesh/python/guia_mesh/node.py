@@ -77,7 +77,9 @@ class Publisher:
 
     def put(self, msg: Message) -> None:
         if not isinstance(msg, self.msg_type):
-            raise TypeError(f"{self.key} carries {self.msg_type.DESCRIPTOR.full_name}, got {type(msg).__name__}")
+            raise TypeError(
+                f"{self.key} carries {self.msg_type.DESCRIPTOR.full_name}, got {type(msg).__name__}"
+            )
         self._pub.put(msg.SerializeToString())
 
     def undeclare(self) -> None:
@@ -221,9 +223,11 @@ class Node:
                 latest.offer(item)
                 return
             try:
-                deliver(item)
+                deliver(item)  # type: ignore[arg-type]
             except Exception as exc:  # a handler's bug is logged, the service goes on
-                log.error("handler failed", key=str(sample.key_expr), error=f"{type(exc).__name__}: {exc}")
+                log.error(
+                    "handler failed", key=str(sample.key_expr), error=f"{type(exc).__name__}: {exc}"
+                )
 
         sub = self.session.declare_subscriber(key, on_sample)
         self._closers.append(sub.undeclare)
@@ -256,7 +260,9 @@ class Node:
             try:
                 reply = handler(request)
             except Exception as exc:
-                self.log.error("query handler failed", key=key, error=f"{type(exc).__name__}: {exc}")
+                self.log.error(
+                    "query handler failed", key=key, error=f"{type(exc).__name__}: {exc}"
+                )
                 query.reply_err(f"{self.name} failed on {key}: {exc}")
                 return
             query.reply(key, reply.SerializeToString(), encoding=encoding)
@@ -285,7 +291,7 @@ class Node:
                     return decode(reply_type, reply.ok.payload.to_bytes(), str(reply.ok.encoding))
                 except ValueError as exc:
                     errors.append(str(exc))
-            else:
+            elif reply.err is not None:
                 errors.append(reply.err.payload.to_string())
         if errors:
             raise MeshError(f"{key}: " + "; ".join(errors))
@@ -295,16 +301,23 @@ class Node:
     _incident_pub: Publisher | None = None
     _incident_seq = 0
 
-    def incident(self, kind: str, detail: str, *, severity: int = 2, where: Any = None,
-                 code: int = 0) -> None:
+    def incident(
+        self, kind: str, detail: str, *, severity: int = 2, where: Any = None, code: int = 0
+    ) -> None:
         """Publish an incident on `incidents` (severity: common.v1.Severity value)."""
         from guia.common.v1.common_pb2 import Incident
 
         if self._incident_pub is None:
             self._incident_pub = self.publisher("incidents", Incident, EVENT)
         self._incident_seq += 1
-        msg = Incident(kind=kind, detail=detail, source=self.name, stamp_s=self.clock.now(),
-                       severity=severity, seq=self._incident_seq)  # type: ignore[arg-type]
+        msg = Incident(
+            kind=kind,
+            detail=detail,
+            source=self.name,
+            stamp_s=self.clock.now(),
+            severity=severity,
+            seq=self._incident_seq,
+        )  # type: ignore[arg-type]
         if where is not None:
             msg.where.x_m, msg.where.y_m = where
         if code:
