@@ -19,6 +19,7 @@ import zenoh
 
 from .manifest import ManifestError, load
 from .supervisor import Launcher
+from .wifi import WifiClient, WifiError, WifiServer, gateway_config, write_client_config
 
 
 def open_router(endpoint: str, zenoh_config: Path | None) -> zenoh.Session:
@@ -28,6 +29,19 @@ def open_router(endpoint: str, zenoh_config: Path | None) -> zenoh.Session:
     conf.insert_json5("connect/endpoints", "[]")
     conf.insert_json5("scouting/multicast/enabled", "false")
     return zenoh.open(conf)
+
+
+def open_gateway(
+    wifi: WifiServer, local_router: str, rate_limits: dict[str, float], robot_id: str, where: str
+) -> zenoh.Session:
+    """The wifi side of the robot: TLS + login + access control, bridged to the loopback router."""
+    conf = gateway_config(
+        wifi, local_router=local_router, rate_limits=rate_limits, robot_id=robot_id, where=where
+    )
+    try:
+        return zenoh.open(conf)
+    except Exception as exc:  # zenoh's own error: a bad certificate, a port in use
+        raise WifiError(f"{where}: the gateway on {wifi.listen} does not open: {exc}") from None
 
 
 def parser() -> argparse.ArgumentParser:
@@ -63,9 +77,48 @@ def main(argv: list[str] | None = None) -> int:
     routers = []
     for name in sorted(hosts):
         host = manifest.hosts[name]
+        try:
+            if isinstance(host.wifi, WifiClient):
+                host.zenoh = write_client_config(
+                    host.wifi, host.zenoh, name, f"{manifest.path}: [hosts.{name}.wifi]"
+                )
+                print(
+                    f"launcher: host {name} reaches the robot over TLS as configured in {host.zenoh}"
+                )
+        except WifiError as exc:
+            print(f"guia-launch: {exc}", file=sys.stderr)
+            return 2
         if host.router:
             routers.append(open_router(host.router, host.zenoh))
             print(f"launcher: router for host {name} on {host.router}")
+        if isinstance(host.wifi, WifiServer):
+            if not host.router:
+                print(
+                    f"guia-launch: {manifest.path}: [hosts.{name}.wifi] needs the host's `router`",
+                    file=sys.stderr,
+                )
+                return 2
+            try:
+                routers.append(
+                    open_gateway(
+                        host.wifi,
+                        host.router,
+                        host.rate_limits,
+                        manifest.robot_id,
+                        f"{manifest.path}: [hosts.{name}.wifi]",
+                    )
+                )
+            except WifiError as exc:
+                print(f"guia-launch: {exc}", file=sys.stderr)
+                return 2
+            limits = (
+                ", ".join(f"{k} {v:g} Hz" for k, v in sorted(host.rate_limits.items())) or "none"
+            )
+            print(
+                f"launcher: wifi gateway for host {name} on {host.wifi.listen} (TLS, users {host.wifi.users}; "
+                f"stream limits: {limits})",
+                flush=True,
+            )
     try:
         launcher = Launcher(
             manifest, host=args.host, log_dir=args.log_dir, state_file=args.state_file
