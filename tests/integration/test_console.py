@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import math
 import subprocess
 import sys
 import threading
@@ -449,3 +450,97 @@ def test_a_console_that_joins_late_sees_the_brain_state(real_brain, mesh, probe)
         await until(pilot, lambda: "(user)" in status_text(late), 3, "the brain state shown")
 
     run_app(late, look)
+
+
+TOUR_XML = """<guia id="recorrido_sala">
+  <objetivo id="entrada" x="100" y="200" sonido="bienvenida" tipo="paso"
+            tiempo_accion="0" tiempo_salida="0"/>
+  <objetivo id="Vitrina1" x="550" y="200" sonido="vitrina1" tipo="vitrina"
+            tiempo_accion="0" tiempo_salida="1"/>
+</guia>
+"""
+
+
+def test_console_starts_a_guide_on_the_launched_sim_and_the_robot_goes_on_without_it(tmp_path):
+    """deploy/sim.toml through the real launcher (every service, the viewer recording), on
+    a room map: the TUI sets the pose and starts the guide, quits; the robot keeps going."""
+    import os
+    import signal as sig
+
+    from guia_testing.paths import VENV_BIN
+
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    robot_id = f"t{os.getpid()}{time.monotonic_ns() % 10**6}"
+    (tmp_path / "room.xml").write_text(ROOM_XML)
+    (tmp_path / "tour.xml").write_text(TOUR_XML)
+    zenoh = tmp_path / "zenoh.json5"
+    zenoh.write_text(json.dumps({
+        "mode": "peer", "connect": {"endpoints": [endpoint]},
+        "listen": {"endpoints": ["tcp/127.0.0.1:0"]},
+        "scouting": {"multicast": {"enabled": False}},
+        "transport": {"link": {"tx": {"lease": 1000}}},
+    }))  # fmt: skip
+    rrd = tmp_path / "launched.rrd"
+    manifest = tmp_path / "sim.toml"
+    manifest.write_text(f"""extends = "{REPO / "deploy" / "sim.toml"}"
+robot_id = "{robot_id}"
+[hosts.robot]
+zenoh = "{zenoh}"
+router = "{endpoint}"
+[services.map.params]
+map = "{tmp_path / "room.xml"}"
+tour = "{tmp_path / "tour.xml"}"
+[services.base.params]
+map = "{tmp_path / "room.xml"}"
+start_x_m = 1.0
+start_y_m = 2.0
+[services.sound.params]
+sounds = "{REPO / "maps" / "planta3" / "sounds.xml"}"
+output = "null"
+[services.viewer.params]
+record = "{rrd}"
+""")
+    log = open(tmp_path / "launcher.log", "wb")
+    launcher = subprocess.Popen(
+        [str(VENV_BIN / "guia-launch"), str(manifest), "--log-dir", str(tmp_path / "logs")],
+        stdout=log, stderr=subprocess.STDOUT, cwd=REPO, start_new_session=True,
+    )  # fmt: skip
+    options = MeshOptions(mode="client", connect=[endpoint], no_multicast_scouting=True,
+                          cfg=["transport/link/tx/lease:1000"], robot_id=robot_id)  # fmt: skip
+    app = ConsoleApp(options, console_id="tui-launched")
+    seen: dict = {}
+
+    async def scenario(pilot):
+        await until(pilot, lambda: "x 1.00 m" in status_text(app), 60, "the sim's pose")
+        await until(pilot, lambda: "brain" in status_text(app).split("alive")[-1], 30,
+                    "the brain alive")  # fmt: skip
+        await pilot.press("o", *keys("1 2 0"), "enter")
+        await until(pilot, lambda: "✓ pose" in log_text(app), 10, "the pose acked")
+        await pilot.press("g")
+        await until(pilot, lambda: "✓ guide" in log_text(app), 10, "the guide acked")
+        await until(pilot, lambda: "recorrido_sala" in status_text(app), 20, "the tour shown")
+        seen["state"] = status_text(app)
+
+    try:
+        run_app(app, scenario)
+        # The console is gone; the robot goes on with its tour.
+        first = console(["--connect", endpoint, "--robot-id", robot_id], "status", "--json",
+                        "--wait-s=1.0")  # fmt: skip
+        time.sleep(3.0)
+        later = console(["--connect", endpoint, "--robot-id", robot_id], "status", "--json",
+                        "--wait-s=1.0")  # fmt: skip
+    finally:
+        os.killpg(launcher.pid, sig.SIGTERM)
+        launcher.wait(30)
+        log.close()
+    launcher_log = (tmp_path / "launcher.log").read_text(errors="replace")
+    assert "Vitrina1" in seen["state"], seen["state"]
+    a, b = json.loads(first.stdout)["pose"], json.loads(later.stdout)["pose"]
+    moved = math.hypot(b["x_m"] - a["x_m"], b["y_m"] - a["y_m"])
+    assert moved > 0.3, (
+        f"the robot stopped without the console: moved {moved:.2f} m\n{launcher_log[-3000:]}"
+    )
+    from guia_viewer.recording import entity_rows
+
+    rows = entity_rows(rrd)
+    assert rows["world/map/paths/global"] >= 1 and rows["world/map/obstacles"] >= 1, rows
