@@ -88,7 +88,10 @@ impl LocalGrid {
         discs: &[Disc],
     ) -> Self {
         let size = ((2.0 * half_size_m / cell_m).ceil() as usize).max(1);
-        let origin = Point::new(center.x - half_size_m, center.y - half_size_m);
+        // Cells on a fixed lattice of the map frame: as the robot moves the
+        // obstacles fall in the same cells, so the grid does not flicker.
+        let snap = |v: f64| (v / cell_m).floor() * cell_m;
+        let origin = Point::new(snap(center.x - half_size_m), snap(center.y - half_size_m));
         let n = size * size;
         let mut grid = Self {
             origin,

@@ -1,1 +1,15 @@
-fn main() {}
+//! `guia-local-planner`: parse the flags, join the mesh, run the planner.
+mod node;
+
+use clap::Parser;
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    match node::run(node::Args::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("guia-local-planner: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -10,6 +10,9 @@ use crate::local_grid::{Disc, LocalGrid, StaticWindow};
 use crate::search::{GridSearch, Limits, Status as SearchStatus};
 use std::collections::VecDeque;
 
+/// How long the first batch waits for the map service's window.
+const WINDOW_WAIT_S: f64 = 0.5;
+
 /// Error codes of the local planner (300-399).
 pub mod code {
     /// A sensed obstacle is inside the robot zone: stopped.
@@ -130,6 +133,8 @@ struct Pending {
     batch_id: u64,
     index: u32,
     point: Point,
+    /// On the way round an obstacle (not yet back on the global path).
+    dodge: bool,
 }
 
 struct Active {
@@ -159,7 +164,12 @@ pub struct Planner {
     robot: Option<Point>,
     discs: Vec<Disc>,
     window: Option<StaticWindow>,
-    window_requested: Option<Point>,
+    window_requested: Option<(Point, f64)>,
+    window_stale: bool,
+    /// When the first window was asked for (none has arrived yet).
+    window_wait_from: Option<f64>,
+    grid_inputs_changed: bool,
+    grid_center: Option<Point>,
     local_safety_m: f64,
     min_safety_m: f64,
     grid: Option<LocalGrid>,
@@ -186,6 +196,10 @@ impl Planner {
             discs: Vec::new(),
             window: None,
             window_requested: None,
+            window_stale: false,
+            window_wait_from: None,
+            grid_inputs_changed: true,
+            grid_center: None,
             grid: None,
             search: GridSearch::new(),
             next_batch_id: 1,
@@ -278,6 +292,32 @@ impl Planner {
         out
     }
 
+    /// A goal message that did not convert: stop whatever ran and say why.
+    pub fn reject_goal(&mut self, goal_id: u64, reason: &str, now_s: f64) -> Vec<Output> {
+        let mut out = vec![Output::Stop {
+            reason: format!("goal {goal_id} rejected"),
+        }];
+        self.goal_id = goal_id;
+        self.active = None;
+        let detail = format!("goal {goal_id} rejected: {reason}");
+        self.set_state(State::Stopped, detail, code::INVALID_GOAL, now_s, &mut out);
+        out
+    }
+
+    /// The map service did not answer `map/grid`: plan on the sensed
+    /// obstacles alone (local-only navigation) rather than wait.
+    pub fn window_unavailable(&mut self, now_s: f64) -> Vec<Output> {
+        self.window_wait_from = None;
+        let mut out = Vec::new();
+        self.process(now_s, &mut out);
+        out
+    }
+
+    /// The map changed: fetch the window again (at most once a second).
+    pub fn map_changed(&mut self) {
+        self.window_stale = true;
+    }
+
     /// The brain's interrupt: stop, clear, wait for a new goal.
     pub fn on_preempt(&mut self, reason: &str, now_s: f64) -> Vec<Output> {
         let mut out = vec![Output::Stop {
@@ -340,6 +380,7 @@ impl Planner {
             .filter(|d| d.center.distance(robot) - d.radius_m <= range)
             .copied()
             .collect();
+        self.grid_inputs_changed = true;
         self.process(now_s, &mut out);
         // After the reaction: a stop or a dodge goes out first.
         if !self.discs.is_empty() {
@@ -374,6 +415,7 @@ impl Planner {
     /// The map service's window around the robot.
     pub fn on_window(&mut self, window: StaticWindow, now_s: f64) -> Vec<Output> {
         self.window = Some(window);
+        self.grid_inputs_changed = true;
         let mut out = Vec::new();
         self.process(now_s, &mut out);
         out
@@ -550,7 +592,7 @@ impl Planner {
             return;
         }
         if use_sensors {
-            self.maybe_request_window(robot, out);
+            self.maybe_request_window(robot, now_s, out);
             self.rebuild_grid(robot);
             if let Some(d) = self
                 .discs
@@ -614,17 +656,32 @@ impl Planner {
                 self.set_state(State::Following, "the way cleared".into(), 0, now_s, out);
             }
         }
-        self.maybe_send_batch(robot, now_s, out);
+        // Before the first map window, what lies ahead is unknown: wait for it
+        // a little rather than send setpoints that may go into a wall.
+        let waiting = self.window.is_none()
+            && self
+                .window_wait_from
+                .is_some_and(|t| now_s - t < WINDOW_WAIT_S);
+        if !waiting {
+            self.maybe_send_batch(robot, now_s, out);
+        }
+        self.check_dodge_done(now_s, out);
     }
 
-    fn maybe_request_window(&mut self, robot: Point, out: &mut Vec<Output>) {
+    fn maybe_request_window(&mut self, robot: Point, now_s: f64, out: &mut Vec<Output>) {
         let half =
             self.params.search_radius_m + self.params.robot_radius_m + self.params.safety_m + 1.0;
-        let stale = self
-            .window_requested
-            .is_none_or(|c| c.distance(robot) > 0.5);
+        // The window reaches 1 m past the search radius: refetch after 0.5 m
+        // of travel, or when the map changed (at most once a second).
+        let stale = self.window_requested.is_none_or(|(c, at_s)| {
+            c.distance(robot) > 0.5 || (self.window_stale && now_s - at_s >= 1.0)
+        });
         if stale {
-            self.window_requested = Some(robot);
+            self.window_requested = Some((robot, now_s));
+            self.window_stale = false;
+            if self.window.is_none() && self.window_wait_from.is_none() {
+                self.window_wait_from = Some(now_s);
+            }
             out.push(Output::RequestWindow {
                 center: robot,
                 half_size_m: half,
@@ -632,9 +689,20 @@ impl Planner {
         }
     }
 
+    /// Rebuilds the grid when its inputs changed or the robot moved 10 cm
+    /// from where it was built (poses arrive far more often than that).
     fn rebuild_grid(&mut self, robot: Point) {
         let p = &self.params;
         let inflation = p.robot_radius_m + self.local_safety_m;
+        let fresh = self.grid.as_ref().is_some_and(|g| {
+            g.inflation_m() == inflation
+                && self.grid_center.is_some_and(|c| c.distance(robot) < 0.1)
+        });
+        if fresh && !self.grid_inputs_changed {
+            return;
+        }
+        self.grid_inputs_changed = false;
+        self.grid_center = Some(robot);
         self.grid = Some(LocalGrid::build(
             robot,
             p.search_radius_m,
@@ -645,12 +713,19 @@ impl Planner {
         ));
     }
 
-    /// A point is blocked when it is in the safety band and nearer the
-    /// obstacle than the robot is now (a robot already inside the band may
-    /// still move away).
-    fn blocked_at(grid: &LocalGrid, p: Point, robot_clearance: f64) -> bool {
+    /// A point is blocked when it is deeper than `slack_m` in the safety
+    /// band and nearer the obstacle than the robot is now (a robot already
+    /// inside the band may still move away).
+    fn blocked_at(grid: &LocalGrid, p: Point, robot_clearance: f64, slack_m: f64) -> bool {
         let d = grid.obstacle_distance(p);
-        d < grid.inflation_m() && d < robot_clearance - 1e-3
+        d < grid.inflation_m() - slack_m && d < robot_clearance - 1e-3
+    }
+
+    /// Paths are planned with the whole band but only given up when an
+    /// obstacle comes this much deeper into it: without this hysteresis a
+    /// path along the band's edge would be replanned at every cycle.
+    fn slack_m(grid: &LocalGrid) -> f64 {
+        (2.5 * grid.cell_m()).max(0.05)
     }
 
     fn segment_blocked(
@@ -658,11 +733,12 @@ impl Planner {
         a: Point,
         b: Point,
         robot_clearance: f64,
+        slack_m: f64,
     ) -> Option<Point> {
         let steps = (a.distance(b) / (grid.cell_m() * 0.5)).ceil().max(1.0) as usize;
         (0..=steps)
             .map(|k| a.lerp(b, k as f64 / steps as f64))
-            .find(|&p| Self::blocked_at(grid, p, robot_clearance))
+            .find(|&p| Self::blocked_at(grid, p, robot_clearance, slack_m))
     }
 
     /// The first blocked point on what the robot will drive: the queued
@@ -671,10 +747,11 @@ impl Planner {
     fn first_blocked_ahead(&self, robot: Point) -> Option<Point> {
         let (grid, a) = (self.grid.as_ref()?, self.active.as_ref()?);
         let clearance = grid.obstacle_distance(robot);
+        let slack = Self::slack_m(grid);
         let mut from = robot;
         let ahead = self.preview(robot, a).into_iter().map(|(p, _, _)| p);
         for p in a.pending.iter().map(|p| p.point).chain(ahead) {
-            if let Some(hit) = Self::segment_blocked(grid, from, p, clearance) {
+            if let Some(hit) = Self::segment_blocked(grid, from, p, clearance, slack) {
                 return Some(hit);
             }
             from = p;
@@ -781,11 +858,12 @@ impl Planner {
         if replace {
             a.pending.clear();
         }
-        for (i, s) in setpoints.iter().enumerate() {
+        for (i, (s, &(_, segment, _))) in setpoints.iter().zip(chosen).enumerate() {
             a.pending.push_back(Pending {
                 batch_id,
                 index: i as u32,
                 point: s.point,
+                dodge: a.reference[segment + 1].route_index.is_none(),
             });
         }
         // The reference now starts at the last point sent.
@@ -802,13 +880,22 @@ impl Planner {
         }];
         reference.extend(a.reference.iter().skip(first_kept).copied());
         a.reference = reference;
-        let dodge_done = a.reference.iter().skip(1).all(|r| r.route_index.is_some());
         out.push(Output::Setpoints {
             batch_id,
             setpoints,
             replace,
         });
-        if self.state == State::Dodging && dodge_done {
+        let _ = now_s;
+    }
+
+    /// Back to FOLLOWING once the robot has passed the last point of the way
+    /// round and only the global path is left.
+    fn check_dodge_done(&mut self, now_s: f64, out: &mut Vec<Output>) {
+        let done = self.active.as_ref().is_some_and(|a| {
+            a.pending.iter().all(|p| !p.dodge)
+                && a.reference.iter().skip(1).all(|r| r.route_index.is_some())
+        });
+        if self.state == State::Dodging && done {
             self.set_state(
                 State::Following,
                 "dodge done, back on the path".into(),
@@ -978,7 +1065,7 @@ impl Planner {
             // Go as far along the cells as the straight line stays free.
             let mut j = i;
             while j + 1 < cells.len()
-                && Self::segment_blocked(grid, anchor, cells[j + 1], clearance).is_none()
+                && Self::segment_blocked(grid, anchor, cells[j + 1], clearance, 0.0).is_none()
             {
                 j += 1;
             }
@@ -1057,6 +1144,9 @@ mod tests {
             }
         }
         fn apply(&mut self, outs: Vec<Output>) {
+            let no_map = outs
+                .iter()
+                .any(|o| matches!(o, Output::RequestWindow { .. }));
             for o in &outs {
                 match o {
                     Output::Setpoints {
@@ -1072,6 +1162,11 @@ mod tests {
                 }
             }
             self.outputs.extend(outs);
+            if no_map {
+                // No map service in these tests: it answers at once that there is none.
+                let outs = self.planner.window_unavailable(self.now);
+                self.apply(outs);
+            }
         }
         fn goal(&mut self, waypoints: &[(f64, f64)], use_sensors: bool) {
             let waypoints: Vec<Point> = waypoints.iter().map(|&(x, y)| Point::new(x, y)).collect();
@@ -1472,5 +1567,89 @@ mod tests {
             (State::Stopped, code::INVALID_GOAL)
         );
         assert!(s.detail.contains("not a finite number"));
+    }
+}
+
+#[cfg(test)]
+mod window_tests {
+    use super::*;
+    use crate::local_grid::cell;
+
+    #[test]
+    fn goes_round_a_static_wall_of_the_map_window() {
+        let mut cells = vec![cell::FREE; 100 * 100];
+        for row in 0..55 {
+            for col in [30, 31] {
+                cells[row * 100 + col] = cell::OBSTACLE;
+            }
+        }
+        let window = StaticWindow {
+            origin: Point::new(0.0, 0.0),
+            cell_m: 0.1,
+            width: 100,
+            height: 100,
+            cells,
+            map_width_m: 10.0,
+            map_height_m: 10.0,
+        };
+        let mut planner = Planner::new(Params::default());
+        let mut robot = Point::new(1.5, 5.0);
+        let mut queue: VecDeque<Point> = VecDeque::new();
+        let mut now = 0.0;
+        let mut outs = planner.on_window(window, now);
+        outs.extend(planner.on_pose(robot, now));
+        let goal = Goal {
+            id: 1,
+            waypoints: vec![robot, Point::new(5.0, 5.0)],
+            goal: Point::new(5.0, 5.0),
+            use_sensors: true,
+            goal_margin_m: None,
+        };
+        outs.extend(planner.set_goal(goal, now));
+        let mut dodges = 0;
+        for _ in 0..600 {
+            for o in outs.drain(..) {
+                match o {
+                    Output::Setpoints {
+                        setpoints, replace, ..
+                    } => {
+                        if replace {
+                            queue.clear();
+                        }
+                        queue.extend(setpoints.iter().map(|s| s.point));
+                    }
+                    Output::Stop { .. } => queue.clear(),
+                    Output::Status(s) if s.state == State::Dodging => dodges += 1,
+                    _ => {}
+                }
+            }
+            if planner.state() == State::Arrived {
+                break;
+            }
+            let mut left = 0.1;
+            while let Some(&next) = queue.front() {
+                let d = robot.distance(next);
+                if d > left {
+                    robot = robot.lerp(next, left / d);
+                    break;
+                }
+                robot = next;
+                left -= d;
+                queue.pop_front();
+            }
+            now += 0.1;
+            outs = planner.on_pose(robot, now);
+            outs.extend(planner.on_progress(0, 0, queue.is_empty(), now));
+        }
+        assert_eq!(
+            planner.state(),
+            State::Arrived,
+            "stuck at {robot:?} in {:?}",
+            planner.state()
+        );
+        assert!(
+            dodges <= 2,
+            "{dodges} dodges: the way round should not be replanned over and over"
+        );
     }
 }

@@ -1,0 +1,430 @@
+//! The mesh adapter: subscriptions feed one event loop that owns the
+//! [`Planner`]; its outputs become publications and queries (queries run on
+//! their own threads and come back as events, so the loop never blocks).
+
+use guia_local_planner::config::Params;
+use guia_local_planner::convert;
+use guia_local_planner::planner::{Output, Planner, State};
+use guia_mesh::{MeshArgs, Node, Publisher, Qos};
+use guia_proto::base::v1::{SensedObstacles, SetpointBatch, SetpointProgress, StopCommand};
+use guia_proto::common::v1::Pose2D;
+use guia_proto::map::v1::{GridReply, GridRequest, LocalObstacles, MapChanged, SafetyState};
+use guia_proto::nav::v1::{LocalStatus, NavGoal, PlanRequest, PlanResult, Polyline, Preempt};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// Flags: the mesh's, then every parameter of [`Params`] (SI units).
+#[derive(clap::Parser, Debug)]
+#[command(
+    name = "guia-local-planner",
+    about = "Local planner: setpoints, sensor grid, dodging, blockage."
+)]
+pub struct Args {
+    #[command(flatten)]
+    pub mesh: MeshArgs,
+    #[arg(long, default_value_t = 0.40)]
+    pub point_spacing_m: f64,
+    #[arg(long, default_value_t = 2.0)]
+    pub sensor_radius_m: f64,
+    #[arg(long, default_value_t = 3.0)]
+    pub search_radius_m: f64,
+    #[arg(long, default_value_t = 0.50)]
+    pub overlap_diff_m: f64,
+    #[arg(long, default_value_t = 0.10)]
+    pub overlap_margin_m: f64,
+    #[arg(long, default_value_t = 0.20)]
+    pub goal_margin_m: f64,
+    #[arg(long, default_value_t = 0.40)]
+    pub min_goal_distance_m: f64,
+    #[arg(long, default_value_t = 1.50)]
+    pub max_deviation_m: f64,
+    #[arg(long, default_value_t = 0.60)]
+    pub safety_m: f64,
+    #[arg(long, default_value_t = 0.05)]
+    pub min_safety_m: f64,
+    #[arg(long, default_value_t = 20.0)]
+    pub reduce_percent: f64,
+    #[arg(long, default_value_t = 0.20)]
+    pub robot_radius_m: f64,
+    #[arg(long, default_value_t = 3)]
+    pub max_replan: u32,
+    #[arg(long, default_value_t = 20)]
+    pub setpoint_list_size: usize,
+    #[arg(long, default_value_t = 0.02)]
+    pub cell_m: f64,
+    #[arg(long, default_value_t = 0.5)]
+    pub max_speed_m_s: f64,
+    #[arg(long, default_value_t = 0.1)]
+    pub min_speed_m_s: f64,
+    #[arg(long, default_value_t = 0.5)]
+    pub slow_clearance_m: f64,
+    #[arg(long, default_value_t = 5.0)]
+    pub plan_timeout_s: f64,
+    /// Period of the planner's own cycle when no message arrives (retries, timeouts).
+    #[arg(long, default_value_t = 0.1)]
+    pub cycle_s: f64,
+    /// Period of `local_planner/grid` (it is large; the viewer needs a few per second).
+    #[arg(long, default_value_t = 0.5)]
+    pub grid_period_s: f64,
+}
+
+impl Args {
+    fn params(&self) -> Params {
+        Params {
+            point_spacing_m: self.point_spacing_m,
+            sensor_radius_m: self.sensor_radius_m,
+            search_radius_m: self.search_radius_m,
+            overlap_diff_m: self.overlap_diff_m,
+            overlap_margin_m: self.overlap_margin_m,
+            goal_margin_m: self.goal_margin_m,
+            min_goal_distance_m: self.min_goal_distance_m,
+            max_deviation_m: self.max_deviation_m,
+            safety_m: self.safety_m,
+            min_safety_m: self.min_safety_m,
+            reduce_percent: self.reduce_percent,
+            robot_radius_m: self.robot_radius_m,
+            max_replan: self.max_replan,
+            setpoint_list_size: self.setpoint_list_size,
+            cell_m: self.cell_m,
+            max_speed_m_s: self.max_speed_m_s,
+            min_speed_m_s: self.min_speed_m_s,
+            slow_clearance_m: self.slow_clearance_m,
+            plan_timeout_s: self.plan_timeout_s,
+        }
+    }
+}
+
+enum Event {
+    Goal(NavGoal),
+    Pose(Pose2D),
+    Obstacles(SensedObstacles),
+    Progress(SetpointProgress),
+    Preempt(Preempt),
+    Safety(SafetyState),
+    MapChanged,
+    Window(Result<GridReply, String>),
+    Plan(u64, Result<PlanResult, String>),
+    /// Something worth a debug line and nothing else.
+    Note(String),
+}
+
+struct Ports {
+    setpoints: Publisher<SetpointBatch>,
+    stop: Publisher<StopCommand>,
+    status: Publisher<LocalStatus>,
+    path: Publisher<Polyline>,
+    followed: Publisher<Polyline>,
+    grid: Publisher<guia_proto::map::v1::Grid>,
+    local_obstacles: Publisher<LocalObstacles>,
+}
+
+fn mesh_err(e: guia_mesh::MeshError) -> String {
+    e.to_string()
+}
+
+/// Joins the mesh and runs until SIGINT/SIGTERM.
+pub fn run(args: Args) -> Result<(), String> {
+    let params = args.params();
+    params.validate()?;
+    if !(args.cycle_s > 0.0 && args.grid_period_s > 0.0) {
+        return Err(format!(
+            "--cycle-s={} and --grid-period-s={} must be positive",
+            args.cycle_s, args.grid_period_s
+        ));
+    }
+    let node = Arc::new(Node::open("local_planner", &args.mesh).map_err(mesh_err)?);
+    let ports = Ports {
+        setpoints: node
+            .publisher("base/setpoints", Qos::Event)
+            .map_err(mesh_err)?,
+        stop: node.publisher("base/stop", Qos::Event).map_err(mesh_err)?,
+        status: node
+            .publisher("local_planner/status", Qos::Event)
+            .map_err(mesh_err)?,
+        path: node
+            .publisher("local_planner/path", Qos::Stream)
+            .map_err(mesh_err)?,
+        followed: node
+            .publisher("local_planner/followed", Qos::Stream)
+            .map_err(mesh_err)?,
+        grid: node
+            .publisher("local_planner/grid", Qos::Stream)
+            .map_err(mesh_err)?,
+        local_obstacles: node
+            .publisher("map/local_obstacles", Qos::Event)
+            .map_err(mesh_err)?,
+    };
+    let (tx, rx) = flume::unbounded::<Event>();
+    macro_rules! forward {
+        ($key:literal, $ty:ty, $variant:expr) => {{
+            let tx = tx.clone();
+            node.subscribe_with::<$ty, _>($key, move |m| {
+                let _ = tx.send($variant(m));
+            })
+            .map_err(mesh_err)?;
+        }};
+    }
+    forward!("local_planner/goal", NavGoal, Event::Goal);
+    forward!("base/pose", Pose2D, Event::Pose);
+    forward!("sensors/obstacles", SensedObstacles, Event::Obstacles);
+    forward!("base/progress", SetpointProgress, Event::Progress);
+    forward!("brain/preempt", Preempt, Event::Preempt);
+    forward!("map/safety_state", SafetyState, Event::Safety);
+    forward!("map/changed", MapChanged, |_| Event::MapChanged);
+    let loop_node = node.clone();
+    let cycle = Duration::from_secs_f64(args.cycle_s);
+    let grid_period = Duration::from_secs_f64(args.grid_period_s);
+    std::thread::Builder::new()
+        .name("planner".into())
+        .spawn(move || {
+            event_loop(
+                &loop_node,
+                &rx,
+                &tx,
+                Planner::new(params),
+                &ports,
+                cycle,
+                grid_period,
+            )
+        })
+        .map_err(|e| format!("cannot start the planner thread: {e}"))?;
+    tracing::info!("local planner ready");
+    node.wait_for_shutdown().map_err(mesh_err)
+}
+
+fn event_loop(
+    node: &Arc<Node>,
+    rx: &flume::Receiver<Event>,
+    tx: &flume::Sender<Event>,
+    mut planner: Planner,
+    ports: &Ports,
+    cycle: Duration,
+    grid_period: Duration,
+) {
+    let clock = node.clock();
+    let mut last_grid = Instant::now();
+    loop {
+        let first = match rx.recv_timeout(cycle) {
+            Ok(event) => event,
+            Err(flume::RecvTimeoutError::Timeout) => {
+                let now = clock.now_s();
+                for output in planner.tick(now) {
+                    execute(node, tx, ports, output, now);
+                }
+                continue;
+            }
+            Err(flume::RecvTimeoutError::Disconnected) => return,
+        };
+        for event in coalesce(first, rx) {
+            let now = clock.now_s();
+            for output in handle(&mut planner, event, now) {
+                execute(node, tx, ports, output, now);
+            }
+        }
+        let now = clock.now_s();
+        if last_grid.elapsed() >= grid_period {
+            if let Some(grid) = planner.grid() {
+                last_grid = Instant::now();
+                put(&ports.grid, &convert::grid(grid, now));
+            }
+        }
+    }
+}
+
+/// Everything queued, in order, but only the newest pose, progress and
+/// obstacles (streams: keep-last, as `proto/KEYS.md` says), so a slow cycle
+/// never makes the planner work on stale positions.
+fn coalesce(first: Event, rx: &flume::Receiver<Event>) -> Vec<Event> {
+    let mut events: Vec<Event> = std::iter::once(first).chain(rx.try_iter()).collect();
+    let stream_kind = |e: &Event| match e {
+        Event::Pose(_) => 1,
+        Event::Progress(_) => 2,
+        Event::Obstacles(_) => 3,
+        _ => 0,
+    };
+    let mut seen = [false; 4];
+    let mut keep = vec![true; events.len()];
+    for (i, e) in events.iter().enumerate().rev() {
+        let kind = stream_kind(e);
+        if kind != 0 {
+            keep[i] = !seen[kind];
+            seen[kind] = true;
+        }
+    }
+    let mut flags = keep.into_iter();
+    events.retain(|_| flags.next().unwrap_or(true));
+    events
+}
+
+fn handle(planner: &mut Planner, event: Event, now: f64) -> Vec<Output> {
+    let warn = |key: &str, e: String| {
+        tracing::warn!(key, error = %e, "ignored an unusable message");
+        Vec::new()
+    };
+    match event {
+        Event::Goal(msg) => match convert::goal(&msg) {
+            Ok(goal) => {
+                tracing::info!(
+                    goal_id = goal.id,
+                    waypoints = goal.waypoints.len(),
+                    sensors = goal.use_sensors,
+                    "new goal"
+                );
+                planner.set_goal(goal, now)
+            }
+            Err(e) => {
+                tracing::warn!(key = "local_planner/goal", error = %e, "rejected a goal");
+                planner.reject_goal(msg.goal_id, &e, now)
+            }
+        },
+        Event::Pose(msg) => match convert::pose(&msg) {
+            Ok(p) => planner.on_pose(p, now),
+            Err(e) => warn("base/pose", e),
+        },
+        Event::Obstacles(msg) => match convert::obstacles(&msg) {
+            Ok(discs) => planner.on_obstacles(&discs, now),
+            Err(e) => warn("sensors/obstacles", e),
+        },
+        Event::Progress(msg) => planner.on_progress(msg.batch_id, msg.next_index, msg.idle, now),
+        Event::Preempt(msg) => {
+            let reason = format!("{:?} {}", msg.reason(), msg.detail);
+            planner.on_preempt(reason.trim(), now)
+        }
+        Event::Safety(msg) => {
+            planner.on_safety(msg.local_safety_m, msg.min_safety_m);
+            Vec::new()
+        }
+        Event::MapChanged => {
+            planner.map_changed();
+            Vec::new()
+        }
+        Event::Window(Ok(reply)) => match convert::window(&reply) {
+            Ok(window) => planner.on_window(window, now),
+            Err(e) => {
+                tracing::warn!(key = "map/grid", error = %e, "ignored an unusable window");
+                planner.window_unavailable(now)
+            }
+        },
+        Event::Window(Err(e)) => {
+            tracing::debug!(error = %e, "no map window: planning on sensed obstacles only");
+            planner.window_unavailable(now)
+        }
+        Event::Note(text) => {
+            tracing::debug!("{text}");
+            Vec::new()
+        }
+        Event::Plan(id, result) => {
+            let reply = match result {
+                Ok(r) => convert::plan_reply(&r),
+                Err(e) => guia_local_planner::planner::PlanReply::Failed(e),
+            };
+            planner.on_plan_reply(id, reply, now)
+        }
+    }
+}
+
+fn put<M: prost::Message + prost::Name>(publisher: &Publisher<M>, msg: &M) {
+    if let Err(e) = publisher.put(msg) {
+        tracing::warn!(key = publisher.key(), error = %e, "could not publish");
+    }
+}
+
+fn execute(node: &Arc<Node>, tx: &flume::Sender<Event>, ports: &Ports, output: Output, now: f64) {
+    match output {
+        Output::Setpoints {
+            batch_id,
+            setpoints,
+            replace,
+        } => {
+            put(
+                &ports.setpoints,
+                &convert::batch(batch_id, &setpoints, replace, now),
+            );
+        }
+        Output::Stop { reason } => put(
+            &ports.stop,
+            &StopCommand {
+                reason,
+                stamp_s: now,
+            },
+        ),
+        Output::Status(report) => {
+            let level_blocked = matches!(report.state, State::Blocked | State::Stopped);
+            if level_blocked {
+                tracing::warn!(state = ?report.state, code = report.error_code, "{}", report.detail);
+            } else {
+                tracing::info!(state = ?report.state, x = report.at.x, y = report.at.y, "{}", report.detail);
+            }
+            put(&ports.status, &convert::status(&report));
+        }
+        Output::LocalPath(points) => put(&ports.path, &convert::polyline(&points, now)),
+        Output::Followed(points) => put(&ports.followed, &convert::polyline(&points, now)),
+        Output::KeepObstacles(discs) => put(
+            &ports.local_obstacles,
+            &LocalObstacles {
+                obstacles: discs.iter().map(convert::sensed).collect(),
+                stamp_s: now,
+            },
+        ),
+        Output::RequestPlan {
+            request_id,
+            start,
+            goal,
+            extra,
+        } => {
+            let request: PlanRequest = convert::plan_request(request_id, start, goal, &extra);
+            let timeout = Duration::from_secs_f64(5.0);
+            spawn_query(node, tx, move |node| {
+                let result =
+                    node.query::<PlanRequest, PlanResult>("global_planner/plan", &request, timeout);
+                Event::Plan(request_id, result.map_err(mesh_err))
+            });
+        }
+        Output::RequestWindow {
+            center,
+            half_size_m,
+        } => {
+            let request = GridRequest {
+                cell_m: 0.0,
+                whole: false,
+                center: Some(convert::point2(center)),
+                half_size_m,
+            };
+            spawn_query(node, tx, move |node| {
+                let result = node.query::<GridRequest, GridReply>(
+                    "map/grid",
+                    &request,
+                    Duration::from_secs(2),
+                );
+                Event::Window(result.map_err(mesh_err))
+            });
+        }
+        Output::Safety(change) => {
+            let request = convert::safety_request(change);
+            spawn_query(node, tx, move |node| {
+                match node.query::<_, SafetyState>("map/safety", &request, Duration::from_secs(2)) {
+                    Ok(state) => Event::Safety(state),
+                    Err(e) => Event::Note(format!(
+                        "map/safety unanswered, keeping the local value: {e}"
+                    )),
+                }
+            });
+        }
+    }
+}
+
+fn spawn_query(
+    node: &Arc<Node>,
+    tx: &flume::Sender<Event>,
+    ask: impl FnOnce(&Node) -> Event + Send + 'static,
+) {
+    let (node, tx) = (node.clone(), tx.clone());
+    let spawned = std::thread::Builder::new()
+        .name("query".into())
+        .spawn(move || {
+            let _ = tx.send(ask(&node));
+        });
+    if let Err(e) = spawned {
+        tracing::warn!(error = %e, "cannot start a query thread");
+    }
+}
