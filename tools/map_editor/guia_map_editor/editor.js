@@ -33,7 +33,7 @@ export const S = {
 };
 
 export function defaultMap() {
-  return { id: "mapa", ruta: "", ancho: 8000, alto: 5000, pxcm: 10, pared: 20, doctype: null, cases: [], obstacles: [] };
+  return { id: "mapa", ruta: "", ancho: 8000, alto: 5000, pxcm: 10, pared: 20, doctype: null, comments: [], cases: [], obstacles: [] };
 }
 
 const svg = document.getElementById("canvas");

@@ -116,10 +116,19 @@ function datalist(id, values) {
   list.replaceChildren(...values.map((v) => Object.assign(document.createElement("option"), { value: v })));
 }
 
-function buildPolygonPanel(body, sel) {
+function summaryAndComments(body) {
   const head = document.createElement("div");
   head.id = "sel-summary";
   body.appendChild(head);
+  const notes = document.createElement("div");
+  notes.id = "sel-comments";
+  notes.className = "note comments";
+  notes.title = "Comments from the file, kept with this item on save";
+  body.appendChild(notes);
+}
+
+function buildPolygonPanel(body, sel) {
+  summaryAndComments(body);
   const grid = document.createElement("div");
   grid.className = "grid2";
   const idField = field(sel.kind === "case" ? "case id" : "id (optional)", "sel-poly-id");
@@ -151,11 +160,11 @@ function buildPolygonPanel(body, sel) {
         const item = selectionItem();
         if (s.kind === "case") {
           S.map.cases.splice(s.index, 1);
-          S.map.obstacles.push({ id: "", points: item.points });
+          S.map.obstacles.push({ id: "", points: item.points, comments: item.comments || [] });
           S.selection = { kind: "obstacle", index: S.map.obstacles.length - 1 };
         } else {
           S.map.obstacles.splice(s.index, 1);
-          S.map.cases.push({ id: `Vitrina${S.map.cases.length + 1}`, points: item.points });
+          S.map.cases.push({ id: item.id || `Vitrina${S.map.cases.length + 1}`, points: item.points, comments: item.comments || [] });
           S.selection = { kind: "case", index: S.map.cases.length - 1 };
         }
       });
@@ -171,9 +180,7 @@ const GOAL_FIELDS = [
 ];
 
 function buildGoalPanel(body) {
-  const head = document.createElement("div");
-  head.id = "sel-summary";
-  body.appendChild(head);
+  summaryAndComments(body);
   const grid = document.createElement("div");
   grid.className = "grid2";
   for (const [name, type] of GOAL_FIELDS) {
@@ -216,6 +223,8 @@ function renderSelection() {
     else buildPolygonPanel(body, sel);
   }
   if (!key) return;
+  const comments = (item.comments || []).map((c) => c.trim()).filter(Boolean);
+  $("sel-comments").textContent = comments.length ? `“${comments.join(" / ")}”` : "";
   const u = S.map.pxcm * 100;
   if (sel.kind === "goal") {
     $("sel-summary").textContent = `Tour goal ${sel.index + 1} of ${S.tour.goals.length}` +

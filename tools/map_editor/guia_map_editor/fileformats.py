@@ -5,6 +5,10 @@ non-numeric required attribute: an XmlFileError naming file, line and element) a
 lenient about content: a polygon with two points or one that crosses itself still
 loads, so the editor can show it and the person can fix it; the checks flag it.
 Unknown elements and attributes are warnings, because they are not kept on save.
+
+Comments are kept where a person would expect them: the file's header (before the root
+element) and the comments just before a case, an obstacle or a tour goal, which travel
+with that item when it is moved, reordered or converted. Other comments are warnings.
 """
 
 from __future__ import annotations
@@ -12,7 +16,15 @@ from __future__ import annotations
 import math
 
 from .model import Case, MapDoc, Obstacle, Point, Tour, TourGoal
-from .xmltree import Element, XmlFileError, escape_attr, format_number, parse_document
+from .xmltree import (
+    COMMENT,
+    Element,
+    XmlFileError,
+    comment_xml,
+    escape_attr,
+    format_number,
+    parse_document,
+)
 
 MAP_ATTRS = ("id", "ruta", "ancho", "alto", "pxcm", "pared")
 GOAL_ATTRS = ("id", "x", "y", "sonido", "tipo", "tiempo_accion", "tiempo_salida")
@@ -57,9 +69,34 @@ class _Reader:
             raise self.fail(element, f'attribute {name}="{raw}" is not a finite number')
         return value
 
+    def orphan(self, comment: Element, where: str) -> None:
+        self.warnings.append(f"{self.path}:{comment.line}: a comment {where} is not kept on save")
+
+    def items(self, section: Element, tag: str) -> list[tuple[Element, list[str]]]:
+        """The ``tag`` children of ``section``, each with the comments just before it."""
+        found: list[tuple[Element, list[str]]] = []
+        pending: list[Element] = []
+        for child in section.children:
+            if child.tag == COMMENT:
+                pending.append(child)
+            elif child.tag != tag:
+                self.warn(child, f"unknown element inside <{section.tag}> is not kept on save")
+                for c in pending:
+                    self.orphan(c, f"before an unknown <{child.tag}>")
+                pending = []
+            else:
+                found.append((child, [c.text for c in pending]))
+                pending = []
+        for c in pending:
+            self.orphan(c, f"at the end of <{section.tag}>")
+        return found
+
     def points(self, element: Element) -> list[Point]:
         points: list[Point] = []
         for child in element.children:
+            if child.tag == COMMENT:
+                self.orphan(child, f"inside <{element.tag}>")
+                continue
             if child.tag != "punto":
                 self.warn(child, f"unknown element inside <{element.tag}> is not kept on save")
                 continue
@@ -88,34 +125,39 @@ def parse_map(data: bytes, path: str) -> tuple[MapDoc, list[str]]:
         pxcm=reader.number(root, "pxcm"),
         pared=reader.number(root, "pared", 0.0),
         doctype=document.doctype_system,
+        comments=list(document.prolog_comments),
     )
     if "pared" not in root.attrs:
         reader.warn(root, "missing attribute pared: taking 0 (no wall band)")
     if document.has_internal_subset:
         reader.warn(root, "the DOCTYPE's internal subset is not kept on save")
-    if document.comment_lines:
-        lines = ", ".join(str(n) for n in document.comment_lines[:5])
-        reader.warnings.append(f"{path}: comments (line {lines}) are not kept on save")
+    for line in document.trailing_comment_lines:
+        reader.warnings.append(f"{path}:{line}: a comment after </mapa> is not kept on save")
     reader.no_text(root)
     for section in root.children:
+        if section.tag == COMMENT:
+            reader.orphan(section, "between the sections of <mapa>")
+            continue
         reader.no_text(section)
         if section.tag == "objetivos":
             reader.known_attrs(section, ())
-            for child in section.children:
-                if child.tag != "objetivo":
-                    reader.warn(child, "unknown element inside <objetivos> is not kept on save")
-                    continue
+            for child, comments in reader.items(section, "objetivo"):
                 reader.known_attrs(child, ("id",))
-                doc.cases.append(Case(id=reader.text(child, "id"), points=reader.points(child)))
+                doc.cases.append(
+                    Case(
+                        id=reader.text(child, "id"), points=reader.points(child), comments=comments
+                    )
+                )
         elif section.tag == "obstaculos":
             reader.known_attrs(section, ())
-            for child in section.children:
-                if child.tag != "obstaculo":
-                    reader.warn(child, "unknown element inside <obstaculos> is not kept on save")
-                    continue
+            for child, comments in reader.items(section, "obstaculo"):
                 reader.known_attrs(child, ("id",))
                 doc.obstacles.append(
-                    Obstacle(points=reader.points(child), id=reader.text(child, "id", ""))
+                    Obstacle(
+                        points=reader.points(child),
+                        id=reader.text(child, "id", ""),
+                        comments=comments,
+                    )
                 )
         else:
             reader.warn(section, "unknown element inside <mapa> is not kept on save")
@@ -131,16 +173,18 @@ def parse_tour(data: bytes, path: str) -> tuple[Tour, list[str]]:
         raise reader.fail(root, "the root element must be <guia>")
     reader.known_attrs(root, ("id",))
     reader.no_text(root)
-    tour = Tour(id=reader.text(root, "id", ""))
+    tour = Tour(id=reader.text(root, "id", ""), comments=list(document.prolog_comments))
     if "id" not in root.attrs:
         reader.warn(root, "missing attribute id")
-    if document.comment_lines:
-        reader.warnings.append(f"{path}: comments are not kept on save")
-    for child in root.children:
-        if child.tag != "objetivo":
-            reader.warn(child, "unknown element inside <guia> is not kept on save")
-            continue
+    for line in document.trailing_comment_lines:
+        reader.warnings.append(f"{path}:{line}: a comment after </guia> is not kept on save")
+    for child, comments in reader.items(root, "objetivo"):
         reader.known_attrs(child, GOAL_ATTRS)
+        for c in child.children:
+            if c.tag == COMMENT:
+                reader.orphan(c, "inside <objetivo>")
+            else:
+                reader.warn(c, "unknown element inside <objetivo> is not kept on save")
         tour.goals.append(
             TourGoal(
                 id=reader.text(child, "id"),
@@ -150,6 +194,7 @@ def parse_tour(data: bytes, path: str) -> tuple[Tour, list[str]]:
                 tipo=reader.text(child, "tipo", "paso"),
                 tiempo_accion=reader.number(child, "tiempo_accion", 0.0),
                 tiempo_salida=reader.number(child, "tiempo_salida", 0.0),
+                comments=comments,
             )
         )
     return tour, reader.warnings
@@ -160,11 +205,15 @@ def parse_sound_ids(data: bytes, path: str) -> list[str]:
     root = parse_document(data, path).root
     if root.tag != "sonidos":
         raise XmlFileError(path, root.line, "the root element must be <sonidos>", element=root.tag)
-    return [c.attrs["id"] for c in root.children if c.tag == "sonido" and "id" in c.attrs]
+    return [c.attrs["id"] for c in root.elements() if c.tag == "sonido" and "id" in c.attrs]
 
 
 def _points_xml(points: list[Point], indent: str) -> list[str]:
     return [f'{indent}<punto x="{format_number(x)}" y="{format_number(y)}"/>' for x, y in points]
+
+
+def _comments_xml(comments: list[str], indent: str) -> list[str]:
+    return [indent + comment_xml(c) for c in comments]
 
 
 def write_map(doc: MapDoc) -> bytes:
@@ -172,6 +221,7 @@ def write_map(doc: MapDoc) -> bytes:
     lines = ['<?xml version="1.0" encoding="UTF-8"?>']
     if doc.doctype:
         lines.append(f'<!DOCTYPE mapa SYSTEM "{escape_attr(doc.doctype)}">')
+    lines.extend(_comments_xml(doc.comments, ""))
     attrs = (
         f'id="{escape_attr(doc.id)}" ruta="{escape_attr(doc.ruta)}" '
         f'ancho="{format_number(doc.ancho)}" alto="{format_number(doc.alto)}" '
@@ -180,15 +230,16 @@ def write_map(doc: MapDoc) -> bytes:
     lines.append(f"<mapa {attrs}>")
     lines.append("  <objetivos>")
     for case in doc.cases:
+        lines.extend(_comments_xml(case.comments, "    "))
         lines.append(f'    <objetivo id="{escape_attr(case.id)}">')
         lines.extend(_points_xml(case.points, "      "))
         lines.append("    </objetivo>")
     lines.append("  </objetivos>")
     lines.append("  <obstaculos>")
     for obstacle in doc.obstacles:
-        lines.append(
-            f'    <obstaculo id="{escape_attr(obstacle.id)}">' if obstacle.id else "    <obstaculo>"
-        )
+        lines.extend(_comments_xml(obstacle.comments, "    "))
+        open_tag = f'<obstaculo id="{escape_attr(obstacle.id)}">' if obstacle.id else "<obstaculo>"
+        lines.append(f"    {open_tag}")
         lines.extend(_points_xml(obstacle.points, "      "))
         lines.append("    </obstaculo>")
     lines.append("  </obstaculos>")
@@ -198,8 +249,11 @@ def write_map(doc: MapDoc) -> bytes:
 
 def write_tour(tour: Tour) -> bytes:
     """The tour in the seed's layout (``mapaGuia.xml``): one element per goal, file order."""
-    lines = ['<?xml version="1.0" encoding="UTF-8"?>', f'<guia id="{escape_attr(tour.id)}">']
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>']
+    lines.extend(_comments_xml(tour.comments, ""))
+    lines.append(f'<guia id="{escape_attr(tour.id)}">')
     for g in tour.goals:
+        lines.extend(_comments_xml(g.comments, "  "))
         lines.append(
             f'  <objetivo id="{escape_attr(g.id)}" x="{format_number(g.x)}" '
             f'y="{format_number(g.y)}" sonido="{escape_attr(g.sonido)}" '

@@ -25,6 +25,8 @@ class Case:
 
     id: str
     points: list[Point]
+    # Comments just before it in the file, kept with it.
+    comments: list[str] = field(default_factory=list)
 
 
 @dataclass
@@ -33,6 +35,7 @@ class Obstacle:
 
     points: list[Point]
     id: str = ""
+    comments: list[str] = field(default_factory=list)
 
 
 @dataclass
@@ -49,6 +52,8 @@ class MapDoc:
     obstacles: list[Obstacle] = field(default_factory=list)
     # System id of a `<!DOCTYPE mapa SYSTEM "...">` line, kept so a round trip keeps it.
     doctype: str | None = None
+    # The file's header comments (before <mapa>).
+    comments: list[str] = field(default_factory=list)
 
     def units_per_m(self) -> float:
         return self.pxcm * 100.0
@@ -69,12 +74,14 @@ class TourGoal:
     tipo: str = "paso"
     tiempo_accion: float = 0.0
     tiempo_salida: float = 0.0
+    comments: list[str] = field(default_factory=list)
 
 
 @dataclass
 class Tour:
     id: str = "recorrido1"
     goals: list[TourGoal] = field(default_factory=list)
+    comments: list[str] = field(default_factory=list)
 
 
 def _number(value: Any, where: str) -> float:
@@ -122,30 +129,47 @@ def map_to_json(doc: MapDoc) -> dict[str, Any]:
         "pxcm": doc.pxcm,
         "pared": doc.pared,
         "doctype": doc.doctype,
-        "cases": [{"id": c.id, "points": [list(p) for p in c.points]} for c in doc.cases],
-        "obstacles": [{"id": o.id, "points": [list(p) for p in o.points]} for o in doc.obstacles],
+        "comments": list(doc.comments),
+        "cases": [
+            {"id": c.id, "points": [list(p) for p in c.points], "comments": list(c.comments)}
+            for c in doc.cases
+        ],
+        "obstacles": [
+            {"id": o.id, "points": [list(p) for p in o.points], "comments": list(o.comments)}
+            for o in doc.obstacles
+        ],
     }
+
+
+def _comments(value: Any, where: str) -> list[str]:
+    return [_text(c, f"{where}[{i}]") for i, c in enumerate(_list(value, where))]
 
 
 def map_from_json(value: Any) -> MapDoc:
     obj = _object(value, "map")
     doctype = obj.get("doctype")
-    cases = [
-        Case(
-            id=_text(_object(c, f"map.cases[{i}]").get("id"), f"map.cases[{i}].id"),
-            points=_points(c.get("points"), f"map.cases[{i}].points"),
+    cases = []
+    for i, c in enumerate(_list(obj.get("cases", []), "map.cases")):
+        where = f"map.cases[{i}]"
+        c = _object(c, where)
+        cases.append(
+            Case(
+                id=_text(c.get("id"), f"{where}.id"),
+                points=_points(c.get("points"), f"{where}.points"),
+                comments=_comments(c.get("comments", []), f"{where}.comments"),
+            )
         )
-        for i, c in enumerate(_list(obj.get("cases", []), "map.cases"))
-    ]
-    obstacles = [
-        Obstacle(
-            points=_points(
-                _object(o, f"map.obstacles[{i}]").get("points"), f"map.obstacles[{i}].points"
-            ),
-            id=_text(o.get("id", ""), f"map.obstacles[{i}].id"),
+    obstacles = []
+    for i, o in enumerate(_list(obj.get("obstacles", []), "map.obstacles")):
+        where = f"map.obstacles[{i}]"
+        o = _object(o, where)
+        obstacles.append(
+            Obstacle(
+                points=_points(o.get("points"), f"{where}.points"),
+                id=_text(o.get("id", ""), f"{where}.id"),
+                comments=_comments(o.get("comments", []), f"{where}.comments"),
+            )
         )
-        for i, o in enumerate(_list(obj.get("obstacles", []), "map.obstacles"))
-    ]
     return MapDoc(
         id=_text(obj.get("id"), "map.id"),
         ruta=_text(obj.get("ruta", ""), "map.ruta"),
@@ -156,12 +180,14 @@ def map_from_json(value: Any) -> MapDoc:
         cases=cases,
         obstacles=obstacles,
         doctype=None if doctype is None else _text(doctype, "map.doctype"),
+        comments=_comments(obj.get("comments", []), "map.comments"),
     )
 
 
 def tour_to_json(tour: Tour) -> dict[str, Any]:
     return {
         "id": tour.id,
+        "comments": list(tour.comments),
         "goals": [
             {
                 "id": g.id,
@@ -171,6 +197,7 @@ def tour_to_json(tour: Tour) -> dict[str, Any]:
                 "tipo": g.tipo,
                 "tiempo_accion": g.tiempo_accion,
                 "tiempo_salida": g.tiempo_salida,
+                "comments": list(g.comments),
             }
             for g in tour.goals
         ],
@@ -192,6 +219,11 @@ def tour_from_json(value: Any) -> Tour:
                 tipo=_text(g.get("tipo", "paso"), f"{where}.tipo"),
                 tiempo_accion=_number(g.get("tiempo_accion", 0.0), f"{where}.tiempo_accion"),
                 tiempo_salida=_number(g.get("tiempo_salida", 0.0), f"{where}.tiempo_salida"),
+                comments=_comments(g.get("comments", []), f"{where}.comments"),
             )
         )
-    return Tour(id=_text(obj.get("id"), "tour.id"), goals=goals)
+    return Tour(
+        id=_text(obj.get("id"), "tour.id"),
+        goals=goals,
+        comments=_comments(obj.get("comments", []), "tour.comments"),
+    )

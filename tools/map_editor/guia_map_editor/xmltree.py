@@ -24,13 +24,21 @@ class XmlFileError(ValueError):
         super().__init__(f"{where}: {what}{message}")
 
 
+COMMENT = "#comment"
+
+
 @dataclass
 class Element:
+    """An element, or a comment (tag ``#comment``, its text in ``text``), with its line."""
+
     tag: str
     attrs: dict[str, str]
     line: int
     children: list[Element] = field(default_factory=list)
     text: str = ""
+
+    def elements(self) -> list[Element]:
+        return [c for c in self.children if c.tag != COMMENT]
 
 
 @dataclass
@@ -39,7 +47,9 @@ class Document:
     # System id of the DOCTYPE declaration, if any ("mapa.dtd" in the seed's files).
     doctype_system: str | None = None
     has_internal_subset: bool = False
-    comment_lines: list[int] = field(default_factory=list)
+    # Comments before the root element (a file's header), and after it.
+    prolog_comments: list[str] = field(default_factory=list)
+    trailing_comment_lines: list[int] = field(default_factory=list)
 
 
 def parse_document(data: bytes, path: str) -> Document:
@@ -48,7 +58,8 @@ def parse_document(data: bytes, path: str) -> Document:
     stack: list[Element] = []
     roots: list[Element] = []
     doc_info: dict[str, object] = {"system": None, "internal": False}
-    comments: list[int] = []
+    prolog: list[str] = []
+    trailing: list[int] = []
 
     def start(tag: str, attrs: dict[str, str]) -> None:
         element = Element(tag, dict(attrs), parser.CurrentLineNumber)
@@ -62,15 +73,20 @@ def parse_document(data: bytes, path: str) -> Document:
         stack.pop()
 
     def text(data: str) -> None:
-        if stack:
+        if stack and stack[-1].tag != COMMENT:
             stack[-1].text += data
 
     def doctype(_name: str, system_id: str | None, _public_id: str | None, internal: int) -> None:
         doc_info["system"] = system_id
         doc_info["internal"] = bool(internal)
 
-    def comment(_data: str) -> None:
-        comments.append(parser.CurrentLineNumber)
+    def comment(data: str) -> None:
+        if stack:
+            stack[-1].children.append(Element(COMMENT, {}, parser.CurrentLineNumber, text=data))
+        elif roots:
+            trailing.append(parser.CurrentLineNumber)
+        else:
+            prolog.append(data)
 
     parser.StartElementHandler = start
     parser.EndElementHandler = end
@@ -103,7 +119,8 @@ def parse_document(data: bytes, path: str) -> Document:
         root=roots[0],
         doctype_system=system if isinstance(system, str) else None,
         has_internal_subset=bool(doc_info["internal"]),
-        comment_lines=comments,
+        prolog_comments=prolog,
+        trailing_comment_lines=trailing,
     )
 
 
@@ -118,6 +135,15 @@ def escape_attr(value: str) -> str:
         .replace("\n", "&#10;")
         .replace("\r", "&#13;")
     )
+
+
+def comment_xml(text: str) -> str:
+    """A comment as written back: its text exactly, with anything XML forbids defused."""
+    while "--" in text:
+        text = text.replace("--", "- -")
+    if text.endswith("-"):
+        text += " "
+    return f"<!--{text}-->"
 
 
 def format_number(value: float) -> str:

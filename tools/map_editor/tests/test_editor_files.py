@@ -75,21 +75,55 @@ def test_objetivo_without_id_names_its_line():
     assert "missing attribute id" in str(err.value)
 
 
-def test_unknown_parts_and_comments_are_warnings_naming_the_line():
+def test_unknown_parts_and_stray_comments_are_warnings_naming_the_line():
     text = (
         b'<mapa id="m" ancho="10" alto="10" pxcm="1" pared="0" color="red">\n'
-        b"<!-- a note -->\n"
+        b"<!-- between sections -->\n"
         b"<puertas/>\n"
         b"<obstaculos><obstaculo><punto x='1' y='1' z='0'/><punto x='2' y='1'/>"
-        b"<punto x='2' y='2'/></obstaculo></obstaculos>\n</mapa>"
+        b"<!-- inside --><punto x='2' y='2'/></obstaculo>\n<!-- at the end --></obstaculos>\n"
+        b"</mapa>\n<!-- after -->"
     )
     doc, warnings = parse_map(text, "w.xml")
-    assert len(doc.obstacles) == 1
+    assert len(doc.obstacles) == 1 and doc.obstacles[0].comments == []
     joined = "\n".join(warnings)
     assert 'w.xml:1: <mapa>: unknown attribute color="red"' in joined
     assert "w.xml:3: <puertas>: unknown element" in joined
     assert 'w.xml:4: <punto>: unknown attribute z="0"' in joined
-    assert "comments (line 2)" in joined
+    assert "w.xml:2: a comment between the sections of <mapa> is not kept" in joined
+    assert "w.xml:4: a comment inside <obstaculo> is not kept" in joined
+    assert "w.xml:5: a comment at the end of <obstaculos> is not kept" in joined
+    assert "w.xml:7: a comment after </mapa> is not kept" in joined
+
+
+def test_header_and_item_comments_travel_with_the_map():
+    text = (
+        b'<?xml version="1.0"?>\n<!-- Museo: 30 m x 20 m\n     second line -->\n'
+        b'<mapa id="m" ancho="100" alto="100" pxcm="1" pared="0"><objetivos>\n'
+        b"<!-- el abaco --><objetivo id='abaco'><punto x='1' y='1'/><punto x='5' y='1'/>"
+        b"<punto x='5' y='5'/></objetivo></objetivos><obstaculos>"
+        b"<!-- muro -->\n<!-- norte -->\n<obstaculo><punto x='10' y='10'/><punto x='50' y='10'/>"
+        b"<punto x='50' y='50'/></obstaculo></obstaculos></mapa>"
+    )
+    doc, warnings = parse_map(text, "c.xml")
+    assert warnings == []
+    assert doc.comments == [" Museo: 30 m x 20 m\n     second line "]
+    assert doc.cases[0].comments == [" el abaco "]
+    assert doc.obstacles[0].comments == [" muro ", " norte "]
+    # Reordered (as the editor may do), the comments stay with their items.
+    doc.obstacles.insert(0, Obstacle(points=[(60, 60), (70, 60), (70, 70)]))
+    written = write_map(doc).decode()
+    assert written.index("<!-- muro -->") > written.index('<punto x="70" y="70"/>')
+    assert written.splitlines()[1] == "<!-- Museo: 30 m x 20 m"
+    again, _ = parse_map(written.encode(), "c2.xml")
+    assert map_to_json(again) == map_to_json(doc)
+
+
+def test_comments_from_the_page_cannot_break_the_xml():
+    doc = MapDoc(comments=["a -- b", "ends with -"])
+    text = write_map(doc)
+    back, _ = parse_map(text, "x.xml")
+    assert back.comments == ["a - - b", "ends with - "]
 
 
 def test_missing_pared_defaults_to_zero_with_a_warning():
@@ -112,12 +146,29 @@ def _equivalent(a: MapDoc, b: MapDoc) -> None:
     assert map_to_json(a) == map_to_json(b)
 
 
+# The seed's Fig 37 exactly as printed (no </obstaculos>): kept broken on purpose.
+SHIPPED_BROKEN = REPO / "maps" / "mapaEjemplo" / "map_fig37_original.xml"
+
+
 def _shipped_maps() -> list[Path]:
-    return sorted(p for p in (REPO / "maps").glob("*/*.xml") if p.name.startswith("map"))
+    return sorted(
+        p
+        for p in (REPO / "maps").glob("*/*.xml")
+        if p.name.startswith("map") and p != SHIPPED_BROKEN
+    )
+
+
+@pytest.mark.skipif(not SHIPPED_BROKEN.exists(), reason="maps/mapaEjemplo not there")
+def test_shipped_fig37_original_is_refused_naming_line_44():
+    with pytest.raises(XmlFileError) as err:
+        parse_map(SHIPPED_BROKEN.read_bytes(), "maps/mapaEjemplo/map_fig37_original.xml")
+    assert err.value.line == 44 and "<obstaculos> opened on line 19" in str(err.value)
 
 
 @pytest.mark.parametrize(
-    "path", [DATA / "fig37.xml", *_shipped_maps()], ids=lambda p: p.parent.name
+    "path",
+    [DATA / "fig37.xml", *_shipped_maps()],
+    ids=lambda p: f"{p.parent.name}/{p.name}",
 )
 def test_round_trip_keeps_every_polygon_and_goal(path):
     original, _ = parse_map(path.read_bytes(), str(path))
