@@ -68,6 +68,8 @@ class SimService:
         self._next_slow_wall = 0.0
         self._last_pose: tuple | None = None
         self._last_scan_version: tuple | None = None
+        self._sensor_key: tuple | None = None
+        self._sensor_msgs: tuple[base_pb2.RangeScan, base_pb2.SensedObstacles] | None = None
         self._last_world_version = -1
         self._last_progress: object = None
         self._last_bumpers: tuple | None = None
@@ -99,6 +101,8 @@ class SimService:
     # ----- lifetime -------------------------------------------------------
     def start(self) -> None:
         with self._cond:
+            self._publish_pose()
+            self._publish_sensors()
             self._publish_all()
             self._publish_clock()
         self._thread.start()
@@ -122,11 +126,9 @@ class SimService:
 
     def _next_wake(self) -> float:
         wake = min(self._next_clock_wall, self._next_slow_wall)
-        if not self.world.quiet:
-            due = min(self._next_pose_s, self._next_sensor_s)
-            due = max(due, self.world.time_s + self.world.params.dt_s)
-            wake = min(wake, self.pacer.wall_at(due))
-        return wake
+        due = min(self._next_pose_s, self._next_sensor_s)
+        due = max(due, self.world.time_s + self.world.params.dt_s)
+        return min(wake, self.pacer.wall_at(due))
 
     # ----- stepping -------------------------------------------------------
     def _catch_up(self, now: float) -> None:
@@ -139,9 +141,7 @@ class SimService:
             count = int((target - world.time_s) / dt + 1e-9)
             if count > 0:
                 world.skip_quiet(count)
-                self._next_pose_s = max(self._next_pose_s, world.time_s)
-                self._next_sensor_s = max(self._next_sensor_s, world.time_s)
-            self._flush_changed()
+            self._sim_outputs()
             return
         started = self._now()
         count = 0
@@ -195,18 +195,16 @@ class SimService:
         if world.battery_changed:
             world.battery_changed = False
             self._publish_battery()
+        # Pose and readings go out on their sim-time period even when nothing moves
+        # (the planners run on them); a still world re-sends the cached scan, no new cast.
         eps = 1e-9
         if t + eps >= self._next_pose_s:
             self._next_pose_s = t + self.pose_period_s
-            pose = world.true_pose
-            key = (pose.x_m, pose.y_m, pose.yaw_rad, world.odometry_pose.x_m)
-            if key != self._last_pose:
-                self._publish_pose()
+            self._publish_pose()
             self._publish_progress(only_changed=True)
         if t + eps >= self._next_sensor_s:
             self._next_sensor_s = t + self.sensor_period_s
-            if world.scan_version != self._last_scan_version:
-                self._publish_sensors()
+            self._publish_sensors()
             if world.crowd.version != self._last_world_version:
                 self._publish_world()
 
@@ -223,15 +221,15 @@ class SimService:
             self._publish_world()
 
     def _wall_outputs(self, now: float) -> None:
-        if now >= self._next_clock_wall:
+        # Awake anyway for a pose and the clock nearly due: send it now, one wake-up less.
+        if now >= self._next_clock_wall - self.clock_period_s / 2:
             self._publish_clock()
         if now >= self._next_slow_wall:
             self._next_slow_wall = now + self.idle_period_s
             self._publish_all()
 
     def _publish_all(self) -> None:
-        self._publish_pose()
-        self._publish_sensors()
+        """The slow republish of what changes rarely (and, at start, of everything)."""
         self._publish_world()
         self._publish_battery()
         self._publish_progress(only_changed=False)
@@ -265,13 +263,23 @@ class SimService:
 
     def _publish_sensors(self) -> None:
         world, t = self.world, self.world.time_s
-        readings = world.scan()
-        self._last_scan_version = world.scan_version
         odom = world.odometry_pose
-        self.pub_range.put(convert.scan_to_proto(readings, odom, t))
-        self.pub_obstacles.put(
-            convert.obstacles_to_proto(world.sensed_obstacles(), odom, world.sensors.max_range_m, t)
-        )
+        key = (world.scan_version, odom.x_m, odom.y_m, odom.yaw_rad, len(world.crowd.phantoms()))
+        if key != self._sensor_key or self._sensor_msgs is None:
+            readings = world.scan()
+            obstacles = world.sensed_obstacles()
+            self._sensor_msgs = (
+                convert.scan_to_proto(readings, odom, t),
+                convert.obstacles_to_proto(obstacles, odom, world.sensors.max_range_m, t),
+            )
+            self._sensor_key = key
+        scan, sensed = self._sensor_msgs
+        # Nothing moved: the same readings, stamped now.
+        scan.stamp_s = scan.pose.stamp_s = t
+        sensed.stamp_s = sensed.robot_pose.stamp_s = t
+        self._last_scan_version = world.scan_version
+        self.pub_range.put(scan)
+        self.pub_obstacles.put(sensed)
 
     def _publish_world(self) -> None:
         self._last_world_version = self.world.crowd.version
@@ -350,24 +358,39 @@ class SimService:
         def apply() -> None:
             points = convert.setpoints_from_proto(msg)
             self.world.robot.command_setpoints(points, batch_id=msg.batch_id, replace=msg.replace)
+            pose = self.world.odometry_pose
+            self.log.debug(
+                "setpoints",
+                t=round(self.world.time_s, 2),
+                batch=msg.batch_id,
+                n=len(points),
+                replace=msg.replace,
+                first=points[0][:2] if points else None,
+                last=points[-1][:2] if points else None,
+                at=(round(pose.x_m, 2), round(pose.y_m, 2)),
+            )
 
         self._command("base/setpoints", apply)
 
     def _on_velocity(self, msg: base_pb2.VelocityCommand) -> None:
+        self.log.debug("velocity", v=msg.linear_m_s, w=msg.angular_rad_s)
         self._command(
             "base/velocity",
             lambda: self.world.robot.command_velocity(*convert.velocity_from_proto(msg)),
         )
 
     def _on_teleop(self, msg: base_pb2.TeleopCommand) -> None:
+        self.log.debug("teleop", move=msg.move, fraction=msg.speed_fraction, source=msg.source)
         self._command(
             "base/teleop", lambda: self.world.robot.command_teleop(*convert.teleop_from_proto(msg))
         )
 
-    def _on_stop(self, _msg: base_pb2.StopCommand) -> None:
+    def _on_stop(self, msg: base_pb2.StopCommand) -> None:
+        self.log.debug("stop", reason=msg.reason)
         self._command("base/stop", self.world.robot.stop)
 
-    def _on_preempt(self, _msg: nav_pb2.Preempt) -> None:
+    def _on_preempt(self, msg: nav_pb2.Preempt) -> None:
+        self.log.debug("preempt", reason=msg.reason, detail=msg.detail)
         self._command("brain/preempt", self.world.robot.stop)
 
     def _on_set_pose(self, msg: common_pb2.Pose2D) -> None:
