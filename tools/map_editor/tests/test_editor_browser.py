@@ -268,6 +268,86 @@ def test_double_click_adds_and_removes_vertices(editor):
     assert len(state(page, points)) == 5
 
 
+def test_tour_editing_reorder_remove_and_attributes_are_saved(editor, tmp_path):
+    (tmp_path / "m").mkdir()
+    shutil.copy(DATA / "fig37.xml", tmp_path / "m" / "map.xml")
+    shutil.copy(DATA / "fig37_tour.xml", tmp_path / "m" / "tour.xml")
+    page, _ = editor(map_path="m/map.xml")
+    wait_message(page, "loaded m/map.xml and m/tour.xml (3 goals)")
+    ids = "guiaEditor.S.tour.goals.map(g => g.id)"
+    assert state(page, ids) == ["entrada", "Vitrina1", "salida"]
+    page.click("#tour-list li:nth-child(1) button[title=later]")
+    assert state(page, ids) == ["Vitrina1", "entrada", "salida"]
+    page.click("#tour-list li:nth-child(3)")  # select "salida"
+    page.click("#sel-goal-up")
+    assert state(page, ids) == ["Vitrina1", "salida", "entrada"]
+    page.click("#tour-list li:nth-child(3) button[title='remove from the tour']")
+    assert state(page, ids) == ["Vitrina1", "salida"]
+    page.click("#tour-list li:nth-child(2)")
+    page.fill("#sel-goal-sonido", "despedida2")
+    page.press("#sel-goal-sonido", "Tab")
+    page.fill("#sel-goal-tiempo_salida", "4.5")
+    page.press("#sel-goal-tiempo_salida", "Tab")
+    page.fill("#map-id", "museo_nuevo")
+    page.press("#map-id", "Tab")
+    page.fill("#tour-id", "corto")
+    page.press("#tour-id", "Tab")
+    # Fix Fig 37's crossed "puerta" by typing its vertices, so saving does not ask.
+    page.click("#issues li.error")
+    page.fill("#sel-points", "450, 1440\n380, 2080\n90, 2100\n90, 1460")
+    page.click("#sel-apply")
+    page.wait_for_selector("#issues li.ok")
+    page.click("#save")
+    wait_message(page, "saved m/map.xml and m/tour.xml")
+    tour = ET.parse(tmp_path / "m" / "tour.xml").getroot()
+    assert tour.get("id") == "corto"
+    assert [(g.get("id"), g.get("sonido"), g.get("tiempo_salida")) for g in tour] == [
+        ("Vitrina1", "vitrina1", "3"),
+        ("salida", "despedida2", "4.5"),
+    ]
+    assert ET.parse(tmp_path / "m" / "map.xml").getroot().get("id") == "museo_nuevo"
+
+
+def test_snap_zoom_and_pan(editor):
+    page, _ = editor()
+    new_map(page)
+    page.click("#tool-goal")
+    click_world(page, 1013, 987)
+    assert state(page, "[guiaEditor.S.tour.goals[0].x, guiaEditor.S.tour.goals[0].y]") == [
+        1000,
+        1000,
+    ]
+    page.keyboard.down("Alt")
+    click_world(page, 2040, 2960)
+    page.keyboard.up("Alt")
+    x, y = state(page, "[guiaEditor.S.tour.goals[1].x, guiaEditor.S.tour.goals[1].y]")
+    assert (x, y) != (2000, 3000) and abs(x - 2040) <= 10 and abs(y - 2960) <= 10
+    page.fill("#snap-cm", "50")
+    click_world(page, 3230, 1260)
+    assert state(page, "[guiaEditor.S.tour.goals[2].x, guiaEditor.S.tour.goals[2].y]") == [
+        3000,
+        1500,
+    ]
+    # Wheel zoom keeps the point under the cursor; dragging empty space pans.
+    scale = state(page, "guiaEditor.S.view.scale")
+    before = screen_of(page, 5000, 3000)
+    page.mouse.move(*before)
+    page.mouse.wheel(0, -200)
+    page.wait_for_function("s => guiaEditor.S.view.scale > s", arg=scale)
+    after = screen_of(page, 5000, 3000)
+    assert abs(after[0] - before[0]) < 2 and abs(after[1] - before[1]) < 2
+    page.click("#tool-select")
+    start = screen_of(page, 5500, 3500)
+    page.mouse.move(*start)
+    page.mouse.down()
+    page.mouse.move(start[0] - 100, start[1] + 50, steps=5)
+    page.mouse.up()
+    moved = screen_of(page, 5500, 3500)
+    assert abs(moved[0] - (start[0] - 100)) < 2 and abs(moved[1] - (start[1] + 50)) < 2
+    page.click("#zoom-fit")
+    assert state(page, "guiaEditor.S.view.scale") == pytest.approx(scale)
+
+
 def test_file_changed_on_disk_is_not_overwritten_silently(editor, tmp_path):
     (tmp_path / "m").mkdir()
     shutil.copy(DATA / "fig37.xml", tmp_path / "m" / "map.xml")
