@@ -39,7 +39,7 @@ class BrainConfig:
     escape_speed_fraction: float = 0.5
     stuck_timeout_s: float = 20.0
     safety_reduce_percent: int = 50
-    max_safety_reductions: int = 2
+    max_safety_reductions: int = 4
     sound_timeout_s: float = 2.0
     machine: str = str(DEFAULT_MACHINE)
     presentations: str = str(DEFAULT_PRESENTATIONS)

@@ -140,6 +140,7 @@ class MeshPorts:
         self.query_timeout_s = query_timeout_s
         self.use_sensors = use_sensors
         self._plan_id = 0
+        self._global_safety_m: float | None = None
         pub = node.publisher
         self.state_pub = pub("brain/state", brain_pb2.BrainState, EVENT)
         self.ack_pub = pub("brain/command_ack", brain_pb2.CommandAck, EVENT)
@@ -217,16 +218,21 @@ class MeshPorts:
             raise PortError(str(err)) from err
 
     def reduce_safety(self, percent: int) -> bool:
-        before = self._safety(map_pb2.SAFETY_CHANGE_REDUCE, percent)
+        """True when the global safety distance went down (even if clamped at the minimum)."""
+        state = self._safety(map_pb2.SAFETY_CHANGE_REDUCE, percent)
+        if state.error.code:
+            self.node.log.warning("map/safety refused a reduction", reason=state.error.reason)
+            return False
+        before = self._global_safety_m
+        self._global_safety_m = state.global_safety_m
         self.node.log.info(
-            "reduced the global safety distance",
-            to_m=before.global_safety_m,
-            clamped=before.clamped,
+            "reduced the global safety distance", to_m=state.global_safety_m, clamped=state.clamped
         )
-        return not before.error.code and not before.clamped
+        return before is None or state.global_safety_m < before - 1e-9
 
     def restore_safety(self) -> None:
-        self._safety(map_pb2.SAFETY_CHANGE_RESTORE, 0)
+        state = self._safety(map_pb2.SAFETY_CHANGE_RESTORE, 0)
+        self._global_safety_m = state.global_safety_m
 
     def send_goal(
         self, goal_id: int, goal: tuple[float, float], plan: PlanOutcome | None, margin_m: float
