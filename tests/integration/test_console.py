@@ -512,8 +512,11 @@ record = "{rrd}"
 
     async def scenario(pilot):
         await until(pilot, lambda: "x 1.00 m" in status_text(app), 60, "the sim's pose")
-        await until(pilot, lambda: "brain" in status_text(app).split("alive")[-1], 30,
-                    "the brain alive")  # fmt: skip
+        # The viewer too: events (the global path, the brain state) are not replayed to
+        # a subscriber that joins after them.
+        await until(pilot, lambda: {"brain", "viewer"} <= set(
+            status_text(app).split("alive")[-1].replace(",", " ").split()), 30,
+            "the brain and the viewer alive")  # fmt: skip
         await pilot.press("o", *keys("1 2 0"), "enter")
         await until(pilot, lambda: "✓ pose" in log_text(app), 10, "the pose acked")
         await pilot.press("g")
