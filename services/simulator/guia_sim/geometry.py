@@ -94,6 +94,40 @@ def point_segments_distance(x: float, y: float, segments: np.ndarray) -> np.ndar
     return np.sqrt(qx * qx + qy * qy)
 
 
+def segment_segments_distance(
+    start: tuple[float, float], end: tuple[float, float], segments: np.ndarray
+) -> float:
+    """Smallest distance between segment start-end and any of `segments` (0 if they cross).
+
+    >>> float(segment_segments_distance((0, 0), (2, 0), np.array([[1.0, 1.0, 1.0, 3.0]])))
+    1.0
+    """
+    if segments.shape[0] == 0:
+        return NO_HIT
+    (ax, ay), (bx, by) = start, end
+    px, py, qx, qy = segments[:, 0], segments[:, 1], segments[:, 2], segments[:, 3]
+
+    def orient(ux, uy, vx, vy, wx, wy):
+        return (vx - ux) * (wy - uy) - (vy - uy) * (wx - ux)
+
+    d1 = orient(ax, ay, bx, by, px, py)
+    d2 = orient(ax, ay, bx, by, qx, qy)
+    d3 = orient(px, py, qx, qy, ax, ay)
+    d4 = orient(px, py, qx, qy, bx, by)
+    if bool(np.any((d1 * d2 < 0) & (d3 * d4 < 0))):
+        return 0.0
+    # Not crossing: the nearest pair involves an end of one of the two segments.
+    ends = np.minimum(
+        point_segments_distance(ax, ay, segments), point_segments_distance(bx, by, segments)
+    )
+    ex, ey = bx - ax, by - ay
+    length2 = max(ex * ex + ey * ey, 1e-18)
+    xs, ys = np.concatenate((px, qx)), np.concatenate((py, qy))
+    u = np.clip(((xs - ax) * ex + (ys - ay) * ey) / length2, 0.0, 1.0)
+    others = np.hypot(ax + u * ex - xs, ay + u * ey - ys)
+    return float(min(ends.min(), others.min()))
+
+
 def points_in_polygons(x: float, y: float, segments: np.ndarray, owners: np.ndarray, count: int):
     """Even-odd test of one point against `count` polygons.
 

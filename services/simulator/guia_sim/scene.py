@@ -6,7 +6,13 @@ import math
 
 import numpy as np
 
-from .geometry import box_segments, point_segments_distance, points_in_polygons, polygon_segments
+from .geometry import (
+    box_segments,
+    point_segments_distance,
+    points_in_polygons,
+    polygon_segments,
+    segment_segments_distance,
+)
 from .mapfile import MapModel
 
 
@@ -47,12 +53,10 @@ class StaticScene:
         self, start: tuple[float, float], end: tuple[float, float], radius_m: float
     ) -> bool:
         """True when a disc of `radius_m` can slide straight from start to end."""
-        length = math.hypot(end[0] - start[0], end[1] - start[1])
-        samples = max(2, int(length / max(radius_m, 0.05)) + 1)
-        for i in range(samples + 1):
-            t = i / samples
-            x = start[0] + (end[0] - start[0]) * t
-            y = start[1] + (end[1] - start[1]) * t
+        # The free box is convex: both ends inside it keep the whole segment inside.
+        for x, y in (start, end):
             if self.clearance(x, y) < radius_m:
                 return False
-        return True
+        if self.polygon_count == 0:
+            return True
+        return segment_segments_distance(start, end, self.polygon_segments) >= radius_m

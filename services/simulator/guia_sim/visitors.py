@@ -38,6 +38,7 @@ class Entity:
     path_index: int = 0
     dwell_until_s: float = 0.0
     blocked_since_s: float = -1.0
+    near_robot_since_s: float = -1.0
     target_is_exhibit: bool = False
     appear_s: float = 0.0
     vanish_s: float = math.inf
@@ -59,6 +60,9 @@ class WalkerParams:
     speed_m_s: float = 0.5
     dwell_s: float = 8.0
     exhibit_bias: float = 0.7
+    # People make room for the robot: closer than this gap for `patience_s`, they move off.
+    yield_gap_m: float = 0.6
+    patience_s: float = 2.0
 
 
 class Crowd:
@@ -179,6 +183,7 @@ class Crowd:
         return "arrived" if dist <= reach else "moved"
 
     def _walk(self, entity: Entity, now_s: float, dt_s: float, robot) -> bool:
+        self._make_room(entity, now_s, robot)
         if now_s < entity.dwell_until_s:
             return False
         if not entity.path:
@@ -198,6 +203,19 @@ class Crowd:
             entity.dwell_until_s = now_s + dwell * (0.5 + self.rng.random())
             entity.path = []
         return True
+
+    def _make_room(self, entity: Entity, now_s: float, robot) -> None:
+        """A visitor the robot has been next to for a while walks off, away from it."""
+        gap = math.hypot(entity.x_m - robot[0], entity.y_m - robot[1]) - entity.radius_m - robot[2]
+        if gap >= self.walker.yield_gap_m:
+            entity.near_robot_since_s = -1.0
+            return
+        if entity.near_robot_since_s < 0:
+            entity.near_robot_since_s = now_s
+        elif now_s - entity.near_robot_since_s >= self.walker.patience_s:
+            entity.near_robot_since_s = -1.0
+            entity.dwell_until_s = now_s
+            self._pick_target(entity, now_s, away_from=robot)
 
     def _drive(self, entity: Entity, dt_s: float, robot) -> bool:
         if entity.path_index >= len(entity.path):
@@ -231,19 +249,22 @@ class Crowd:
         points = exhibits[int(self.rng.integers(len(exhibits)))].points_m
         i = int(self.rng.integers(len(points)))
         (ax, ay), (bx, by) = points[i], points[(i + 1) % len(points)]
-        mx, my = (ax + bx) / 2, (ay + by) / 2
+        # Anywhere along the side, at arm's length or a step back.
+        t = 0.2 + 0.6 * self.rng.random()
+        mx, my = ax + (bx - ax) * t, ay + (by - ay) * t
         length = math.hypot(bx - ax, by - ay)
         if length == 0:
             return None
         nx, ny = (by - ay) / length, -(bx - ax) / length
-        standoff = radius_m + 0.3
+        standoff = radius_m + 0.2 + 0.4 * self.rng.random()
         for sign in (1.0, -1.0):  # the outward normal, whichever way the polygon turns
             x, y = mx + sign * nx * standoff, my + sign * ny * standoff
             if self.scene.clearance(x, y) >= radius_m + 0.05:
                 return x, y
         return None
 
-    def _pick_target(self, entity: Entity, now_s: float) -> None:
+    def _pick_target(self, entity: Entity, now_s: float, *, away_from=None) -> None:
+        """A new spot to walk to in a straight line (farther from `away_from`, if given)."""
         start = (entity.x_m, entity.y_m)
         for _ in range(10):
             exhibit = self.rng.random() < self.walker.exhibit_bias
@@ -251,6 +272,11 @@ class Crowd:
             if spot is None:
                 exhibit = False
                 spot = self._free_spot(entity.radius_m, (-1e9, -1e9, 0.0), tries=20)
+            if spot is not None and away_from is not None:
+                here = math.hypot(start[0] - away_from[0], start[1] - away_from[1])
+                there = math.hypot(spot[0] - away_from[0], spot[1] - away_from[1])
+                if there < here + 1.0:
+                    continue
             if spot is not None and self.scene.path_clear(start, spot, entity.radius_m):
                 entity.path = [spot]
                 entity.target_is_exhibit = exhibit

@@ -61,3 +61,15 @@ def test_distances_and_inside_tests():
 )
 def test_wrap_angle(angle, wrapped):
     assert wrap_angle(angle) == pytest.approx(wrapped)
+
+
+def test_segment_distances_cross_touch_and_pass():
+    from guia_sim.geometry import segment_segments_distance
+
+    square = polygon_segments([[(0, 0), (2, 0), (2, 2), (0, 2)]])
+    assert segment_segments_distance((-1.0, 1.0), (3.0, 1.0), square) == 0.0  # through it
+    assert segment_segments_distance((-1.0, 3.0), (3.0, 3.0), square) == pytest.approx(1.0)
+    # Passing a corner diagonally: the corner (2, 2) is the nearest point.
+    d = segment_segments_distance((3.0, 2.0), (2.0, 3.0), square)
+    assert d == pytest.approx(math.sqrt(2) / 2)
+    assert math.isinf(segment_segments_distance((0, 0), (1, 1), np.zeros((0, 4))))
