@@ -19,7 +19,7 @@ from .ports import (
     PlanOutcome,
     PortError,
 )
-from .safety import refuse_reason
+from .safety import escape_move
 from .timing import GoalTiming, eta_s
 from .tour import ACTIVE, PENDING, REACHED, UNREACHABLE, TourGoal, TourRun
 
@@ -130,7 +130,10 @@ class NavigationActions:
         assert self.pose is not None
         start = self.pose[:2]
         try:
-            outcome = self.ports.plan(start, goal)
+            try:
+                outcome = self.ports.plan(start, goal)
+            except PortError:
+                outcome = self.ports.plan(start, goal)  # one more try: a busy planner
             while (
                 outcome.status in _RETRY_WITH_LESS_SAFETY
                 and self.safety_reduced < self.cfg.max_safety_reductions
@@ -423,18 +426,15 @@ class NavigationActions:
         move = "back"
         if self.pose is not None:
             x, y, yaw = self.pose
-            why = refuse_reason(
-                "back",
+            move = escape_move(
                 x_m=x,
                 y_m=y,
                 yaw_rad=yaw,
-                obstacles=getattr(self, "obstacles", []),
+                obstacles=list(getattr(self, "obstacles", [])),
                 robot_radius_m=self.cfg.robot_radius_m,
                 min_clearance_m=self.cfg.teleop_min_clearance_m,
                 cone_rad=self.cfg.teleop_cone_rad,
             )
-            if why is not None:
-                move = "spin_left"
         self._escape_move = move
         self.ports.teleop(move, self.cfg.escape_speed_fraction)
         self.alarm("escape_tick", max(0.05, self.cfg.teleop_timeout_s / 2), 0)

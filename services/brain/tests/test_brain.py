@@ -110,13 +110,21 @@ def test_blocked_asks_to_pass_escapes_replans_then_gives_up(world, make_brain):
     assert brain.state == "navigate_with_map" and brain.run.current.id == "b"
 
 
-def test_escape_spins_when_something_is_behind(world, make_brain):
+@pytest.mark.parametrize(
+    ("obstacles", "move"),
+    [
+        ([Obstacle(0.5, 0.0, 0.1)], "back"),  # ahead: back off
+        ([Obstacle(-0.3, 0.0, 0.15)], "forward"),  # touching behind: away from it
+        ([Obstacle(0.45, 0.0, 0.1), Obstacle(-0.5, 0.0, 0.1)], "spin_left"),  # both ways shut
+    ],
+)
+def test_escape_moves_away_from_what_blocks(world, make_brain, obstacles, move):
     brain = make_brain()
     start(world, brain, [g("a", 4.0, 0.0)])
-    brain.on_obstacles([Obstacle(-0.5, 0.0, 0.1)])
+    brain.on_obstacles(obstacles)
     brain.on_local_status(world.last_goal_id(), "blocked", "")
     world.advance(3.05)
-    assert world.named("teleop")[-1][1] == "spin_left"
+    assert world.named("teleop")[-1][1] == move
 
 
 def test_watchdog_calls_it_blocked_when_not_moving(world, make_brain):
@@ -331,3 +339,19 @@ def test_no_charging_at_the_station_is_reported_once(world, make_brain):
     brain.on_battery(0.1, False)
     brain.on_battery(0.1, False)
     assert [c[1] for c in world.named("incident")].count("not_charging") == 1
+
+
+def test_a_plan_query_that_times_out_once_is_retried(world, make_brain):
+    brain = make_brain()
+    calls = []
+    real = world.plan
+
+    def flaky(start, goal):
+        calls.append(goal)
+        if len(calls) == 1:
+            raise PortError("no reply from global_planner/plan within 3.0 s")
+        return real(start, goal)
+
+    world.plan = flaky
+    start(world, brain, [g("a", 2.0, 0.0)])
+    assert brain.state == "navigate_with_map" and len(calls) == 2
