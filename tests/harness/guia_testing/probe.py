@@ -153,12 +153,7 @@ class Probe:
 
     def alive(self) -> set[str]:
         """Names of the services whose liveliness token is up now."""
-        prefix = self.node.key("alive") + "/"
-        names = set()
-        for reply in self.node.session.liveliness().get(self.node.key("alive/*"), timeout=1.0):
-            if reply.ok is not None:
-                names.add(str(reply.ok.key_expr).removeprefix(prefix))
-        return names
+        return self.node.alive()
 
     def wait_alive(self, name: str, timeout_s: float = 20.0, *, present: bool = True) -> float:
         """Wait until `alive/<name>` is up (or gone); returns the seconds it took."""

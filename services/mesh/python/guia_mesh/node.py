@@ -82,6 +82,11 @@ class Publisher:
             )
         self._pub.put(msg.SerializeToString())
 
+    @property
+    def matching(self) -> bool:
+        """True while some subscriber on the mesh matches this key."""
+        return bool(self._pub.matching_status.matching)
+
     def undeclare(self) -> None:
         self._pub.undeclare()
 
@@ -296,6 +301,15 @@ class Node:
         if errors:
             raise MeshError(f"{key}: " + "; ".join(errors))
         raise MeshError(f"no reply from {key} within {timeout_s} s")
+
+    def alive(self, timeout_s: float = 1.0) -> set[str]:
+        """Names of the services whose liveliness token (`alive/<name>`) is up now."""
+        prefix = self.key("alive") + "/"
+        names = set()
+        for reply in self.session.liveliness().get(self.key("alive/*"), timeout=timeout_s):
+            if reply.ok is not None:
+                names.add(str(reply.ok.key_expr).removeprefix(prefix))
+        return names
 
     # -- incidents -------------------------------------------------------------
     _incident_pub: Publisher | None = None
