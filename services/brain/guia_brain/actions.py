@@ -70,6 +70,7 @@ class NavigationActions:
         self._progress: tuple[float, float, float] | None = None  # x, y, t
         self._alarms: set[str] = set()
         self._timing_index = -1
+        self._stopped_detail = ""
         self._no_charge_reported = False
 
     # --- alarms (the timer service, reply on brain/alarm) ---------------------
@@ -190,6 +191,19 @@ class NavigationActions:
             self.fire("arrived", detail=f"arrived at {self._goal_name()}")
         elif state == "blocked":
             self.fire("blocked", detail=detail or "local planner blocked")
+        elif state == "stopped":
+            # Something inside the robot zone: if it does not go away, escape from it.
+            self._stopped_detail = detail or "local planner stopped"
+            self.alarm("stopped", self.cfg.stopped_grace_s, 1)
+        else:
+            self.cancel("stopped")
+
+    def alarm_stopped(self) -> None:
+        if self.leg_goal is not None and not self.leg_arrived:
+            self.fire(
+                "blocked",
+                detail=f"stopped for {self.cfg.stopped_grace_s:.0f} s: " + self._stopped_detail,
+            )
 
     def _goal_name(self) -> str:
         if self.state_name() == "charging":

@@ -38,6 +38,8 @@ class BrainConfig:
     # Escape moves (back off, or spin when something is behind) at this teleop speed fraction.
     escape_speed_fraction: float = 0.5
     stuck_timeout_s: float = 20.0
+    # The local planner STOPPED (something inside the robot zone) this long = blocked.
+    stopped_grace_s: float = 3.0
     safety_reduce_percent: int = 50
     max_safety_reductions: int = 4
     sound_timeout_s: float = 2.0

@@ -355,3 +355,17 @@ def test_a_plan_query_that_times_out_once_is_retried(world, make_brain):
     world.plan = flaky
     start(world, brain, [g("a", 2.0, 0.0)])
     assert brain.state == "navigate_with_map" and len(calls) == 2
+
+
+def test_stopped_by_something_in_the_robot_zone_becomes_blocked(world, make_brain):
+    brain = make_brain(stopped_grace_s=3.0)
+    start(world, brain, [g("a", 4.0, 0.0)])
+    gid = world.last_goal_id()
+    brain.on_local_status(gid, "stopped", "obstacle inside the robot zone")
+    world.advance(2.0)
+    brain.on_local_status(gid, "following", "")  # it went away: no escape
+    world.advance(2.0)
+    assert brain.state == "navigate_with_map"
+    brain.on_local_status(gid, "stopped", "obstacle inside the robot zone")
+    world.advance(3.1)
+    assert brain.state == "blocked" and "robot zone" in brain.detail
