@@ -2,8 +2,8 @@
 
 ``guia-plan --map M --from X,Y --to X,Y --radius R --safety S --max-replan N`` (metres)
 prints one JSON object with a ``status``. The editor writes the map being edited to a
-temp file, plans every leg of the tour (goal i-1 to goal i, and goal 1 on its own to see
-whether the robot fits there) and turns the answers into issues. If the binary is not
+temp file, plans every goal on its own (does the robot fit there?) and every leg of the
+tour (goal i-1 to goal i), and turns the answers into issues. If the binary is not
 built, the answer says so and how to build it; nothing fails.
 """
 
@@ -147,23 +147,35 @@ class Reachability:
         planner_stat = self.planner.stat()
         key_base = (digest(data), str(self.planner), planner_stat.st_mtime_ns)
         legs: list[dict[str, Any]] = []
-        issues: list[Issue] = []
+        # One issue per goal and kind, in order of discovery: a blocked goal blocks every
+        # leg that touches it; of two safety reductions the deeper one is the news.
+        found: dict[tuple[str, int | None], tuple[int, Issue]] = {}
         with tempfile.TemporaryDirectory(prefix="guia-map-editor-") as tmp:
             map_file = Path(tmp) / "map.xml"
             map_file.write_bytes(data)
-            pairs = [(0, 0)] + [(i - 1, i) for i in range(1, len(goals))]
+            # Each goal alone first (does the robot fit there?), then each leg.
+            n = len(goals)
+            pairs = [(i, i) for i in range(n)] + [(i - 1, i) for i in range(1, n)]
             for a, b in pairs:
                 start = (goals[a].x / scale, goals[a].y / scale)
                 goal = (goals[b].x / scale, goals[b].y / scale)
                 answer = self._plan(map_file, key_base, start, goal, settings)
                 leg = _leg(answer, a, b, scale)
                 legs.append(leg)
-                issues.extend(_leg_issues(leg, goals[a].id, goals[b].id, settings))
-        bad = sum(1 for leg in legs if leg["status"] != "ok")
+                replans = int(leg["replans"] or 0)
+                for issue in _leg_issues(leg, goals[a].id, goals[b].id, settings):
+                    key = (issue.code, issue.index)
+                    if key not in found or (
+                        issue.code == "reduced_safety" and replans > found[key][0]
+                    ):
+                        found[key] = (replans, issue)
+        issues = [issue for _, issue in found.values()]
+        blocked = sum(1 for leg in legs if leg["from"] == leg["to"] and leg["status"] != "ok")
+        bad = sum(1 for leg in legs if leg["from"] != leg["to"] and leg["status"] != "ok")
         message = (
-            f"all {len(legs)} legs reachable"
-            if bad == 0
-            else f"{bad} of {len(legs)} legs not reachable"
+            f"all {n} goals and {n - 1} legs reachable"
+            if blocked == bad == 0
+            else f"{blocked} of {n} goals blocked, {bad} of {n - 1} legs not reachable"
         )
         return {
             "available": True,

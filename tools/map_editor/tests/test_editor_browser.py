@@ -435,12 +435,12 @@ def test_reachability_paths_are_drawn_and_a_blocked_leg_is_flagged(editor):
     page.click("#tool-goal")
     click_world(page, 1000, 2000)
     click_world(page, 5000, 2000)
-    wait_reach(page, "all 2 legs reachable")
+    wait_reach(page, "all 2 goals and 1 legs reachable")
     assert page.locator("#canvas polyline.path-ok").count() == 1
     # A wall across the room: the second leg is now unreachable, drawn red and listed.
     page.fill("#typed-points", "2900, 0\n3100, 0\n3100, 4000\n2900, 4000")
     page.click("#typed-obstacle")
-    wait_reach(page, "1 of 2 legs not reachable")
+    wait_reach(page, "0 of 2 goals blocked, 1 of 1 legs not reachable")
     assert page.locator("#canvas polyline.path-bad").count() == 1
     assert "no path for the robot" in page.text_content("#issues")
     assert page.locator("#canvas circle.goal.bad").count() == 1

@@ -45,7 +45,7 @@ def test_a_planner_that_answers_no_json_is_an_error_per_leg(program):
         pytest.skip(f"{program} not on PATH")
     reply = Reachability(Path(path), path).check(planta3(), ends_tour(), PlanSettings())
     assert reply["available"] is True
-    assert [leg["status"] for leg in reply["legs"]] == ["planner_failed", "planner_failed"]
+    assert [leg["status"] for leg in reply["legs"]] == ["planner_failed"] * 3
     assert all(i["code"] == "planner_error" for i in reply["issues"])
     assert "no JSON on stdout" in reply["issues"][0]["message"]
 
@@ -67,13 +67,14 @@ INNER = Tour(goals=[TourGoal("oeste", 1000, 1000), TourGoal("este", 5000, 1000)]
 def test_real_planner_open_corridor_is_reachable():
     doc = MapDoc(id="vacio", ancho=6000, alto=2000, pxcm=10, pared=0)
     reply = Reachability(REAL, str(REAL)).check(doc, INNER, PlanSettings())
-    assert [leg["status"] for leg in reply["legs"]] == ["ok", "ok"]
+    assert [leg["status"] for leg in reply["legs"]] == ["ok", "ok", "ok"]
     assert reply["issues"] == []
-    path = reply["legs"][1]["path"]
+    assert reply["message"].startswith("all 2 goals and 1 legs reachable")
+    path = reply["legs"][2]["path"]
     # Back in map units.
     assert path[0] == pytest.approx([1000, 1000], abs=1)
     assert path[-1] == pytest.approx([5000, 1000], abs=1)
-    assert reply["legs"][1]["cost_m"] == pytest.approx(4.0, abs=1e-6)
+    assert reply["legs"][2]["cost_m"] == pytest.approx(4.0, abs=1e-6)
 
 
 @needs_planner
@@ -83,6 +84,11 @@ def test_real_planner_goal_too_close_to_the_border_is_blocked_with_the_reason():
     assert reply["legs"][0]["status"] == "start_blocked"
     first = reply["issues"][0]
     assert first["index"] == 0 and "free area" in first["message"]
+    # Goal 1 blocks legs 1 and 1 -> 2 alike: said once; goal 2 too close as well.
+    assert [(i["code"], i["index"]) for i in reply["issues"]] == [
+        ("goal_blocked", 0),
+        ("goal_blocked", 1),
+    ]
 
 
 @needs_planner
@@ -91,7 +97,7 @@ def test_real_planner_wall_across_the_corridor_is_unreachable():
     doc = MapDoc(id="cortado", ancho=6000, alto=2000, pxcm=10, pared=0, obstacles=[wall])
     reply = Reachability(REAL, str(REAL)).check(doc, INNER, PlanSettings())
     statuses = [leg["status"] for leg in reply["legs"]]
-    assert statuses[0] == "ok" and statuses[1] != "ok"
+    assert statuses[:2] == ["ok", "ok"] and statuses[2] != "ok"
     [issue] = reply["issues"]
     assert issue["level"] == "error" and issue["kind"] == "goal" and issue["index"] == 1
     assert "oeste" in issue["message"] and "este" in issue["message"]
@@ -103,7 +109,8 @@ def test_real_planner_planta3_needs_reduced_safety_through_the_gaps():
     # (radius 0.20 m) fits a 0.25 m half-gap only once safety is under 0.05 m, which
     # 20 % reductions from 0.60 m reach after 12 replans.
     reply = Reachability(REAL, str(REAL)).check(planta3(), ends_tour(), PlanSettings(max_replan=12))
-    leg = reply["legs"][1]
+    leg = reply["legs"][2]
+    assert (leg["from"], leg["to"]) == (0, 1)
     assert leg["status"] == "ok" and leg["replans"] == 12 and leg["safety_m"] < 0.05
     [warning] = [i for i in reply["issues"] if i["index"] == 1]
     assert warning["level"] == "warning" and warning["code"] == "reduced_safety"
@@ -116,7 +123,7 @@ def test_real_planner_goal_next_to_the_table_is_blocked():
     doc = MapDoc(id="sala", ancho=6000, alto=4000, pxcm=10, pared=0, obstacles=[Obstacle(table)])
     tour = Tour(goals=[TourGoal("libre", 3000, 3000), TourGoal("pegado", 3000, 1520)])
     reply = Reachability(REAL, str(REAL)).check(doc, tour, PlanSettings(max_replan=0))
-    assert [leg["status"] for leg in reply["legs"]] == ["ok", "goal_blocked"]
+    assert [leg["status"] for leg in reply["legs"]] == ["ok", "start_blocked", "goal_blocked"]
     [issue] = reply["issues"]
     assert issue["index"] == 1 and "does not fit" in issue["message"]
     assert "inflated obstacle" in issue["message"]
@@ -127,7 +134,7 @@ def test_real_planner_min_safety_is_passed_on():
     # With the floor at 0.30 m the gaps of planta3 never open, however many replans.
     settings = PlanSettings(max_replan=12, min_safety_m=0.3)
     reply = Reachability(REAL, str(REAL)).check(planta3(), ends_tour(), settings)
-    assert reply["legs"][1]["status"] != "ok"
+    assert reply["legs"][2]["status"] != "ok"
     assert "down to 0.3 m" in reply["message"]
 
 
