@@ -125,6 +125,13 @@ function drawTour(svg, S, view, badGoals) {
     el("polyline", { points: pointsAttr(view, [[a.x, a.y], [b.x, b.y]]), class: "tour-line" }, svg);
   }
   const radiusUnits = S.robotRadiusM * S.map.pxcm * 100;
+  // Goals at one place (a tour that comes back) share one label: "1 izquierda · 3 vuelta".
+  const labels = new Map();
+  goals.forEach((g, i) => {
+    const key = `${g.x},${g.y}`;
+    if (!labels.has(key)) labels.set(key, []);
+    labels.get(key).push(`${i + 1} ${g.id}`);
+  });
   goals.forEach((g, i) => {
     const [sx, sy] = worldToScreen(view, [g.x, g.y]);
     const rpx = radiusUnits * view.scale;
@@ -133,8 +140,11 @@ function drawTour(svg, S, view, badGoals) {
     const c = el("circle", { cx: sx, cy: sy, r: 6, class: `goal${badGoals.has(i) ? " bad" : ""}${selected ? " selected" : ""}` }, svg);
     c.dataset.kind = "goal";
     c.dataset.index = String(i);
+    const text = labels.get(`${g.x},${g.y}`);
+    if (!text) return;
+    labels.delete(`${g.x},${g.y}`);
     const t = el("text", { x: sx + 9, y: sy - 7, class: "goal-label" }, svg);
-    t.textContent = `${i + 1} ${g.id}`;
+    t.textContent = text.join(" · ");
   });
 }
 

@@ -214,7 +214,7 @@ def _leg_issues(
     leg: dict[str, Any], from_id: str, to_id: str, settings: PlanSettings
 ) -> list[Issue]:
     status, a, b = leg["status"], leg["from"], leg["to"]
-    reason = f" ({leg['reason']})" if leg["reason"] else ""
+    reason = f": {leg['reason']}" if leg["reason"] else ""
     label = (
         f"goal {a + 1} '{from_id}'" if a == b else f"leg {a + 1} '{from_id}' -> {b + 1} '{to_id}'"
     )
