@@ -71,7 +71,16 @@ TOURS = museum_tours()
     ids=[Path(t[1]).parent.name + "/" + Path(t[1]).stem for t in TOURS],
 )
 def test_every_tour_completes_with_no_collision(map_xml, tour_xml, sounds, seed, tmp_path):
-    result = run(map_xml, tour_xml, sounds, seed=seed, visitors=5, tmp_path=tmp_path)
+    result = run(
+        map_xml,
+        tour_xml,
+        sounds,
+        seed=seed,
+        visitors=5,
+        tmp_path=tmp_path,
+        speedup=20.0,
+        timeout_s=1500.0,
+    )
     r = result.report
     assert not result.error, result.error
     assert r["completed"], statuses(r)

@@ -32,8 +32,8 @@ class BrainConfig:
     # Sound ids the brain says its state with (maps/*/sounds.xml).
     blocked_sound: str = "paso_por_favor"
     battery_sound: str = "bateria_baja"
-    blocked_wait_s: float = 3.0
-    max_blocked_attempts: int = 2
+    blocked_wait_s: float = 5.0
+    max_blocked_attempts: int = 3
     escape_s: float = 1.5
     # Escape moves (back off, or spin when something is behind) at this teleop speed fraction.
     escape_speed_fraction: float = 0.5

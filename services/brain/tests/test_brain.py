@@ -119,7 +119,7 @@ def test_blocked_asks_to_pass_escapes_replans_then_gives_up(world, make_brain):
     ],
 )
 def test_escape_moves_away_from_what_blocks(world, make_brain, obstacles, move):
-    brain = make_brain()
+    brain = make_brain(blocked_wait_s=3.0)
     start(world, brain, [g("a", 4.0, 0.0)])
     brain.on_obstacles(obstacles)
     brain.on_local_status(world.last_goal_id(), "blocked", "")
@@ -312,7 +312,7 @@ def test_bumper_stops_at_once_and_counts_as_blocked(world, make_brain):
 
 
 def test_blocked_then_retry_keeps_an_action_already_started(world, make_brain):
-    brain = make_brain(sound_timeout_s=100.0)
+    brain = make_brain(sound_timeout_s=100.0, blocked_wait_s=3.0, escape_s=1.5)
     start(world, brain, [g("a", 5.0, 0.0, sound="vitrina1", action=-4.0)])
     world.drive(brain, (3.5, 0.0))  # ETA 3 s at 0.5 m/s: the action starts
     assert len(world.named("play_sound")) == 1
