@@ -14,11 +14,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .actions import NavigationActions
+from .codes import E_BUMPER, E_CHARGER, E_FAULT, E_REFUSED, E_UNSAFE
 from .config import BrainConfig
 from .machine import Machine, load_machine
 from .ports import Ports, StateReport
+from .present import PresentationActions
 from .presentation import Step, load_presentations
+from .recovery import RecoveryActions
 from .safety import MOVE_DIRECTIONS, Obstacle, refuse_reason
 from .timing import remaining_path_m
 
@@ -58,16 +60,6 @@ TRANSITIONS = {
     "fault",
 }
 
-# Brain error codes (400-499).
-E_REFUSED = 401
-E_UNSAFE = 402
-E_BUMPER = 403
-E_TOUR = 410
-E_UNREACHABLE = 420
-E_BLOCKED = 421
-E_CHARGER = 430
-E_FAULT = 440
-
 
 @dataclass
 class Command:
@@ -87,7 +79,7 @@ class Command:
     reason: str = ""
 
 
-class Brain(NavigationActions):
+class Brain(RecoveryActions, PresentationActions):
     """The brain's core. Feed it events with the `on_*` methods."""
 
     def __init__(self, cfg: BrainConfig, ports: Ports, machine: Machine | None = None):
@@ -368,53 +360,6 @@ class Brain(NavigationActions):
         fraction = cmd.speed_fraction if 0 < cmd.speed_fraction <= 1 else 1.0
         self.ports.teleop(cmd.move, fraction)
         self._last_teleop = (cmd.move, self.ports.now()) if cmd.move != "stop" else None
-
-    # --- presentation ---------------------------------------------------------
-
-    def _a_load_presentation(self) -> None:
-        cmd = self._pending_command
-        name = (cmd.name if cmd else "") or "default"
-        self._presentation = self.presentations.get(name, [])
-        self._present_index = 0
-        if not self._presentation:
-            self.ports.incident(
-                "unknown_presentation",
-                f"no presentation '{name}' (known: {', '.join(sorted(self.presentations))})",
-                severity="warning",
-                where=None,
-                code=E_REFUSED,
-            )
-
-    def _a_present(self) -> None:
-        self.bump_generation()
-        self._present_step()
-
-    def _present_step(self) -> None:
-        if self._present_index >= len(self._presentation):
-            self.ports.teleop("stop", 1.0)
-            self._presentation = []
-            self.fire("presentation_done", detail="presentation finished")
-            return
-        step = self._presentation[self._present_index]
-        if step.say:
-            self.next_sound_request()
-            self.ports.play_sound(self.sound_request, step.say)
-        self._present_move = step.move
-        self.ports.teleop(step.move, step.speed_fraction)
-        # The base keeps a teleop move for `teleop_timeout_s`: repeat it faster than that.
-        tick = max(0.05, self.cfg.teleop_timeout_s / 2)
-        self.alarm("present_tick", tick, 0)
-        self.alarm("present_step", step.duration_s, 1)
-
-    def alarm_present_tick(self) -> None:
-        if self._present_index < len(self._presentation):
-            step = self._presentation[self._present_index]
-            self.ports.teleop(step.move, step.speed_fraction)
-
-    def alarm_present_step(self) -> None:
-        self.cancel("present_tick")
-        self._present_index += 1
-        self._present_step()
 
     def remaining_m(self) -> float:
         """Remaining path length of the current leg from the current pose."""
