@@ -5,8 +5,21 @@
   <sonido id="paso_por_favor" ruta="../sounds/paso_por_favor.wav"/>
   <sonido id="despedida" ruta="../sounds/despedida.mp3"/>
   <sonido id="bateria_baja" ruta="../sounds/bateria_baja.mp3"/>
+  <sonido id="fundadores" ruta="../sounds/fundadores.ogg"/>
+  <sonido id="abaco" ruta="../sounds/abaco.ogg"/>
+  <sonido id="maquina_diferencial" ruta="../sounds/maquina_diferencial.mp3"/>
+  <sonido id="eniac" ruta="../sounds/eniac.ogg"/>
+  <sonido id="univac" ruta="../sounds/univac.ogg"/>
+  <sonido id="memoria_ferritas" ruta="../sounds/memoria_ferritas.wav"/>
+  <sonido id="apple_ii" ruta="../sounds/apple_ii.ogg"/>
+  <sonido id="zx_spectrum" ruta="../sounds/zx_spectrum.mp3"/>
   <sonido id="vitrina1" ruta="../sounds/vitrina1.ogg"/>
   <sonido id="vitrina2" ruta="../sounds/vitrina2.ogg"/>
   <sonido id="vitrina3" ruta="../sounds/vitrina3.mp3"/>
   <sonido id="vitrina4" ruta="../sounds/vitrina4.ogg"/>
+  <sonido id="entrada" ruta="../sounds/entrada.ogg"/>
+  <sonido id="izquierda" ruta="../sounds/izquierda.ogg"/>
+  <sonido id="derecha" ruta="../sounds/derecha.ogg"/>
+  <sonido id="vuelta" ruta="../sounds/vuelta.ogg"/>
+  <sonido id="puerta" ruta="../sounds/puerta.ogg"/>
 </sonidos>
