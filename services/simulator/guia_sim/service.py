@@ -184,7 +184,8 @@ class SimService:
         for hit in world.drain_collisions():
             self._incident(
                 "collision",
-                f"robot hit a {hit.what} at ({hit.x_m:.2f}, {hit.y_m:.2f})",
+                f"robot hit a {hit.what} at ({hit.x_m:.2f}, {hit.y_m:.2f}), "
+                f"heading {hit.yaw_rad:.2f} rad at {hit.speed_m_s:.2f} m/s",
                 where=(hit.x_m, hit.y_m),
                 severity=common_pb2.SEVERITY_ERROR,
                 code=ERR_COLLISION,

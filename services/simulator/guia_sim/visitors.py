@@ -63,6 +63,8 @@ class WalkerParams:
     # People make room for the robot: closer than this gap for `patience_s`, they move off.
     yield_gap_m: float = 0.6
     patience_s: float = 2.0
+    # Nobody steps closer than this to the robot (a moving robot needs room to brake).
+    personal_gap_m: float = 0.4
 
 
 class Crowd:
@@ -155,8 +157,12 @@ class Crowd:
         return math.hypot(x - robot[0], y - robot[1]) < radius + robot[2] + margin
 
     def _way_taken(self, mover: Entity, x: float, y: float, robot) -> bool:
-        if self._touches_robot(x, y, mover.radius_m, robot, 0.05):
-            return True
+        if self._touches_robot(x, y, mover.radius_m, robot, self.walker.personal_gap_m):
+            # Keep clear of the robot, but stepping back from it is always allowed.
+            if math.hypot(x - robot[0], y - robot[1]) < math.hypot(
+                mover.x_m - robot[0], mover.y_m - robot[1]
+            ):
+                return True
         for other in self.entities:
             if other is mover or not other.active or other.phantom:
                 continue

@@ -64,6 +64,8 @@ class Collision:
     x_m: float
     y_m: float
     what: str
+    speed_m_s: float = 0.0  # the robot's speed just before
+    yaw_rad: float = 0.0
 
 
 class World:
@@ -159,6 +161,7 @@ class World:
                 self._score_contact(*self._clearance(pose.x_m, pose.y_m))
             return
         before = robot.snapshot()
+        speed = robot.linear_m_s
         before_true = before.true_pose
         distance_before = robot.distance_m
         robot.step(dt)
@@ -172,7 +175,9 @@ class World:
             robot.halt()
             if not self.in_contact:
                 self.collisions += 1
-                self._events.append(Collision(self.time_s, after.x_m, after.y_m, what))
+                self._events.append(
+                    Collision(self.time_s, after.x_m, after.y_m, what, speed, after.yaw_rad)
+                )
             self.in_contact = True
             self._set_bumpers(angle - before_true.yaw_rad)
             clearance = max(0.0, self._clearance(before_true.x_m, before_true.y_m)[0])
