@@ -4,8 +4,9 @@ One loop thread steps the world to where the pacer says sim time should be,
 then sleeps (a condition wait, woken by commands and control) until the next
 output is due: a pose or a scan on the sim-time cadence, a clock message on
 the wall-time one. A command first catches the world up to now, so it acts
-at the sim time it arrived. When nothing moves, only the clock and a slow
-republish of unchanged readings go out, and nothing is ray-cast again.
+at the sim time it arrived. When nothing moves the clock jumps instead of
+stepping, the pose and the cached scan still go out on their period (the
+planners run on them), and nothing is ray-cast again.
 """
 
 from __future__ import annotations
