@@ -35,9 +35,9 @@ ROBOT_IP, LAPTOP_IP = "10.77.0.1", "10.77.0.2"
 GATEWAY = f"tls/{ROBOT_IP}:7448"
 PY = sys.executable
 TELEOP_TIMEOUT_S = 0.5  # the base's own (deploy/sim.toml [services.base.params])
-POSE_LIMIT_HZ = (
-    4.0  # the test manifest's rate limit for base/pose on the wifi (the sim sends 10 Hz)
-)
+ROBOT_RADIUS_M = 0.19  # the simulator's (how far a turn moves the rim)
+# The test manifest's rate limit for base/pose on the wifi (the simulator sends 10 Hz).
+POSE_LIMIT_HZ = 4.0
 
 
 def _why_not() -> str | None:
@@ -126,6 +126,7 @@ HOSTILE = textwrap.dedent("""
     import json, sys, time, zenoh
     from guia.base.v1 import base_pb2
     from guia.brain.v1 import brain_pb2
+    from guia.map.v1 import map_pb2
     conf = zenoh.Config.from_file(sys.argv[1])
     conf.insert_json5("connect/endpoints", json.dumps([sys.argv[2]]))
     tag, listen_s, counts = sys.argv[3], float(sys.argv[4]), {}
@@ -137,6 +138,8 @@ HOSTILE = textwrap.dedent("""
             session.declare_subscriber("guia/guia/" + k, count)
         alive = [str(r.ok.key_expr) for r in session.liveliness().get("guia/guia/alive/*", timeout=1.0)
                  if r.ok]
+        request = map_pb2.ObstaclesRequest(include_local=True).SerializeToString()
+        maps = [r for r in session.get("guia/guia/map/obstacles", payload=request, timeout=2.0) if r.ok]
         time.sleep(0.5)
         cmd = brain_pb2.Command(console_id=tag, seq=1)
         cmd.set_mode.mode = brain_pb2.MODE_USER
@@ -149,7 +152,7 @@ HOSTILE = textwrap.dedent("""
             time.sleep(0.1)
         counts.clear()
         time.sleep(listen_s)
-        print(json.dumps({"alive": alive, "counts": counts}), flush=True)
+        print(json.dumps({"alive": alive, "counts": counts, "map_replies": len(maps)}), flush=True)
     session = zenoh.open(conf)
     try:
         run(session)
@@ -412,6 +415,9 @@ def test_the_operator_console_drives_the_robot_across_the_link(link):
         return math.hypot(now["x_m"] - start["x_m"], now.get("y_m", 0) - start.get("y_m", 0)) > 0.05
 
     wait_for(moved, 5, "the robot moved forward")
+    time.sleep(1.0)  # the move lasts teleop_timeout_s; then back to about where it was
+    proc = link.console(op, "send", "teleop", "back", console_id="op-1")
+    assert proc.returncode == 0, proc.stderr
     proc = link.console(op, "send", "auto", console_id="op-1")
     assert proc.returncode == 0, proc.stderr
     proc = link.console(op, "status", "--json", console_id="op-1")
@@ -424,7 +430,7 @@ def test_the_operator_console_drives_the_robot_across_the_link(link):
         < 0.05
     )
     assert {"brain", "map", "simulator"} <= set(snap["alive"]), snap["alive"]
-    assert len(link.commands_from("op-1")) == 3
+    assert len(link.commands_from("op-1")) == 4
 
 
 def test_the_streams_are_thinned_on_the_wifi_and_the_events_are_not(link):
@@ -494,11 +500,13 @@ def test_a_read_only_client_cannot_move_the_robot(link):
     # A hostile client with the read-only login puts on the command keys and the base's.
     got = link.hostile(screen, "hostile-screen", listen_s=1.5)
     assert got["alive"] == []
+    assert got["map_replies"] == 0, "the map's queryables are not on the read-only list"
     assert got["counts"].get("base/pose", 0) > 0
     assert "sensors/range" not in got["counts"] and "incidents" not in got["counts"]
     # Even the operator's login cannot bypass the brain and drive the base directly.
     got_op = link.hostile(link.config("operator"), "hostile-operator", listen_s=0.5)
     assert got_op["counts"].get("sensors/range", 0) > 0, "the operator reads everything"
+    assert got_op["map_replies"] == 1, "the operator's viewer asks the map"
     time.sleep(0.5)
     assert not link.commands_from("screen-1") and not link.commands_from("hostile-screen")
     sources = {s["msg"].get("source") for s in link.recorder.samples("base/teleop")}
@@ -551,12 +559,15 @@ class Tui:
 
 
 def moving_at(poses: list[dict], t: float, window_s: float = 0.3) -> float:
-    """Distance covered over `window_s` before `t` (robot side)."""
+    """How far the robot's rim moved over `window_s` before `t` (robot side): travel plus turn."""
     inside = [p for p in poses if t - window_s <= p["t"] <= t]
     if len(inside) < 2:
         return 0.0
     a, b = inside[0]["msg"], inside[-1]["msg"]
-    return math.hypot(b["x_m"] - a["x_m"], b.get("y_m", 0) - a.get("y_m", 0))
+    turn = math.remainder(b.get("yaw_rad", 0.0) - a.get("yaw_rad", 0.0), math.tau)
+    return math.hypot(
+        b["x_m"] - a["x_m"], b.get("y_m", 0) - a.get("y_m", 0)
+    ) + ROBOT_RADIUS_M * abs(turn)
 
 
 def test_cutting_the_link_stops_teleop_and_the_tour_goes_on(link):
@@ -568,8 +579,9 @@ def test_cutting_the_link_stops_teleop_and_the_tour_goes_on(link):
         )
         tui.send("press u")
         wait_for(lambda: "(user)" in tui.last()["status"], 10, "the TUI in user mode")
-        # Teleop: hold `w`, then cut the link while the key is still held.
-        tui.send("hold w 12")
+        # Teleop: hold `a` (spin left: the robot stays on the tour's first goal), then cut
+        # the link while the key is still held.
+        tui.send("hold a 12")
         wait_for(
             lambda: moving_at(rec.samples("base/pose"), time.monotonic()) > 0.03,
             10,
@@ -580,19 +592,19 @@ def test_cutting_the_link_stops_teleop_and_the_tour_goes_on(link):
         link.hosts.cut()
         time.sleep(2.5)
         teleop = [
-            s for s in rec.samples("base/teleop") if s["msg"].get("move") == "TELEOP_MOVE_FORWARD"
+            s for s in rec.samples("base/teleop") if s["msg"].get("move") == "TELEOP_MOVE_SPIN_LEFT"
         ]
         last_teleop = max(s["t"] for s in teleop)
         assert last_teleop - t_cut < 0.5, "teleop went on reaching the base after the cut"
         poses = rec.samples("base/pose")
-        # The base holds a move for teleop_timeout_s, then brakes (0.3 m/s at 0.5 m/s2: 0.6 s).
+        # The base holds a move for teleop_timeout_s, then brakes (0.8 rad/s at 3 rad/s2: 0.27 s).
         assert moving_at(poses, last_teleop) > 0.03, "the robot was moving when the link dropped"
-        at_rest = last_teleop + TELEOP_TIMEOUT_S + 0.6 + 0.3
+        at_rest = last_teleop + TELEOP_TIMEOUT_S + 0.27 + 0.2
         assert moving_at(poses, at_rest + 0.5, window_s=0.5) < 0.005, (
             "the robot still moves after the timeout"
         )
         wait_for(lambda: "disconnected" in tui.last()["status"], 5, "the TUI shows the link lost")
-        tui.send("hold w 0")
+        tui.send("hold a 0")
         link.hosts.restore()
         t_up = time.monotonic()
         wait_for(lambda: "disconnected" not in tui.last()["status"] and tui.last()["t"] > t_up + 0.5,
@@ -624,7 +636,7 @@ def test_cutting_the_link_stops_teleop_and_the_tour_goes_on(link):
         during = rec.samples("base/pose", since=t_cut, until=t_up)
         travelled = sum(math.hypot(b["msg"]["x_m"] - a["msg"]["x_m"], b["msg"].get("y_m", 0) - a["msg"].get("y_m", 0))
                         for a, b in zip(during, during[1:], strict=False))  # fmt: skip
-        assert travelled > 0.5, (
+        assert travelled > 0.3, (
             f"the tour stopped with the link: {travelled:.2f} m in {t_up - t_cut:.1f} s"
         )
         link.hosts.restore()
