@@ -378,3 +378,27 @@ def test_random_mode_can_put_an_obstacle_inside_the_robot(service, probe, map_pa
     world = probe.expect("sim/world", sim_pb2.World, lambda w: len(w.visitors) > 0, timeout_s=5)
     assert {v.kind for v in world.visitors} == {"random"}
     assert stats.wait(lambda s: s.stamp_s > sensed.stamp_s, timeout_s=5).collisions == 0
+
+
+def test_noisy_odometry_drifts_from_the_true_pose(service, probe, map_path):
+    service(
+        "guia-sim",
+        *sim_flags(
+            map_path,
+            "--speedup=10",
+            "--odometry-noise-m-per-sqrt-m=0.02",
+            "--odometry-wheel-bias=0.01",
+        ),
+    )
+    poses = probe.collect("base/pose", common_pb2.Pose2D)
+    truth = probe.collect("sim/true_pose", common_pb2.Pose2D)
+    progress = probe.collect("base/progress", base_pb2.SetpointProgress)
+    probe.publish("base/setpoints", batch([(3.0, 2.0), (5.0, 2.0), (5.0, 1.0)], batch_id=5))
+    done = progress.wait(lambda p: p.batch_id == 5 and p.idle and p.remaining == 0, timeout_s=30)
+    believed = poses.wait(lambda p: p.stamp_s >= done.stamp_s, timeout_s=5)
+    real = truth.wait(lambda p: p.stamp_s == believed.stamp_s, timeout_s=5)
+    # It drives on its odometry: the belief is at the goal, the body is off.
+    stats = probe.expect("sim/stats", sim_pb2.SimStats, timeout_s=5)
+    assert stats.collisions == 0
+    assert math.hypot(believed.x_m - 5.0, believed.y_m - 1.0) < 0.06
+    assert math.hypot(real.x_m - believed.x_m, real.y_m - believed.y_m) > 0.05
