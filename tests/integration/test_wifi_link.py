@@ -283,16 +283,10 @@ def write_manifest(tmp: Path, secrets: Path) -> Path:
 class Link:
     """The running robot, the laptop's configs, and how to run the console on the laptop."""
 
-    def __init__(
-        self, hosts: Hosts, tmp: Path, secrets: Path, rogue: Path, recorder: Recorder
-    ) -> None:
-        self.hosts, self.tmp, self.secrets, self.rogue, self.recorder = (
-            hosts,
-            tmp,
-            secrets,
-            rogue,
-            recorder,
-        )
+    def __init__(self, hosts: Hosts, tmp: Path, secrets: Path, rogue: Path, recorder: Recorder,
+                 manifest: Path) -> None:  # fmt: skip
+        self.hosts, self.tmp, self.secrets, self.rogue = hosts, tmp, secrets, rogue
+        self.recorder, self.manifest = recorder, manifest
 
     def config(self, name: str, *, user: str = "operator", password_of: str | None = None,
                cert_dir: Path | None = None, ca_dir: Path | None = None, login: bool = True,
@@ -382,7 +376,7 @@ def link(tmp_path_factory):
         assert recorder_proc.stdout is not None and "recording" in recorder_proc.stdout.readline()
         recorder = Recorder(record)
         wait_for(lambda: recorder.samples("base/pose"), 20, "the simulator's pose on the robot")
-        yield Link(hosts, tmp, secrets, rogue, recorder)
+        yield Link(hosts, tmp, secrets, rogue, recorder, manifest)
     finally:
         for proc in reversed(procs):
             if proc.poll() is None:
@@ -431,6 +425,47 @@ def test_the_operator_console_drives_the_robot_across_the_link(link):
     )
     assert {"brain", "map", "simulator"} <= set(snap["alive"]), snap["alive"]
     assert len(link.commands_from("op-1")) == 4
+
+
+def test_the_laptop_launcher_gives_its_services_and_the_console_their_login(link):
+    """`guia-launch --host laptop`: the viewer joins over TLS; the console line it prints works."""
+    laptop_zenoh = link.tmp / "laptop-here.json5"
+    text = (REPO / "deploy" / "zenoh" / "laptop.json5").read_text()
+    laptop_zenoh.write_text(text.replace("tls/guia-robot.local:7448", GATEWAY))
+    manifest = link.tmp / "laptop-test.toml"
+    manifest.write_text(f'extends = "{link.manifest}"\n[hosts.laptop]\nzenoh = "{laptop_zenoh}"\n')
+    out = link.tmp / "laptop-launcher.out"
+    with open(out, "w") as sink:
+        launcher = subprocess.Popen(
+            link.hosts.cmd(link.hosts.laptop, PY, "-m", "guia_launcher.main", str(manifest), "--host",
+                           "laptop", "--log-dir", str(link.tmp / "laptop-logs")),
+            stdout=sink, stderr=subprocess.STDOUT, cwd=REPO, start_new_session=True,
+        )  # fmt: skip
+    try:
+        line = wait_for(lambda: [x for x in out.read_text().splitlines() if "console is run by hand" in x],
+                        20, "the launcher's console line")[0]  # fmt: skip
+        written = link.secrets / "zenoh-laptop.json5"
+        assert f"--config {written}" in line, line
+        assert oct(written.stat().st_mode & 0o777) == "0o600"
+        argv = line.split("run by hand on laptop: ", 1)[1].split()
+        assert argv[0].endswith("guia-console"), argv
+        proc = subprocess.run(link.hosts.cmd(link.hosts.laptop, *argv, "status", "--json"),
+                              capture_output=True, text=True, timeout=30, cwd=REPO)  # fmt: skip
+        assert proc.returncode == 0, proc.stderr
+        snap = json.loads(proc.stdout)
+        assert snap["pose"] is not None, "the console sees the robot with the launcher's config"
+        assert "brain" in snap["alive"], snap["alive"]
+
+        def viewer_on_the_mesh() -> bool:
+            log = link.tmp / "laptop-logs" / "viewer.log"
+            return log.is_file() and "on the mesh" in log.read_text()
+
+        wait_for(viewer_on_the_mesh, 20, "the laptop's viewer on the robot's mesh", period_s=0.2)
+        time.sleep(1.0)
+        assert "exited" not in out.read_text(), out.read_text()
+    finally:
+        os.killpg(launcher.pid, 15)
+        launcher.wait(15)
 
 
 def test_the_streams_are_thinned_on_the_wifi_and_the_events_are_not(link):
