@@ -17,9 +17,14 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// sqrt(2) costs as f64 for `pathfinding`, which wants `Ord + Zero`.
-#[derive(Clone, Copy, PartialEq, PartialOrd, Debug)]
+#[derive(Clone, Copy, PartialEq, Debug)]
 struct Cost(f64);
 impl Eq for Cost {}
+impl PartialOrd for Cost {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
 impl Ord for Cost {
     fn cmp(&self, other: &Self) -> Ordering {
         self.0.total_cmp(&other.0)
@@ -187,6 +192,7 @@ fn bench_map(
     size: usize,
     grid: &BoolGrid,
     problems: &[Problem],
+    all_ours: &mut Vec<f64>,
 ) -> Result<String, String> {
     let mut search = GridSearch::new();
     let w = grid.width() as u32;
@@ -238,6 +244,7 @@ fn bench_map(
         }
         solved += 1;
     }
+    all_ours.extend(&ours);
     let (total_ours, total_theirs): (f64, f64) = (ours.iter().sum(), theirs.iter().sum());
     ours.sort_by(f64::total_cmp);
     theirs.sort_by(f64::total_cmp);
@@ -265,11 +272,15 @@ fn bench_map(
 fn run() -> Result<(), String> {
     let args = parse_args()?;
     let mut rows = Vec::new();
+    let mut per_size = Vec::new();
     for &size in &args.sizes {
+        let mut times = Vec::new();
         for kind in ["maze", "room", "random"] {
             let (name, grid, problems) = load_or_make(&args.out_dir, kind, size, args.problems)?;
-            rows.push(bench_map(&name, size, &grid, &problems)?);
+            rows.push(bench_map(&name, size, &grid, &problems, &mut times)?);
         }
+        times.sort_by(f64::total_cmp);
+        per_size.push(format!("\"{size}\":{:.4}", percentile(&times, 0.5)));
     }
     if let Some(dir) = &args.shared_dir {
         for name in ["arena.map", "rmtst01.map", "AcrosstheCape.map"] {
@@ -282,15 +293,15 @@ fn run() -> Result<(), String> {
                 .into_iter()
                 .step_by(args.shared_every.max(1))
                 .collect();
-            rows.push(bench_map(
-                name,
-                grid.width().max(grid.height()),
-                &grid,
-                &problems,
-            )?);
+            let size = grid.width().max(grid.height());
+            rows.push(bench_map(name, size, &grid, &problems, &mut Vec::new())?);
         }
     }
-    println!("{{\"maps\":[{}]}}", rows.join(","));
+    println!(
+        "{{\"maps\":[{}],\"ours_ms_p50_by_size\":{{{}}}}}",
+        rows.join(","),
+        per_size.join(",")
+    );
     Ok(())
 }
 

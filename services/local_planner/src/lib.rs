@@ -4,6 +4,9 @@
 //! following / dodging / blockage state machine) and [`movingai`]
 //! (benchmark files). The mesh adapter lives in the binary's `node` module.
 
+// Tests may unwrap: a panic there is a failed test, which is the point.
+#![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
+
 pub mod config;
 pub mod convert;
 pub mod geometry;

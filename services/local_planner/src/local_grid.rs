@@ -2,11 +2,13 @@
 //! static obstacles around the robot and the sensed ones, inflated by the
 //! robot radius plus the local safety distance, 8-connected.
 //!
-//! Built from scratch every cycle: an exact-ish Euclidean distance
-//! transform (nearest-source propagation in two raster passes) gives every
-//! cell its distance to the nearest obstacle cell and that obstacle's kind,
-//! so inflation, the viewer's cell values and the clearance that limits the
-//! speed all come from one pass.
+//! Every cell holds its distance to the nearest obstacle, so inflation, the
+//! viewer's cell values and the clearance that limits the speed come from
+//! one array. Static obstacles get an exact Euclidean distance transform
+//! (Felzenszwalb & Huttenlocher's lower envelope, linear time), rebuilt when
+//! the robot has moved or the map changed; sensed discs, which change every
+//! cycle, get exact distances stamped around each one (up to the band plus
+//! `reach_m`), on top of the static ones, in a fraction of that time.
 
 use crate::geometry::Point;
 use crate::search::Passable;
@@ -58,7 +60,8 @@ impl StaticWindow {
     }
 }
 
-const NONE: u32 = u32::MAX;
+/// Stands for "no obstacle" in squared cell distances (finite: no NaN).
+const FAR: f64 = 1e20;
 
 /// The local grid around the robot.
 #[derive(Clone, Debug)]
@@ -67,18 +70,60 @@ pub struct LocalGrid {
     cell_m: f64,
     size: usize,
     inflation_m: f64,
-    /// Nearest obstacle cell (index) of each cell, or NONE.
-    nearest: Vec<u32>,
-    /// Distance to it in metres (infinite when none).
+    reach_m: f64,
+    /// Static obstacle cells (from the map window).
+    static_cell: Vec<bool>,
+    /// Distance to the nearest static obstacle cell, metres.
+    static_m: Vec<f32>,
+    /// Distance to the nearest sensed disc (infinite beyond its reach).
+    local_m: Vec<f32>,
+    /// Cells covered by a sensed disc (or holding its centre).
+    local_cell: Vec<bool>,
+    /// min(static_m, local_m).
     distance_m: Vec<f32>,
-    /// 0 free-space cell, 1 static obstacle cell, 2 sensed obstacle cell.
-    source: Vec<u8>,
+}
+
+/// Squared distance transform of one line: `d[p] = min_q (p - q)^2 + f[q]`.
+fn edt_line(f: &[f64], d: &mut [f64], v: &mut [usize], z: &mut [f64]) {
+    let n = f.len();
+    if n == 0 {
+        return;
+    }
+    let mut k = 0usize;
+    v[0] = 0;
+    z[0] = -f64::INFINITY;
+    z[1] = f64::INFINITY;
+    for q in 1..n {
+        // z[0] is -inf and every s is finite, so this stops at k = 0 at worst.
+        let mut s;
+        loop {
+            let r = v[k];
+            s = ((f[q] + (q * q) as f64) - (f[r] + (r * r) as f64)) / (2 * (q - r)) as f64;
+            if s > z[k] {
+                break;
+            }
+            k -= 1;
+        }
+        k += 1;
+        v[k] = q;
+        z[k] = s;
+        z[k + 1] = f64::INFINITY;
+    }
+    k = 0;
+    for (q, out) in d.iter_mut().enumerate() {
+        while z[k + 1] < q as f64 {
+            k += 1;
+        }
+        let r = v[k];
+        *out = (q as f64 - r as f64).powi(2) + f[r];
+    }
 }
 
 impl LocalGrid {
-    /// A `2 * half_size_m` square grid of `cell_m` cells centred on `center`.
+    /// A `2 * half_size_m` square grid of `cell_m` cells around `center`.
     /// `inflation_m` (robot radius + local safety) marks cells the robot's
-    /// centre may not enter.
+    /// centre may not enter; distances to sensed discs are computed up to
+    /// `inflation_m + reach_m` (beyond: infinite).
     pub fn build(
         center: Point,
         half_size_m: f64,
@@ -86,6 +131,7 @@ impl LocalGrid {
         inflation_m: f64,
         static_map: Option<&StaticWindow>,
         discs: &[Disc],
+        reach_m: f64,
     ) -> Self {
         let size = ((2.0 * half_size_m / cell_m).ceil() as usize).max(1);
         // Cells on a fixed lattice of the map frame: as the robot moves the
@@ -98,105 +144,109 @@ impl LocalGrid {
             cell_m,
             size,
             inflation_m,
-            nearest: vec![NONE; n],
+            reach_m,
+            static_cell: vec![false; n],
+            static_m: vec![f32::INFINITY; n],
+            local_m: vec![f32::INFINITY; n],
+            local_cell: vec![false; n],
             distance_m: vec![f32::INFINITY; n],
-            source: vec![0; n],
         };
         if let Some(window) = static_map {
             for row in 0..size {
                 for col in 0..size {
                     if window.is_obstacle(grid.cell_center(col, row)) {
-                        grid.source[row * size + col] = 1;
+                        grid.static_cell[row * size + col] = true;
                     }
                 }
             }
+            grid.static_transform();
         }
-        for disc in discs {
-            grid.stamp_disc(disc);
-        }
-        grid.distance_transform();
+        grid.update_local(discs, inflation_m);
         grid
+    }
+
+    fn static_transform(&mut self) {
+        let size = self.size;
+        if !self.static_cell.iter().any(|&c| c) {
+            return;
+        }
+        let mut f = vec![0.0; size];
+        let mut d = vec![0.0; size];
+        let mut v = vec![0usize; size];
+        let mut z = vec![0.0; size + 1];
+        let mut columns = vec![0.0; size * size];
+        for col in 0..size {
+            for (row, value) in f.iter_mut().enumerate() {
+                *value = if self.static_cell[row * size + col] {
+                    0.0
+                } else {
+                    FAR
+                };
+            }
+            edt_line(&f, &mut d, &mut v, &mut z);
+            for (row, &d2) in d.iter().enumerate() {
+                columns[row * size + col] = d2;
+            }
+        }
+        for row in 0..size {
+            f.copy_from_slice(&columns[row * size..(row + 1) * size]);
+            edt_line(&f, &mut d, &mut v, &mut z);
+            let out = &mut self.static_m[row * size..(row + 1) * size];
+            for (value, &d2) in out.iter_mut().zip(&d) {
+                *value = if d2 >= FAR {
+                    f32::INFINITY
+                } else {
+                    (d2.sqrt() * self.cell_m) as f32
+                };
+            }
+        }
+    }
+
+    /// New sensed discs (and band), keeping the static part: what changes
+    /// every cycle costs only the cells around each disc.
+    pub fn update_local(&mut self, discs: &[Disc], inflation_m: f64) {
+        self.inflation_m = inflation_m;
+        self.local_m.fill(f32::INFINITY);
+        self.local_cell.fill(false);
+        for disc in discs {
+            self.stamp_disc(disc);
+        }
+        for i in 0..self.distance_m.len() {
+            self.distance_m[i] = self.static_m[i].min(self.local_m[i]);
+        }
     }
 
     fn stamp_disc(&mut self, disc: &Disc) {
         let r = disc.radius_m.max(0.0);
-        let lo_c = ((disc.center.x - r - self.origin.x) / self.cell_m)
-            .floor()
-            .max(0.0) as usize;
-        let lo_r = ((disc.center.y - r - self.origin.y) / self.cell_m)
-            .floor()
-            .max(0.0) as usize;
-        let hi_c = ((disc.center.x + r - self.origin.x) / self.cell_m).floor();
-        let hi_r = ((disc.center.y + r - self.origin.y) / self.cell_m).floor();
+        let reach = r + self.inflation_m + self.reach_m + self.cell_m;
+        let to_cell = |v: f64, o: f64| ((v - o) / self.cell_m).floor();
+        let lo_c = to_cell(disc.center.x - reach, self.origin.x).max(0.0) as usize;
+        let lo_r = to_cell(disc.center.y - reach, self.origin.y).max(0.0) as usize;
+        let hi_c = to_cell(disc.center.x + reach, self.origin.x);
+        let hi_r = to_cell(disc.center.y + reach, self.origin.y);
         if hi_c < 0.0 || hi_r < 0.0 {
             return;
         }
         let hi_c = (hi_c as usize).min(self.size - 1);
         let hi_r = (hi_r as usize).min(self.size - 1);
-        let mut any = false;
         for row in lo_r..=hi_r {
             for col in lo_c..=hi_c {
-                if self.cell_center(col, row).distance(disc.center) <= r {
-                    self.source[row * self.size + col] = 2;
-                    any = true;
+                let d = self.cell_center(col, row).distance(disc.center) - r;
+                let i = row * self.size + col;
+                if d <= 0.0 {
+                    self.local_cell[i] = true;
+                }
+                let d = d.max(0.0) as f32;
+                if d < self.local_m[i] {
+                    self.local_m[i] = d;
                 }
             }
         }
         // A disc smaller than a cell still occupies the cell of its centre.
-        if !any {
-            if let Some((col, row)) = self.cell_of(disc.center) {
-                self.source[row * self.size + col] = 2;
-            }
-        }
-    }
-
-    fn distance_transform(&mut self) {
-        let size = self.size;
-        for i in 0..size * size {
-            if self.source[i] != 0 {
-                self.nearest[i] = i as u32;
-                self.distance_m[i] = 0.0;
-            }
-        }
-        let forward = [(-1i64, 0i64), (-1, -1), (0, -1), (1, -1)];
-        let backward = [(1i64, 0i64), (1, 1), (0, 1), (-1, 1)];
-        for row in 0..size {
-            for col in 0..size {
-                self.relax(col, row, &forward);
-            }
-            for col in (0..size).rev() {
-                self.relax(col, row, &[(1, 0)]);
-            }
-        }
-        for row in (0..size).rev() {
-            for col in (0..size).rev() {
-                self.relax(col, row, &backward);
-            }
-            for col in 0..size {
-                self.relax(col, row, &[(-1, 0)]);
-            }
-        }
-    }
-
-    #[inline]
-    fn relax(&mut self, col: usize, row: usize, offsets: &[(i64, i64)]) {
-        let size = self.size as i64;
-        let i = row * self.size + col;
-        for &(dc, dr) in offsets {
-            let (nc, nr) = (col as i64 + dc, row as i64 + dr);
-            if nc < 0 || nr < 0 || nc >= size || nr >= size {
-                continue;
-            }
-            let src = self.nearest[(nr * size + nc) as usize];
-            if src == NONE || src == self.nearest[i] {
-                continue;
-            }
-            let (sc, sr) = (src as usize % self.size, src as usize / self.size);
-            let d = ((sc as f64 - col as f64).hypot(sr as f64 - row as f64) * self.cell_m) as f32;
-            if d < self.distance_m[i] {
-                self.distance_m[i] = d;
-                self.nearest[i] = src;
-            }
+        if let Some((col, row)) = self.cell_of(disc.center) {
+            let i = row * self.size + col;
+            self.local_cell[i] = true;
+            self.local_m[i] = 0.0;
         }
     }
 
@@ -273,17 +323,17 @@ impl LocalGrid {
     pub fn cell_values(&self) -> Vec<u8> {
         (0..self.size * self.size)
             .map(|i| {
-                let local = self.nearest[i] != NONE && self.source[self.nearest[i] as usize] == 2;
-                match (
-                    self.source[i],
-                    (self.distance_m[i] as f64) < self.inflation_m,
-                    local,
-                ) {
-                    (1, _, _) => cell::OBSTACLE,
-                    (2, _, _) => cell::LOCAL_OBSTACLE,
-                    (_, true, true) => cell::LOCAL_SAFETY,
-                    (_, true, false) => cell::SAFETY,
-                    _ => cell::FREE,
+                let banded = (self.distance_m[i] as f64) < self.inflation_m;
+                if self.static_cell[i] {
+                    cell::OBSTACLE
+                } else if self.local_cell[i] {
+                    cell::LOCAL_OBSTACLE
+                } else if banded && self.local_m[i] <= self.static_m[i] {
+                    cell::LOCAL_SAFETY
+                } else if banded {
+                    cell::SAFETY
+                } else {
+                    cell::FREE
                 }
             })
             .collect()
@@ -316,7 +366,7 @@ mod tests {
     }
 
     #[test]
-    fn distance_transform_is_close_to_euclidean() {
+    fn disc_distances_are_euclidean_within_reach() {
         let grid = LocalGrid::build(
             Point::new(0.0, 0.0),
             1.0,
@@ -324,6 +374,7 @@ mod tests {
             0.3,
             None,
             &[disc(0.3, -0.2, 0.1)],
+            2.0,
         );
         for (x, y) in [(-0.8, 0.7), (0.9, 0.9), (0.3, 0.5), (-0.5, -0.9)] {
             let p = Point::new(x, y);
@@ -359,6 +410,7 @@ mod tests {
             0.4,
             Some(&window),
             &[disc(3.0, 2.0, 0.2)],
+            0.5,
         );
         assert!(
             grid.is_blocked(Point::new(0.6, 2.0)),
@@ -390,6 +442,38 @@ mod tests {
     }
 
     #[test]
+    fn static_transform_is_exact_euclidean() {
+        let mut cells = vec![cell::FREE; 30 * 30];
+        for (c, r) in [(5, 5), (20, 12), (21, 12), (8, 25)] {
+            cells[r * 30 + c] = cell::OBSTACLE;
+        }
+        let window = StaticWindow {
+            origin: Point::new(0.0, 0.0),
+            cell_m: 0.1,
+            width: 30,
+            height: 30,
+            cells,
+            map_width_m: 3.0,
+            map_height_m: 3.0,
+        };
+        let grid = LocalGrid::build(Point::new(1.5, 1.5), 1.5, 0.1, 0.3, Some(&window), &[], 0.5);
+        let sources = [(5, 5), (20, 12), (21, 12), (8, 25)];
+        for row in 0..grid.size() {
+            for col in 0..grid.size() {
+                let exact = sources
+                    .iter()
+                    .map(|&(c, r)| ((c as f64 - col as f64).hypot(r as f64 - row as f64)) * 0.1)
+                    .fold(f64::INFINITY, f64::min);
+                let got = grid.obstacle_distance(grid.cell_center(col, row));
+                assert!(
+                    (got - exact).abs() < 1e-5,
+                    "({col}, {row}): {got} vs {exact}"
+                );
+            }
+        }
+    }
+
+    #[test]
     fn tiny_disc_still_occupies_its_cell_and_outside_is_free() {
         let grid = LocalGrid::build(
             Point::new(0.0, 0.0),
@@ -398,6 +482,7 @@ mod tests {
             0.2,
             None,
             &[disc(0.51, 0.51, 0.001)],
+            0.5,
         );
         assert!(grid.is_blocked(Point::new(0.55, 0.55)));
         assert!(!grid.is_blocked(Point::new(5.0, 5.0)));

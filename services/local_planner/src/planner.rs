@@ -169,6 +169,8 @@ pub struct Planner {
     /// When the first window was asked for (none has arrived yet).
     window_wait_from: Option<f64>,
     grid_inputs_changed: bool,
+    /// The map window changed since the grid was built.
+    static_changed: bool,
     grid_center: Option<Point>,
     local_safety_m: f64,
     min_safety_m: f64,
@@ -199,6 +201,7 @@ impl Planner {
             window_stale: false,
             window_wait_from: None,
             grid_inputs_changed: true,
+            static_changed: true,
             grid_center: None,
             grid: None,
             search: GridSearch::new(),
@@ -415,7 +418,7 @@ impl Planner {
     /// The map service's window around the robot.
     pub fn on_window(&mut self, window: StaticWindow, now_s: f64) -> Vec<Output> {
         self.window = Some(window);
-        self.grid_inputs_changed = true;
+        self.static_changed = true;
         let mut out = Vec::new();
         self.process(now_s, &mut out);
         out
@@ -689,28 +692,34 @@ impl Planner {
         }
     }
 
-    /// Rebuilds the grid when its inputs changed or the robot moved 10 cm
-    /// from where it was built (poses arrive far more often than that).
+    /// Rebuilds the whole grid when the map window changed or the robot
+    /// moved 10 cm from where it was built; otherwise only the sensed discs
+    /// and the band are refreshed (the cheap part, every cycle).
     fn rebuild_grid(&mut self, robot: Point) {
         let p = &self.params;
         let inflation = p.robot_radius_m + self.local_safety_m;
-        let fresh = self.grid.as_ref().is_some_and(|g| {
-            g.inflation_m() == inflation
-                && self.grid_center.is_some_and(|c| c.distance(robot) < 0.1)
-        });
-        if fresh && !self.grid_inputs_changed {
-            return;
+        let near = self.grid_center.is_some_and(|c| c.distance(robot) < 0.1);
+        match self.grid.as_mut() {
+            Some(grid) if near && !self.static_changed => {
+                if self.grid_inputs_changed || grid.inflation_m() != inflation {
+                    grid.update_local(&self.discs, inflation);
+                }
+            }
+            _ => {
+                self.grid_center = Some(robot);
+                self.static_changed = false;
+                self.grid = Some(LocalGrid::build(
+                    robot,
+                    p.search_radius_m,
+                    p.cell_m,
+                    inflation,
+                    self.window.as_ref(),
+                    &self.discs,
+                    p.slow_clearance_m,
+                ));
+            }
         }
         self.grid_inputs_changed = false;
-        self.grid_center = Some(robot);
-        self.grid = Some(LocalGrid::build(
-            robot,
-            p.search_radius_m,
-            p.cell_m,
-            inflation,
-            self.window.as_ref(),
-            &self.discs,
-        ));
     }
 
     /// A point is blocked when it is deeper than `slack_m` in the safety
@@ -1270,7 +1279,7 @@ mod tests {
             .map(|p| p.distance(Point::new(0.0, 1.0)))
             .fold(0.0, f64::max);
         assert!(
-            far <= 1.5 + 1e-9 && far >= 1.1,
+            (1.1..=1.5 + 1e-9).contains(&far),
             "first batch reaches {far} m"
         );
         sim.run_until(State::Arrived, 400);

@@ -1,6 +1,7 @@
 //! The grid A* against Moving AI benchmark problems: every path length must
 //! equal the `.scen` optimum (8-connected, sqrt 2 diagonals, no corner
 //! cutting) and every path must be a legal walk from start to goal.
+#![allow(clippy::unwrap_used)]
 
 use guia_local_planner::movingai::{self, Problem};
 use guia_local_planner::search::{path_cost, BoolGrid, GridSearch, Limits, Passable, Status};
