@@ -492,6 +492,23 @@ def test_the_streams_are_thinned_on_the_wifi_and_the_events_are_not(link):
     assert len(acks) == 5
 
 
+def test_only_the_gateway_listens_beyond_the_robots_loopback(link):
+    """The robot's services and router listen on 127.0.0.1; on the wifi only 7448 (TLS)."""
+    proc = subprocess.run(link.hosts.cmd(link.hosts.robot, "ss", "-tlnH"), capture_output=True,
+                          text=True, timeout=10)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    local = sorted({line.split()[3] for line in proc.stdout.splitlines() if line.strip()})
+    beyond = [a for a in local if not a.startswith(("127.", "[::1]"))]
+    assert beyond == [f"{ROBOT_IP}:7448"], local
+    # Plain Zenoh to the robot's router port from the laptop: nothing answers.
+    proc = subprocess.run(
+        link.hosts.cmd(link.hosts.laptop, PY, "-m", "guia_console.main", "--connect",
+                       f"tcp/{ROBOT_IP}:7447", "--timeout-s=1", "send", "user"),
+        capture_output=True, text=True, timeout=20, cwd=REPO,
+    )  # fmt: skip
+    assert proc.returncode == 2 and "cannot reach the robot" in proc.stderr, proc.stderr
+
+
 def test_a_client_without_credentials_is_refused(link):
     for name, kwargs in (("nologin", {"login": False}), ("badpassword", {"password_of": "screen"})):
         proc = link.console(
