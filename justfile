@@ -73,5 +73,5 @@ edit-map *args: setup
     {{py}} -m guia_map_editor.main "$@"
 
 # Make a development CA, certificates and credentials for the wifi link (deploy/secrets/)
-certs: setup
+certs *args: setup
     {{py}} -m guia_launcher.certs "$@"
