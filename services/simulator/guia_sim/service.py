@@ -75,7 +75,6 @@ class SimService:
         self._last_progress: object = None
         self._last_bumpers: tuple | None = None
         self._lag_warned = False
-        self._lagging = False
         self._last_clock = (monotonic(), world.time_s)
         pub = node.publisher
         self.pub_clock = pub("clock", common_pb2.Clock, STREAM)
@@ -150,8 +149,12 @@ class SimService:
             world.step()
             self._sim_outputs()
             count += 1
-            if count % 64 == 0 and self._now() - started > 0.05:
-                break
+            if count % 32 == 0:
+                now = self._now()
+                if now >= self._next_clock_wall:
+                    self._publish_clock()  # a long catch-up still keeps the followers in step
+                if now - started > 0.05:
+                    break
             if world.quiet:
                 # It just came to rest: say so now, not at the next period.
                 self._flush_changed()
@@ -162,9 +165,6 @@ class SimService:
                 self.log.warning("cannot keep up with the speedup", behind_s=round(behind, 3))
                 self._lag_warned = True
             self.pacer.rebase(self._now(), world.time_s)
-            self._lagging = True
-        else:
-            self._lagging = False
 
     def _run_steps(self, count: int) -> None:
         """`count` steps as fast as possible (a `sim/control` step), outputs on their cadence."""
@@ -242,9 +242,12 @@ class SimService:
         self._clock_seq += 1
         now, sim = self._now(), self.world.time_s
         rate = self.pacer.rate
-        if self._lagging and rate > 0 and now > self._last_clock[0]:
-            # Followers extrapolate at `rate`: give them the pace actually kept.
-            rate = min(rate, max(0.0, (sim - self._last_clock[1]) / (now - self._last_clock[0])))
+        behind = self.pacer.target(now) - sim
+        if rate > 0 and behind > 2 * self.world.params.dt_s and now > self._last_clock[0]:
+            # Behind the speedup: followers extrapolate at `rate`, give them the pace kept.
+            kept = max(0.0, (sim - self._last_clock[1]) / (now - self._last_clock[0]))
+            if kept < 0.9 * rate:
+                rate = kept
         self._last_clock = (now, sim)
         msg = common_pb2.Clock(
             sim_time_s=sim,
