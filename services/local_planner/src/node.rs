@@ -116,6 +116,7 @@ struct Ports {
     followed: Publisher<Polyline>,
     grid: Publisher<guia_proto::map::v1::Grid>,
     local_obstacles: Publisher<LocalObstacles>,
+    plan_timeout: Duration,
 }
 
 fn mesh_err(e: guia_mesh::MeshError) -> String {
@@ -153,6 +154,7 @@ pub fn run(args: Args) -> Result<(), String> {
         local_obstacles: node
             .publisher("map/local_obstacles", Qos::Event)
             .map_err(mesh_err)?,
+        plan_timeout: Duration::from_secs_f64(args.plan_timeout_s),
     };
     let (tx, rx) = flume::unbounded::<Event>();
     macro_rules! forward {
@@ -373,7 +375,7 @@ fn execute(node: &Arc<Node>, tx: &flume::Sender<Event>, ports: &Ports, output: O
             extra,
         } => {
             let request: PlanRequest = convert::plan_request(request_id, start, goal, &extra);
-            let timeout = Duration::from_secs_f64(5.0);
+            let timeout = ports.plan_timeout;
             spawn_query(node, tx, move |node| {
                 let result =
                     node.query::<PlanRequest, PlanResult>("global_planner/plan", &request, timeout);
