@@ -15,8 +15,8 @@ import math
 import time
 from typing import Any
 
+import guia_sim.convert as convert
 import numpy as np
-from guia_sim import convert
 from guia_sim.geometry import cast_rays_segments
 from guia_sim.mapfile import parse_map
 from guia_sim.robot import Pose
