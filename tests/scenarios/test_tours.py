@@ -138,6 +138,11 @@ def test_low_battery_charges_and_the_tour_resumes(tmp_path):
             "base.battery_charge_per_s=0.05",
             "brain.battery_low_fraction=0.25",
             "brain.battery_full_fraction=0.9",
+            # The room's own charging station, the same for the brain and the base.
+            "brain.charger_x_m=1.2",
+            "brain.charger_y_m=2.5",
+            "base.charger_x_m=1.2",
+            "base.charger_y_m=2.5",
         ],
     )
     r = result.report
