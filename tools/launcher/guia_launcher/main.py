@@ -17,7 +17,7 @@ from pathlib import Path
 
 import zenoh
 
-from .manifest import ManifestError, load
+from .manifest import Manifest, ManifestError, load
 from .supervisor import Launcher
 from .wifi import WifiClient, WifiError, WifiServer, gateway_config, write_client_config
 
@@ -31,17 +31,31 @@ def open_router(endpoint: str, zenoh_config: Path | None) -> zenoh.Session:
     return zenoh.open(conf)
 
 
-def open_gateway(
-    wifi: WifiServer, local_router: str, rate_limits: dict[str, float], robot_id: str, where: str
-) -> zenoh.Session:
-    """The wifi side of the robot: TLS + login + access control, bridged to the loopback router."""
-    conf = gateway_config(
-        wifi, local_router=local_router, rate_limits=rate_limits, robot_id=robot_id, where=where
-    )
+def open_wifi(manifest: Manifest, name: str, routers: list[zenoh.Session]) -> None:
+    """The host's side of the wifi link (wifi.py); WifiError names what is wrong."""
+    host = manifest.hosts[name]
+    where = f"{manifest.path}: [hosts.{name}.wifi]"
+    if isinstance(host.wifi, WifiClient):
+        host.zenoh = write_client_config(host.wifi, host.zenoh, name, where)
+        print(f"launcher: host {name} reaches the robot over TLS as configured in {host.zenoh}")
+    if not isinstance(host.wifi, WifiServer):
+        return
+    if not host.router:
+        raise WifiError(f"{where}: the gateway needs the host's `router` (its loopback side)")
+    # Built (files and rates checked) before the loopback router opens.
+    conf = gateway_config(host.wifi, local_router=host.router, rate_limits=host.rate_limits,
+                          robot_id=manifest.robot_id, where=where)  # fmt: skip
+    routers.append(open_router(host.router, host.zenoh))
+    print(f"launcher: router for host {name} on {host.router}")
     try:
-        return zenoh.open(conf)
+        routers.append(zenoh.open(conf))
     except Exception as exc:  # zenoh's own error: a bad certificate, a port in use
-        raise WifiError(f"{where}: the gateway on {wifi.listen} does not open: {exc}") from None
+        raise WifiError(
+            f"{where}: the gateway on {host.wifi.listen} does not open: {exc}"
+        ) from None
+    limits = ", ".join(f"{k} {v:g} Hz" for k, v in sorted(host.rate_limits.items())) or "none"
+    print(f"launcher: wifi gateway for host {name} on {host.wifi.listen} (TLS, users "
+          f"{host.wifi.users}; stream limits: {limits})", flush=True)  # fmt: skip
 
 
 def parser() -> argparse.ArgumentParser:
@@ -74,51 +88,19 @@ def main(argv: list[str] | None = None) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     hosts = {s.host for s in specs} if args.host == "all" else {args.host}
-    routers = []
+    routers: list[zenoh.Session] = []
     for name in sorted(hosts):
         host = manifest.hosts[name]
         try:
-            if isinstance(host.wifi, WifiClient):
-                host.zenoh = write_client_config(
-                    host.wifi, host.zenoh, name, f"{manifest.path}: [hosts.{name}.wifi]"
-                )
-                print(
-                    f"launcher: host {name} reaches the robot over TLS as configured in {host.zenoh}"
-                )
+            open_wifi(manifest, name, routers)
         except WifiError as exc:
             print(f"guia-launch: {exc}", file=sys.stderr)
+            for r in routers:
+                r.close()
             return 2
-        if host.router:
+        if host.router and not isinstance(host.wifi, WifiServer):
             routers.append(open_router(host.router, host.zenoh))
             print(f"launcher: router for host {name} on {host.router}")
-        if isinstance(host.wifi, WifiServer):
-            if not host.router:
-                print(
-                    f"guia-launch: {manifest.path}: [hosts.{name}.wifi] needs the host's `router`",
-                    file=sys.stderr,
-                )
-                return 2
-            try:
-                routers.append(
-                    open_gateway(
-                        host.wifi,
-                        host.router,
-                        host.rate_limits,
-                        manifest.robot_id,
-                        f"{manifest.path}: [hosts.{name}.wifi]",
-                    )
-                )
-            except WifiError as exc:
-                print(f"guia-launch: {exc}", file=sys.stderr)
-                return 2
-            limits = (
-                ", ".join(f"{k} {v:g} Hz" for k, v in sorted(host.rate_limits.items())) or "none"
-            )
-            print(
-                f"launcher: wifi gateway for host {name} on {host.wifi.listen} (TLS, users {host.wifi.users}; "
-                f"stream limits: {limits})",
-                flush=True,
-            )
     try:
         launcher = Launcher(
             manifest, host=args.host, log_dir=args.log_dir, state_file=args.state_file
