@@ -31,6 +31,7 @@ class Base:
         self.queue: list[tuple[int, int, float, float]] = []
         self.batches: list[base_pb2.SetpointBatch] = []
         self.stops: list[base_pb2.StopCommand] = []
+        self.last_batch_id = 0
         self.lock = threading.Lock()
         self.running = True
         probe.node.subscribe("base/setpoints", base_pb2.SetpointBatch, self._on_batch)
@@ -41,6 +42,7 @@ class Base:
     def _on_batch(self, batch: base_pb2.SetpointBatch) -> None:
         with self.lock:
             self.batches.append(batch)
+            self.last_batch_id = batch.batch_id
             if batch.replace:
                 self.queue.clear()
             for i, sp in enumerate(batch.setpoints):
@@ -70,6 +72,8 @@ class Base:
                 progress = base_pb2.SetpointProgress(remaining=len(self.queue), idle=not self.queue)
                 if self.queue:
                     progress.batch_id, progress.next_index = self.queue[0][0], self.queue[0][1]
+                else:  # as the simulator: idle on the last batch received
+                    progress.batch_id = self.last_batch_id
                 pose = common_pb2.Pose2D(x_m=self.x, y_m=self.y, frame="map")
             self.probe.publish("base/pose", pose, qos=STREAM, wait_matching_s=0.0)
             self.probe.publish("base/progress", progress, qos=STREAM, wait_matching_s=0.0)
@@ -392,5 +396,34 @@ def test_bad_goal_is_rejected_with_a_reason_and_the_service_lives_on(planner, pr
         probe.publish("local_planner/goal", goal(10, [(1.0, 1.0), (2.0, 1.0)]))
         status.wait(lambda s: s.goal_id == 10 and s.state == S.LOCAL_STATE_ARRIVED, timeout_s=10.0)
         assert svc.running
+    finally:
+        base.close()
+
+
+def test_free_navigation_with_only_a_goal_goes_round_what_it_sees(planner, probe):
+    """No global path and no map service: the local planner alone gets there."""
+    _, status = planner
+    base = Base(probe, 1.0, 1.0, speed_m_s=2.0)
+    batches = probe.collect("base/setpoints", base_pb2.SetpointBatch)
+    try:
+        time.sleep(0.2)
+        msg = S.NavGoal(goal_id=11, use_sensors=True)
+        msg.goal.x_m, msg.goal.y_m = 4.0, 1.0
+        probe.publish("sensors/obstacles", obstacles((2.5, 1.0, 0.2)))
+        probe.publish("local_planner/goal", msg)
+        deadline = time.monotonic() + 15.0
+        while time.monotonic() < deadline and not any(
+            s.state == S.LOCAL_STATE_ARRIVED for s in status.messages
+        ):
+            probe.publish("sensors/obstacles", obstacles((2.5, 1.0, 0.2)), qos=STREAM)
+            time.sleep(0.1)
+        arrived = status.wait(lambda s: s.state == S.LOCAL_STATE_ARRIVED, timeout_s=1.0)
+        assert arrived.goal_id == 11 and arrived.deviation_m == 0.0
+        sent = [p for b in batches.messages for p in points(b)]
+        clearance = ROBOT_RADIUS + SAFETY + 0.2
+        # The obstacle was seen before the goal (both events, in order): no
+        # setpoint ever came near it.
+        assert min(math.dist(p, (2.5, 1.0)) for p in sent) >= clearance - 0.05, sent
+        assert any(s.state == S.LOCAL_STATE_DODGING for s in status.messages)
     finally:
         base.close()

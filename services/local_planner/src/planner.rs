@@ -407,7 +407,9 @@ impl Planner {
             }) {
                 a.pending.pop_front();
             }
-            if idle {
+            // An idle report older than the newest batch sent is stale (it
+            // crossed that batch on the way): the base is not done with it.
+            if idle && a.pending.back().is_none_or(|p| batch_id >= p.batch_id) {
                 a.pending.clear();
             }
         }
