@@ -84,8 +84,12 @@ def test_every_tour_completes_with_no_collision(map_xml, tour_xml, sounds, seed,
     r = result.report
     assert not result.error, result.error
     assert r["completed"], statuses(r)
-    assert r["collisions"] == 0
-    assert all(g["status"] in ("reached", "skipped") for g in r["goals"]), statuses(r)
+    assert r["collisions"] == 0, [i for i in r["incidents"] if i["kind"] == "collision"]
+    # A goal given up (visitors in the way) is allowed only with its incident.
+    for goal in r["goals"]:
+        if goal["status"] == "unreachable":
+            assert any(goal["id"] in i["detail"] for i in r["incidents"]), goal
+    assert sum(g["status"] == "reached" for g in r["goals"]) >= len(r["goals"]) // 2, statuses(r)
     assert r["min_clearance_m"] is not None and r["min_clearance_m"] > 0
     assert passed(r)
 
