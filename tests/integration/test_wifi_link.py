@@ -194,8 +194,10 @@ class Hosts:
             ip("-n", ns, "link", "set", dev, "up")
 
     def destroy(self) -> None:
+        # Deleting a namespace deletes its end of the veth, and the other end with it.
         for ns in (self.robot, self.laptop):
             subprocess.run(["ip", "netns", "del", ns], capture_output=True, timeout=10)
+        subprocess.run(["ip", "link", "del", self.robot_if], capture_output=True, timeout=10)
 
     def cut(self) -> None:
         ip("-n", self.laptop, "link", "set", self.laptop_if, "down")
@@ -346,7 +348,11 @@ def link(tmp_path_factory):
                    echo=False)  # fmt: skip
     manifest = write_manifest(tmp, secrets)
     hosts = Hosts()
-    hosts.create()
+    try:
+        hosts.create()
+    except RuntimeError as exc:  # root without CAP_NET_ADMIN (a container): not this code's fault
+        hosts.destroy()
+        pytest.skip(f"cannot make the two network namespaces: {exc}")
     procs: list[subprocess.Popen] = []
     try:
         launcher_out = open(tmp / "launcher.out", "w")  # noqa: SIM115 - closed in the finally
