@@ -159,9 +159,10 @@ def test_obstacle_in_front_gives_range_at_the_right_distance(service, probe, map
     assert not back.hit and back.range_m == pytest.approx(back.max_range_m)
     sensed = probe.expect("sensors/obstacles", base_pb2.SensedObstacles, timeout_s=5)
     ahead = [o for o in sensed.obstacles if abs(o.center.y_m - 2.0) < 0.3]
-    assert ahead and ahead[0].center.x_m == pytest.approx(6.0, abs=0.06)
+    # The disc's near edge is the panel's face.
+    assert ahead and ahead[0].center.x_m - ahead[0].radius_m == pytest.approx(6.0, abs=0.06)
     for o in sensed.obstacles:
-        gap = math.hypot(o.center.x_m - 4.0, o.center.y_m - 2.0) - ROBOT_RADIUS
+        gap = math.hypot(o.center.x_m - 4.0, o.center.y_m - 2.0) - ROBOT_RADIUS - o.radius_m
         assert gap <= sensed.sensor_range_m + 0.06, "an obstacle beyond sensor range"
 
 
@@ -324,7 +325,8 @@ def test_visitors_and_scenario_obstacles_are_in_the_world_and_sensed(
         "sensors/obstacles",
         base_pb2.SensedObstacles,
         lambda s: any(
-            abs(o.center.y_m - 2.0) < 0.2 and abs(o.center.x_m - 2.2) < 0.1 for o in s.obstacles
+            abs(o.center.y_m - 2.0) < 0.2 and abs(o.center.x_m - o.radius_m - 2.2) < 0.1
+            for o in s.obstacles
         ),
         timeout_s=5,
     )

@@ -6,8 +6,8 @@ the nearest hit (an ultrasonic echo comes from the closest thing in its
 cone). Ranges are measured from the rim; Gaussian noise is added to hits.
 
 `fuse_obstacles` turns hits into obstacles as the low-level layer gives
-them: a position and an extent (the cone's width at that range), hits close
-together merged into one (up to `max_merged_radius_m`, so a wall stays a
+them: a position and an extent (the cone's half width at that range, the
+disc's near edge at the measured range), hits close together merged into one (up to `max_merged_radius_m`, so a wall stays a
 row of small obstacles and never becomes one disc over free space), all
 within each sensor's range of the rim.
 """
@@ -143,15 +143,17 @@ def fuse_obstacles(
     merge_gap_m: float = 0.10,
     max_merged_radius_m: float = 0.50,
 ) -> list[Obstacle]:
-    """Hits as obstacles (centre on the beam axis, radius the cone's half width), merged."""
+    """Hits as obstacles (on the beam axis, near edge at the range, radius the cone's half width)."""
     found: list[Obstacle] = []
     for reading in readings:
         if not reading.hit:
             continue
         angle = yaw_rad + reading.spec.bearing_rad
-        reach = robot_radius_m + reading.range_m
         half_width = reading.range_m * math.tan(reading.spec.beam_width_rad / 2)
         radius = max(min_radius_m, half_width)
+        # The echo says nothing is nearer than the range: the disc's near edge is
+        # there, and it spreads behind, never over the free space in front.
+        reach = robot_radius_m + reading.range_m + radius
         found.append(Obstacle(x_m + reach * math.cos(angle), y_m + reach * math.sin(angle), radius))
     merged: list[Obstacle] = []
     for obstacle in found:

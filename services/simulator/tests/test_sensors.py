@@ -69,11 +69,17 @@ def test_fusion_places_hits_in_the_map_and_merges_neighbours():
     found = fuse_obstacles(readings, x_m=1.0, y_m=1.0, yaw_rad=0.0, robot_radius_m=0.2)
     assert len(found) == 2
     merged, left = found
-    assert merged.x_m == pytest.approx(2.2, abs=0.05) and merged.y_m == pytest.approx(
-        1.12, abs=0.05
-    )
-    assert merged.radius_m > 1.0 * math.tan(0.15)
-    assert (left.x_m, left.y_m) == pytest.approx((1.0, 2.7))
+    # Each hit: near edge at rim + range (1.2 m from the centre), radius the half cone.
+    half = 1.0 * math.tan(0.15)
+    for bearing in (0.0, 0.2):
+        cx = 1.0 + (1.2 + half) * math.cos(bearing)
+        cy = 1.0 + (1.2 + half) * math.sin(bearing)
+        inside = math.hypot(cx - merged.x_m, cy - merged.y_m) + half
+        assert inside <= merged.radius_m + 1e-9, "the merged disc lost a hit"
+    assert merged.radius_m < 0.5
+    left_half = 1.5 * math.tan(0.15)
+    assert (left.x_m, left.y_m) == pytest.approx((1.0, 1.0 + 0.2 + 1.5 + left_half))
+    assert left.radius_m == pytest.approx(left_half)
 
 
 def test_a_robot_without_sensors_senses_nothing():
