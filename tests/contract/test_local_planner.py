@@ -427,3 +427,45 @@ def test_free_navigation_with_only_a_goal_goes_round_what_it_sees(planner, probe
         assert any(s.state == S.LOCAL_STATE_DODGING for s in status.messages)
     finally:
         base.close()
+
+
+def test_with_the_real_map_and_global_planner_a_closed_ring_ends_blocked(service, probe):
+    """The real guia-map (museo map) and guia-global-planner: the local planner
+    follows a real plan, reads the map window, and when sensed obstacles close
+    every way its replan request reaches the real planner, which refuses it."""
+    status = probe.collect("local_planner/status", S.LocalStatus)
+    kept = probe.collect("map/local_obstacles", map_pb2.LocalObstacles)
+    service("guia-map", "--map=maps/museo/map.xml")
+    service("guia-global-planner")
+    service("guia-local-planner", "--cycle-s=0.05")
+    start, end = (8.0, 7.0), (10.5, 7.5)
+    request = S.PlanRequest(request_id=1, requester="test")
+    request.start.x_m, request.start.y_m = start
+    request.goal.x_m, request.goal.y_m = end
+    plan = probe.query_until("global_planner/plan", request, S.PlanResult)
+    assert plan.status == S.PLAN_STATUS_OK, plan
+    base = Base(probe, *start)
+    try:
+        time.sleep(0.2)
+        nav = S.NavGoal(goal_id=12, use_sensors=True)
+        nav.path.CopyFrom(plan.path)
+        nav.goal.x_m, nav.goal.y_m = end
+        probe.publish("local_planner/goal", nav)
+        status.wait(lambda s: s.state == S.LOCAL_STATE_FOLLOWING, timeout_s=5.0)
+        walls = obstacles(*ring(*start, 1.2))
+        deadline = time.monotonic() + 15.0
+        while time.monotonic() < deadline and not any(
+            s.state == S.LOCAL_STATE_BLOCKED for s in status.messages
+        ):
+            probe.publish("sensors/obstacles", walls, qos=STREAM)
+            time.sleep(0.1)
+        blocked = status.wait(lambda s: s.state == S.LOCAL_STATE_BLOCKED, timeout_s=1.0)
+        assert blocked.error.code == 310
+        assert blocked.global_replans == 0 and blocked.safety_reductions == 3
+        assert "global replan failed" in blocked.detail, blocked.detail
+        assert kept.wait(lambda m: len(m.obstacles) == 24, timeout_s=2.0)
+        # The map service took the reductions of the local safety distance.
+        state = probe.query("map/safety", map_pb2.SafetyRequest(), map_pb2.SafetyState)
+        assert state.local_safety_m < SAFETY
+    finally:
+        base.close()
