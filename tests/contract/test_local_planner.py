@@ -142,6 +142,7 @@ def test_obstacle_appearing_on_the_path_gives_setpoints_round_it(planner, probe)
     batches = probe.collect("base/setpoints", base_pb2.SetpointBatch)
     local_path = probe.collect("local_planner/path", S.Polyline)
     kept = probe.collect("map/local_obstacles", map_pb2.LocalObstacles)
+    grid = probe.collect("local_planner/grid", map_pb2.Grid)
     try:
         time.sleep(0.2)
         probe.publish("local_planner/goal", goal(2, [(1.0, 1.0), (6.0, 1.0)]))
@@ -161,6 +162,13 @@ def test_obstacle_appearing_on_the_path_gives_setpoints_round_it(planner, probe)
         assert math.hypot(red.points[-1].x_m - 1.0, red.points[-1].y_m - 1.0) > 2.0, "rejoins ahead"
         got = kept.wait(timeout_s=2.0)
         assert got.obstacles[0].center.x_m == pytest.approx(2.3)
+        # Slower near the obstacle than far from it.
+        speeds = [sp.max_speed_m_s for sp in dodge.setpoints]
+        assert 0.1 - 1e-6 <= min(speeds) < max(speeds) <= 0.5 + 1e-6, speeds
+        # Its local grid for the viewer: the disc and its band, robot-centred.
+        g = grid.wait(lambda m: map_pb2.CELL_VALUE_LOCAL_OBSTACLE in m.cells, timeout_s=3.0)
+        assert (g.width, g.height, g.cell_m) == (300, 300, pytest.approx(0.02))
+        assert map_pb2.CELL_VALUE_LOCAL_SAFETY in g.cells
     finally:
         base.close()
 
