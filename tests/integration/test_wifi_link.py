@@ -480,6 +480,8 @@ def test_the_streams_are_thinned_on_the_wifi_and_the_events_are_not(link):
     t_end = time.monotonic()
     sent = len(link.recorder.samples("base/pose", since=t_end - 3.0, until=t_end))
     received = got["counts"].get("base/pose", 0)
+    print(f"base/pose in 3 s: {sent} published on the robot, {received} crossed the wifi "
+          f"(limit {POSE_LIMIT_HZ:g} Hz)")  # fmt: skip
     assert sent >= 25, f"the simulator sent {sent} poses in 3 s"
     assert received <= POSE_LIMIT_HZ * 3 + 2, (
         f"{received} poses crossed the wifi in 3 s ({sent} sent)"
