@@ -239,11 +239,42 @@ def wait_for(predicate, timeout_s: float, what: str, period_s: float = 0.05):
         time.sleep(period_s)
 
 
-ROOM = REPO / "tests" / "scenarios" / "maps" / "room"
+SOUNDS = REPO / "maps" / "sounds"
+# A 10 m x 4 m hall of this test's own: the tour starts where the robot stands, then a
+# straight 7 m leg (about 15 s, long enough to cut the link on it), then one more goal.
+HALL_MAP = """<mapa id="pasillo" ruta="" ancho="1000" alto="400" pxcm="1" pared="20">
+  <objetivos>
+    <objetivo id="vitrina">
+      <punto x="880" y="300"/> <punto x="970" y="300"/> <punto x="970" y="370"/> <punto x="880" y="370"/>
+    </objetivo>
+  </objetivos>
+  <obstaculos/>
+</mapa>
+"""
+HALL_TOUR = """<guia id="pasillo">
+  <objetivo id="entrada" x="100" y="100" sonido="puerta" tipo="paso" tiempo_accion="0" tiempo_salida="0"/>
+  <objetivo id="fondo" x="800" y="100" sonido="vuelta" tipo="paso" tiempo_accion="0" tiempo_salida="0"/>
+  <objetivo id="centro" x="500" y="250" sonido="puerta" tipo="paso" tiempo_accion="0" tiempo_salida="0"/>
+</guia>
+"""
+LONG_LEG_GOAL = "fondo"
+
+
+def write_hall(tmp: Path) -> Path:
+    hall = tmp / "hall"
+    hall.mkdir()
+    (hall / "map.xml").write_text(HALL_MAP)
+    (hall / "tour.xml").write_text(HALL_TOUR)
+    ids = ("puerta", "vuelta", "paso_por_favor", "bateria_baja")
+    files = {i: next(SOUNDS.glob(f"{i}.*")) for i in ids}
+    lines = "".join(f'  <sonido id="{i}" ruta="{f}"/>\n' for i, f in files.items())
+    (hall / "sounds.xml").write_text(f"<sonidos>\n{lines}</sonidos>\n")
+    return hall
 
 
 def write_manifest(tmp: Path, secrets: Path) -> Path:
-    """deploy/robot.toml with the simulator for the PIC, a small room, the test's files."""
+    """deploy/robot.toml with the simulator for the PIC, the hall, the test's secrets."""
+    hall = write_hall(tmp)
     manifest = tmp / "robot-test.toml"
     manifest.write_text(
         textwrap.dedent(f"""
@@ -263,17 +294,22 @@ def write_manifest(tmp: Path, secrets: Path) -> Path:
         certificate = "{secrets / "operator.pem"}"
         private_key = "{secrets / "operator.key"}"
         [services.map.params]
-        map = "{ROOM / "map.xml"}"
-        tour = "{ROOM / "tour.xml"}"
+        map = "{hall / "map.xml"}"
+        tour = "{hall / "tour.xml"}"
+        [services.brain.params]
+        charger_x_m = 1.0
+        charger_y_m = 1.0
         [services.sound.params]
-        sounds = "{ROOM / "sounds.xml"}"
+        sounds = "{hall / "sounds.xml"}"
         output = "null"
         [services.base]
         impl = "simulator"
         [services.base.params]
-        map = "{ROOM / "map.xml"}"
+        map = "{hall / "map.xml"}"
         start_x_m = 1.0
         start_y_m = 1.0
+        charger_x_m = 1.0
+        charger_y_m = 1.0
         teleop_timeout_s = {TELEOP_TIMEOUT_S}
         visitors = 0
         seed = 1
@@ -672,17 +708,22 @@ def test_cutting_the_link_stops_teleop_and_the_tour_goes_on(link):
         print(f"teleop: last move {last_teleop - t_cut:.2f} s after the cut; reconnected "
               f"{tui.last()['t'] - t_up:.1f} s after the link came back")  # fmt: skip
 
-        # The tour: automatic mode, guide; cut the link on the long leg (entrada -> este).
+        # The tour: automatic mode, guide; cut the link on the long leg (entrada -> fondo).
         tui.send("press m")
         wait_for(lambda: "(automatic)" in tui.last()["status"], 10, "automatic mode")
         tui.send("press g")
 
         def leg_started() -> bool:
             return any(
-                s["msg"].get("current_goal_id") == "este" for s in rec.samples("brain/state")
+                s["msg"].get("current_goal_id") == LONG_LEG_GOAL for s in rec.samples("brain/state")
             )
 
-        wait_for(leg_started, 45, "the tour on its way to its second goal (este)", period_s=0.2)
+        wait_for(
+            leg_started,
+            45,
+            f"the tour on its way to its second goal ({LONG_LEG_GOAL})",
+            period_s=0.2,
+        )
         wait_for(
             lambda: moving_at(rec.samples("base/pose"), time.monotonic(), 0.5) > 0.05, 10, "touring"
         )
@@ -694,6 +735,9 @@ def test_cutting_the_link_stops_teleop_and_the_tour_goes_on(link):
         time.sleep(max(0.0, t_cut + 5.0 - time.monotonic()))
         t_up = time.monotonic()
         during = rec.samples("base/pose", since=t_cut, until=t_up)
+        # The robot's own traffic is not held up by the dead link (the gateway drops the laptop).
+        gap_s = max(b["t"] - a["t"] for a, b in zip(during, during[1:], strict=False))
+        assert gap_s < 0.6, f"the robot's poses stalled {gap_s:.2f} s while the link was down"
         travelled = sum(math.hypot(b["msg"]["x_m"] - a["msg"]["x_m"], b["msg"].get("y_m", 0) - a["msg"].get("y_m", 0))
                         for a, b in zip(during, during[1:], strict=False))  # fmt: skip
         assert travelled > 0.3, (
@@ -714,10 +758,10 @@ def test_cutting_the_link_stops_teleop_and_the_tour_goes_on(link):
         )
         t_pose_back = tui.last()["t"]
 
-        # The tour goes on to este; the TUI shows that state (not the one from before the cut).
+        # The tour goes on to its goal; the TUI shows that state (not the one from before the cut).
         def arrived() -> list:
             return [s for s in rec.samples("brain/state", since=t_cut)
-                    if s["msg"].get("current_goal_id") != "este" or "arrived" in s["msg"].get("detail", "")]  # fmt: skip
+                    if s["msg"].get("current_goal_id") != LONG_LEG_GOAL or "arrived" in s["msg"].get("detail", "")]  # fmt: skip
 
         wait_for(
             arrived, 40, "the brain's next state of the tour after the link came back", period_s=0.2
@@ -740,7 +784,8 @@ def test_cutting_the_link_stops_teleop_and_the_tour_goes_on(link):
             s["msg"].get("tour_finished") and not s["msg"].get("tour_completed") for s in states
         )
         details = [s["msg"].get("detail") for s in states]
-        print(f"tour: {travelled:.2f} m during the {t_up - t_cut:.1f} s cut; the TUI showed the current "
+        print(f"tour: {travelled:.2f} m during the {t_up - t_cut:.1f} s cut (poses at most {gap_s:.2f} s "
+              f"apart on the robot); the TUI showed the current "
               f"pose {t_pose_back - t_up:.1f} s after the link came back; brain since the cut: {details}")  # fmt: skip
     finally:
         tui.close()
