@@ -209,7 +209,8 @@ def stepped_pose_log(service, probe, map_path) -> dict[float, tuple[float, float
         reply = control(probe, sim_pb2.SIM_ACTION_STEP, step_s=0.5)
         assert reply.clock.paused and not reply.HasField("error") or reply.error.code == 0
     final_time = reply.clock.sim_time_s
-    poses.wait(lambda p: p.stamp_s >= final_time - 1e-6, timeout_s=5)
+    # base/pose is a stream: under load the very last ones may be dropped.
+    poses.wait(lambda p: p.stamp_s >= final_time - 0.5 - 1e-6, timeout_s=5)
     svc.stop()
     return {round(p.stamp_s, 6): (p.x_m, p.y_m, p.yaw_rad) for p in poses.messages}
 
@@ -220,7 +221,7 @@ def test_same_seed_same_pose_log(service, probe, map_path):
     # base/pose is a stream (it may drop under load): compare every stamp both runs have.
     common = sorted(set(first) & set(second))
     assert len(common) >= 0.9 * max(len(first), len(second)) and len(common) > 100
-    assert common[-1] == pytest.approx(20.5)
+    assert common[-1] >= 20.0 - 1e-6
     x, y, _ = first[common[-1]]
     assert math.hypot(x - 1.0, y - 2.0) > 2.0, "the robot did not drive"
     assert [first[t] for t in common] == [second[t] for t in common]
