@@ -399,7 +399,7 @@ def test_noisy_odometry_drifts_from_the_true_pose(service, probe, map_path):
     probe.publish("base/setpoints", batch([(3.0, 2.0), (5.0, 2.0), (5.0, 1.0)], batch_id=5))
     done = progress.wait(lambda p: p.batch_id == 5 and p.idle and p.remaining == 0, timeout_s=30)
     believed = poses.wait(lambda p: p.stamp_s >= done.stamp_s, timeout_s=5)
-    real = truth.wait(lambda p: p.stamp_s == believed.stamp_s, timeout_s=5)
+    real = truth.wait(lambda p: p.stamp_s >= believed.stamp_s, timeout_s=5)  # at rest by now
     # It drives on its odometry: the belief is at the goal, the body is off.
     stats = probe.expect("sim/stats", sim_pb2.SimStats, timeout_s=5)
     assert stats.collisions == 0
