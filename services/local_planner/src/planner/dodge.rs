@@ -1,0 +1,274 @@
+//! Checking the way ahead, dodging with grid A*, and the blockage sequence
+//! (reduced safety retries, global replan).
+
+use super::{Active, Output, Planner, RefPoint, SafetyChange, State};
+use crate::geometry::{distance_to_polyline, split_segment, toward, Point};
+use crate::local_grid::LocalGrid;
+use crate::search::{GridSearch, Limits, Status as SearchStatus};
+
+impl Planner {
+    /// A point is blocked when it is deeper than `slack_m` in the safety
+    /// band and nearer the obstacle than the robot is now (a robot already
+    /// inside the band may still move away).
+    pub(super) fn blocked_at(
+        grid: &LocalGrid,
+        p: Point,
+        robot_clearance: f64,
+        slack_m: f64,
+    ) -> bool {
+        let d = grid.obstacle_distance(p);
+        d < grid.inflation_m() - slack_m && d < robot_clearance - 1e-3
+    }
+
+    /// Paths are planned with the whole band but only given up when an
+    /// obstacle comes this much deeper into it: without this hysteresis a
+    /// path along the band's edge would be replanned at every cycle.
+    pub(super) fn slack_m(grid: &LocalGrid) -> f64 {
+        (2.5 * grid.cell_m()).max(0.05)
+    }
+
+    pub(super) fn segment_blocked(
+        grid: &LocalGrid,
+        a: Point,
+        b: Point,
+        robot_clearance: f64,
+        slack_m: f64,
+    ) -> Option<Point> {
+        let steps = (a.distance(b) / (grid.cell_m() * 0.5)).ceil().max(1.0) as usize;
+        (0..=steps)
+            .map(|k| a.lerp(b, k as f64 / steps as f64))
+            .find(|&p| Self::blocked_at(grid, p, robot_clearance, slack_m))
+    }
+
+    /// The first blocked point on what the robot will drive: the queued
+    /// setpoints, then the next stretch within sensor range (including the
+    /// overlap, so it reacts before it gets there).
+    pub(super) fn first_blocked_ahead(&self, robot: Point) -> Option<Point> {
+        let (grid, a) = (self.grid.as_ref()?, self.active.as_ref()?);
+        let clearance = grid.obstacle_distance(robot);
+        let slack = Self::slack_m(grid);
+        let mut from = robot;
+        let ahead = self.preview(robot, a).into_iter().map(|(p, _, _)| p);
+        for p in a.pending.iter().map(|p| p.point).chain(ahead) {
+            if let Some(hit) = Self::segment_blocked(grid, from, p, clearance, slack) {
+                return Some(hit);
+            }
+            from = p;
+        }
+        None
+    }
+
+    pub(super) fn request_plan(
+        &mut self,
+        robot: Point,
+        why: &'static str,
+        detail: String,
+        now_s: f64,
+        out: &mut Vec<Output>,
+    ) {
+        let request_id = self.next_request_id;
+        self.next_request_id += 1;
+        let Some(a) = self.active.as_mut() else {
+            return;
+        };
+        a.awaiting_plan = Some((request_id, now_s, why));
+        a.pending.clear();
+        let goal = a.goal;
+        out.push(Output::Stop {
+            reason: format!("replanning: {detail}"),
+        });
+        out.push(Output::RequestPlan {
+            request_id,
+            start: robot,
+            goal,
+            extra: self.discs.clone(),
+        });
+        self.set_state(
+            State::Replanning,
+            format!("asking the global planner: {detail}"),
+            0,
+            now_s,
+            out,
+        );
+    }
+
+    /// The dodge target: the next global waypoint if within sensor range,
+    /// else where the robot-to-waypoint line crosses the search radius;
+    /// moved along the reference when it falls in an obstacle.
+    pub(super) fn dodge_target(&self, robot: Point, grid: &LocalGrid, a: &Active) -> (Point, bool) {
+        let wp = a.route[a.route_next.min(a.route.len() - 1)];
+        let reach = self.params.search_radius_m - 2.0 * self.params.cell_m;
+        let target = if robot.distance(wp) <= self.params.sensor_radius_m {
+            wp
+        } else {
+            toward(robot, wp, reach)
+        };
+        if !grid.is_blocked(target)
+            && target.distance(robot) >= self.params.min_goal_distance_m.min(robot.distance(wp))
+        {
+            return (target, target == wp);
+        }
+        // Farthest free point of the reference that is still within reach.
+        let mut best = None;
+        for w in a.reference.windows(2) {
+            for p in split_segment(w[0].p, w[1].p, grid.cell_m()) {
+                if p.distance(robot) > reach {
+                    return best.map_or((target, false), |p| (p, false));
+                }
+                if !grid.is_blocked(p) {
+                    best = Some(p);
+                }
+            }
+        }
+        best.map_or((target, target == wp), |p| (p, p == wp))
+    }
+
+    pub(super) fn dodge(&mut self, robot: Point, hit: Point, now_s: f64, out: &mut Vec<Output>) {
+        let (Some(grid), Some(a)) = (self.grid.as_ref(), self.active.as_ref()) else {
+            return;
+        };
+        let (target, target_is_wp) = self.dodge_target(robot, grid, a);
+        let path = Self::search_path(&mut self.search, grid, robot, target);
+        match path {
+            Some(path) => {
+                self.local_replans += 1;
+                let deviation = path
+                    .iter()
+                    .map(|p| distance_to_polyline(*p, &a.route))
+                    .fold(0.0, f64::max);
+                if a.has_global_path && deviation > self.params.max_deviation_m {
+                    let detail =
+                        format!("the way round leaves the global path by {deviation:.2} m");
+                    self.request_plan(robot, "deviation", detail, now_s, out);
+                    return;
+                }
+                let Some(a) = self.active.as_mut() else {
+                    return;
+                };
+                let rest_from = if target_is_wp {
+                    a.route_next + 1
+                } else {
+                    a.route_next
+                };
+                let mut reference: Vec<RefPoint> = path
+                    .iter()
+                    .map(|&p| RefPoint {
+                        p,
+                        route_index: None,
+                    })
+                    .collect();
+                if target_is_wp {
+                    if let Some(last) = reference.last_mut() {
+                        last.route_index = Some(a.route_next);
+                    }
+                }
+                reference.extend((rest_from..a.route.len()).map(|i| RefPoint {
+                    p: a.route[i],
+                    route_index: Some(i),
+                }));
+                a.reference = reference;
+                a.pending.clear();
+                a.replace_next = true;
+                a.block_attempts = 0;
+                out.push(Output::LocalPath(path));
+                let detail = format!("dodging the obstacle at ({:.2}, {:.2})", hit.x, hit.y);
+                self.set_state(State::Dodging, detail, 0, now_s, out);
+                self.maybe_send_batch(robot, now_s, out);
+            }
+            None => self.blocked_attempt(robot, hit, now_s, out),
+        }
+    }
+
+    /// Grid A* from the robot to `target`, string-pulled into a polyline
+    /// starting at the robot and ending at `target`.
+    pub(super) fn search_path(
+        search: &mut GridSearch,
+        grid: &LocalGrid,
+        robot: Point,
+        target: Point,
+    ) -> Option<Vec<Point>> {
+        let start_cell = grid.cell_of(robot)?;
+        let goal_cell = grid.cell_of(target)?;
+        let start = if grid.is_blocked(robot) {
+            let reach = ((grid.inflation_m() / grid.cell_m()).ceil() as usize).max(1);
+            grid.nearest_free(start_cell, reach)?
+        } else {
+            start_cell
+        };
+        let result = search
+            .find_path(grid, start, goal_cell, &Limits::default())
+            .ok()?;
+        if result.status != SearchStatus::Found {
+            return None;
+        }
+        let mut cells: Vec<Point> = result
+            .path
+            .iter()
+            .map(|&(c, r)| grid.cell_center(c, r))
+            .collect();
+        if let Some(last) = cells.last_mut() {
+            *last = target;
+        }
+        let clearance = grid.obstacle_distance(robot);
+        let mut out = vec![robot];
+        let mut anchor = robot;
+        let mut i = 0;
+        while i < cells.len() {
+            // Go as far along the cells as the straight line stays free.
+            let mut j = i;
+            while j + 1 < cells.len()
+                && Self::segment_blocked(grid, anchor, cells[j + 1], clearance, 0.0).is_none()
+            {
+                j += 1;
+            }
+            anchor = cells[j];
+            out.push(anchor);
+            i = j + 1;
+        }
+        Some(out)
+    }
+
+    pub(super) fn blocked_attempt(
+        &mut self,
+        robot: Point,
+        hit: Point,
+        now_s: f64,
+        out: &mut Vec<Output>,
+    ) {
+        let Some(a) = self.active.as_mut() else {
+            return;
+        };
+        a.block_attempts += 1;
+        let attempt = a.block_attempts;
+        let first = self.state != State::Replanning;
+        if attempt > self.params.max_replan {
+            let detail = format!(
+                "no local way round the obstacle at ({:.2}, {:.2}) after {} retries",
+                hit.x,
+                hit.y,
+                attempt - 1
+            );
+            self.request_plan(robot, "no local way round", detail, now_s, out);
+            return;
+        }
+        a.pending.clear();
+        a.replace_next = true;
+        if first {
+            out.push(Output::Stop {
+                reason: "no local way round: retrying".into(),
+            });
+        }
+        let reduced = (self.local_safety_m * (1.0 - self.params.reduce_percent / 100.0))
+            .max(self.min_safety_m);
+        self.local_safety_m = reduced;
+        self.safety_reductions += 1;
+        out.push(Output::Safety(SafetyChange::Reduce {
+            percent: self.params.reduce_percent.round() as u32,
+        }));
+        let detail = format!(
+            "no local way round the obstacle at ({:.2}, {:.2}): retry {attempt}/{} with local safety {:.2} m",
+            hit.x, hit.y, self.params.max_replan, reduced
+        );
+        self.set_state(State::Replanning, detail, 0, now_s, out);
+    }
+}

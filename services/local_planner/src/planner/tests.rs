@@ -1,0 +1,535 @@
+//! The planner against a simulated base, no mesh.
+use super::*;
+
+/// A base that drives through its queue at `step_m` per tick, like the
+/// simulator with an ideal controller.
+struct Sim {
+    planner: Planner,
+    robot: Point,
+    queue: VecDeque<Point>,
+    now: f64,
+    outputs: Vec<Output>,
+    obstacles: Vec<Disc>,
+}
+
+impl Sim {
+    fn new(params: Params, robot: Point) -> Self {
+        let mut planner = Planner::new(params);
+        let outputs = planner.on_pose(robot, 0.0);
+        Self {
+            planner,
+            robot,
+            queue: VecDeque::new(),
+            now: 0.0,
+            outputs,
+            obstacles: Vec::new(),
+        }
+    }
+    fn apply(&mut self, outs: Vec<Output>) {
+        let no_map = outs
+            .iter()
+            .any(|o| matches!(o, Output::RequestWindow { .. }));
+        for o in &outs {
+            match o {
+                Output::Setpoints {
+                    setpoints, replace, ..
+                } => {
+                    if *replace {
+                        self.queue.clear();
+                    }
+                    self.queue.extend(setpoints.iter().map(|s| s.point));
+                }
+                Output::Stop { .. } => self.queue.clear(),
+                _ => {}
+            }
+        }
+        self.outputs.extend(outs);
+        if no_map {
+            // No map service in these tests: it answers at once that there is none.
+            let outs = self.planner.window_unavailable(self.now);
+            self.apply(outs);
+        }
+    }
+    fn goal(&mut self, waypoints: &[(f64, f64)], use_sensors: bool) {
+        let waypoints: Vec<Point> = waypoints.iter().map(|&(x, y)| Point::new(x, y)).collect();
+        let goal = Goal {
+            id: 7,
+            goal: *waypoints.last().unwrap(),
+            waypoints,
+            use_sensors,
+            goal_margin_m: None,
+        };
+        let outs = self.planner.set_goal(goal, self.now);
+        self.apply(outs);
+    }
+    fn tick(&mut self, step_m: f64) {
+        self.now += 0.1;
+        let mut left = step_m;
+        while left > 0.0 {
+            let Some(&next) = self.queue.front() else {
+                break;
+            };
+            let d = self.robot.distance(next);
+            if d <= left {
+                self.robot = next;
+                self.queue.pop_front();
+                left -= d;
+            } else {
+                self.robot = self.robot.lerp(next, left / d);
+                left = 0.0;
+            }
+        }
+        let outs = self.planner.on_pose(self.robot, self.now);
+        self.apply(outs);
+        let obstacles = self.obstacles.clone();
+        let outs = self.planner.on_obstacles(&obstacles, self.now);
+        self.apply(outs);
+    }
+    fn run_until(&mut self, state: State, ticks: usize) -> usize {
+        for n in 0..ticks {
+            if self.planner.state() == state {
+                return n;
+            }
+            self.tick(0.05);
+        }
+        panic!(
+            "not {state:?} after {ticks} ticks at {:?}: {:?}, outputs {:?}, setpoints {:?}",
+            self.robot,
+            self.planner.state(),
+            self.statuses(),
+            self.setpoints()
+        );
+    }
+    fn statuses(&self) -> Vec<(State, String, u32)> {
+        self.outputs
+            .iter()
+            .filter_map(|o| match o {
+                Output::Status(s) => Some((s.state, s.detail.clone(), s.error_code)),
+                _ => None,
+            })
+            .collect()
+    }
+    fn setpoints(&self) -> Vec<(Vec<Point>, bool)> {
+        self.outputs
+            .iter()
+            .filter_map(|o| match o {
+                Output::Setpoints {
+                    setpoints, replace, ..
+                } => Some((setpoints.iter().map(|s| s.point).collect(), *replace)),
+                _ => None,
+            })
+            .collect()
+    }
+}
+
+fn disc(x: f64, y: f64, r: f64) -> Disc {
+    Disc {
+        center: Point::new(x, y),
+        radius_m: r,
+        id: 0,
+    }
+}
+
+/// Coarser cells keep the unoptimised test build quick.
+fn params() -> Params {
+    Params {
+        cell_m: 0.04,
+        ..Params::default()
+    }
+}
+
+#[test]
+fn follows_a_path_in_batches_with_overlap_and_arrives() {
+    let mut sim = Sim::new(params(), Point::new(0.0, 1.0));
+    sim.goal(&[(0.0, 1.0), (5.0, 1.0), (5.0, 4.0)], true);
+    let first = sim.setpoints();
+    assert_eq!(first.len(), 1, "one batch at once");
+    let (points, replace) = &first[0];
+    assert!(*replace, "a new goal replaces the queue");
+    // In range (2 m) minus the overlap (0.5 m): up to 1.5 m ahead.
+    let far = points
+        .iter()
+        .map(|p| p.distance(Point::new(0.0, 1.0)))
+        .fold(0.0, f64::max);
+    assert!(
+        (1.1..=1.5 + 1e-9).contains(&far),
+        "first batch reaches {far} m"
+    );
+    sim.run_until(State::Arrived, 400);
+    let batches = sim.setpoints();
+    assert!(batches.len() > 5, "appended as the robot advances");
+    assert!(batches[1..].iter().all(|(_, replace)| !replace));
+    let all: Vec<Point> = batches.iter().flat_map(|(p, _)| p.clone()).collect();
+    assert!(
+        all.contains(&Point::new(5.0, 1.0)),
+        "the corner waypoint is a setpoint"
+    );
+    assert_eq!(all.last(), Some(&Point::new(5.0, 4.0)));
+    for w in all.windows(2) {
+        assert!(w[0].distance(w[1]) <= 0.4 + 1e-9, "spacing {:?}", w);
+    }
+}
+
+#[test]
+fn obstacle_on_the_path_is_dodged_without_touching_it() {
+    let mut sim = Sim::new(params(), Point::new(0.5, 2.0));
+    sim.goal(&[(0.5, 2.0), (8.0, 2.0)], true);
+    sim.tick(0.05);
+    sim.obstacles = vec![disc(2.2, 2.0, 0.15)];
+    sim.tick(0.05);
+    let batches = sim.setpoints();
+    let (dodge, replace) = batches.last().unwrap();
+    assert!(*replace, "the dodge replaces the queue");
+    assert_eq!(sim.planner.state(), State::Dodging);
+    let inflation = 0.2 + 0.6 + 0.15;
+    assert!(dodge
+        .iter()
+        .all(|p| p.distance(Point::new(2.2, 2.0)) >= inflation - 0.03));
+    let mut closest = f64::INFINITY;
+    for _ in 0..400 {
+        sim.tick(0.05);
+        closest = closest.min(sim.robot.distance(Point::new(2.2, 2.0)));
+        if sim.planner.state() == State::Arrived {
+            break;
+        }
+    }
+    assert_eq!(sim.planner.state(), State::Arrived);
+    assert!(
+        closest >= inflation - 0.05,
+        "passed {closest} m from the obstacle centre"
+    );
+    let states: Vec<State> = sim.statuses().iter().map(|s| s.0).collect();
+    assert!(states.contains(&State::Dodging) && states.contains(&State::Following));
+}
+
+#[test]
+fn obstacle_in_the_robot_zone_stops_at_once_then_resumes() {
+    let mut sim = Sim::new(params(), Point::new(0.0, 0.0));
+    sim.goal(&[(0.0, 0.0), (4.0, 0.0)], true);
+    sim.tick(0.05);
+    let outs = sim
+        .planner
+        .on_obstacles(&[disc(sim.robot.x - 0.25, 0.0, 0.1)], sim.now);
+    assert!(
+        matches!(outs.first(), Some(Output::Stop { .. })),
+        "stop first: {outs:?}"
+    );
+    let status = outs.iter().find_map(|o| {
+        if let Output::Status(s) = o {
+            Some(s.clone())
+        } else {
+            None
+        }
+    });
+    let status = status.unwrap();
+    assert_eq!(
+        (status.state, status.error_code),
+        (State::Stopped, code::OBSTACLE_IN_ROBOT_ZONE)
+    );
+    assert!(status.detail.contains("robot zone"));
+    sim.apply(outs);
+    sim.obstacles.clear();
+    sim.run_until(State::Arrived, 300);
+    let details: Vec<String> = sim.statuses().into_iter().map(|s| s.1).collect();
+    assert!(
+        details.iter().any(|d| d.contains("resuming")),
+        "{details:?}"
+    );
+}
+
+#[test]
+fn no_way_round_retries_locally_then_asks_the_global_planner_then_blocks() {
+    let mut sim = Sim::new(params(), Point::new(1.0, 1.0));
+    sim.goal(&[(1.0, 1.0), (6.0, 1.0)], true);
+    // A closed ring of obstacles round the robot, 1.5 m away.
+    sim.obstacles = (0..24)
+        .map(|k| {
+            let a = k as f64 * std::f64::consts::TAU / 24.0;
+            disc(1.0 + 1.5 * a.cos(), 1.0 + 1.5 * a.sin(), 0.2)
+        })
+        .collect();
+    let mut request = None;
+    for _ in 0..10 {
+        sim.tick(0.0);
+        request = sim.outputs.iter().find_map(|o| match o {
+            Output::RequestPlan {
+                request_id,
+                extra,
+                start,
+                ..
+            } => Some((*request_id, extra.len(), *start)),
+            _ => None,
+        });
+        if request.is_some() {
+            break;
+        }
+    }
+    let (id, extra, start) = request.expect("a replan request after the local retries");
+    assert_eq!(extra, 24, "with the sensed obstacles");
+    assert!(start.distance(Point::new(1.0, 1.0)) < 0.3);
+    let retries: Vec<String> = sim
+        .statuses()
+        .into_iter()
+        .filter(|s| s.1.contains("retry"))
+        .map(|s| s.1)
+        .collect();
+    assert_eq!(retries.len(), 3, "{retries:?}");
+    assert!(retries[2].contains("retry 3/3"));
+    let reductions = sim
+        .outputs
+        .iter()
+        .filter(|o| matches!(o, Output::Safety(SafetyChange::Reduce { .. })))
+        .count();
+    assert_eq!(reductions, 3);
+    assert!(sim.planner.local_safety_m() < 0.6 * 0.8 * 0.8 + 1e-9);
+    let outs = sim
+        .planner
+        .on_plan_reply(id, PlanReply::Failed("no path".into()), sim.now);
+    let status = outs.iter().find_map(|o| {
+        if let Output::Status(s) = o {
+            Some(s.clone())
+        } else {
+            None
+        }
+    });
+    let status = status.unwrap();
+    assert_eq!(
+        (status.state, status.error_code),
+        (State::Blocked, code::BLOCKED)
+    );
+    assert!(status.detail.contains("no path"), "{}", status.detail);
+    assert_eq!(status.safety_reductions, 3);
+    assert!(outs.iter().any(|o| matches!(o, Output::Stop { .. })));
+}
+
+#[test]
+fn a_global_replan_is_followed() {
+    let mut sim = Sim::new(
+        Params {
+            max_replan: 0,
+            ..params()
+        },
+        Point::new(1.0, 1.0),
+    );
+    sim.goal(&[(1.0, 1.0), (6.0, 1.0)], true);
+    sim.obstacles = (0..24)
+        .map(|k| {
+            let a = k as f64 * std::f64::consts::TAU / 24.0;
+            disc(1.0 + 1.5 * a.cos(), 1.0 + 1.5 * a.sin(), 0.2)
+        })
+        .collect();
+    sim.tick(0.0);
+    let id = sim.outputs.iter().find_map(|o| match o {
+        Output::RequestPlan { request_id, .. } => Some(*request_id),
+        _ => None,
+    });
+    sim.obstacles.clear();
+    let outs = sim.planner.on_obstacles(&[], sim.now);
+    assert!(
+        !outs.iter().any(|o| matches!(o, Output::Setpoints { .. })),
+        "waits for the planner"
+    );
+    let path = vec![
+        Point::new(1.0, 1.0),
+        Point::new(1.0, 3.0),
+        Point::new(6.0, 3.0),
+    ];
+    let outs = sim
+        .planner
+        .on_plan_reply(id.unwrap(), PlanReply::Path(path), sim.now);
+    assert!(
+        outs.iter()
+            .any(|o| matches!(o, Output::Setpoints { replace: true, .. })),
+        "{outs:?}"
+    );
+    sim.apply(outs);
+    assert_eq!(sim.planner.state(), State::Following);
+    sim.run_until(State::Arrived, 400);
+    assert!(sim.robot.distance(Point::new(6.0, 3.0)) <= 0.2);
+}
+
+#[test]
+fn preempt_stops_and_clears_everything() {
+    let mut sim = Sim::new(params(), Point::new(0.0, 0.0));
+    sim.goal(&[(0.0, 0.0), (4.0, 0.0)], true);
+    sim.tick(0.05);
+    let outs = sim.planner.on_preempt("user takeover", sim.now);
+    assert!(matches!(outs.first(), Some(Output::Stop { .. })));
+    sim.apply(outs);
+    assert_eq!(sim.planner.state(), State::Stopped);
+    let before = sim.setpoints().len();
+    for _ in 0..5 {
+        sim.tick(0.05);
+    }
+    assert_eq!(
+        sim.setpoints().len(),
+        before,
+        "nothing sent after a preempt"
+    );
+    sim.goal(&[(sim.robot.x, 0.0), (1.0, 2.0)], true);
+    sim.run_until(State::Arrived, 300);
+}
+
+#[test]
+fn blind_guide_ignores_obstacles_and_free_navigation_needs_no_path() {
+    let mut sim = Sim::new(params(), Point::new(0.0, 0.0));
+    sim.goal(&[(0.0, 0.0), (3.0, 0.0)], false);
+    sim.obstacles = vec![disc(1.5, 0.0, 0.2)];
+    sim.run_until(State::Arrived, 200);
+    assert!(sim
+        .setpoints()
+        .iter()
+        .flat_map(|(p, _)| p.clone())
+        .all(|p| p.y.abs() < 1e-9));
+
+    let mut sim = Sim::new(params(), Point::new(0.0, 0.0));
+    let goal = Goal {
+        id: 3,
+        waypoints: vec![],
+        goal: Point::new(3.0, 1.0),
+        use_sensors: true,
+        goal_margin_m: None,
+    };
+    let outs = sim.planner.set_goal(goal, 0.0);
+    sim.apply(outs);
+    sim.obstacles = vec![disc(1.5, 0.5, 0.2)];
+    sim.run_until(State::Arrived, 300);
+}
+
+#[test]
+fn too_far_from_the_global_path_asks_for_a_replan() {
+    let mut sim = Sim::new(params(), Point::new(0.0, 0.0));
+    sim.goal(&[(0.0, 0.0), (6.0, 0.0)], true);
+    let outs = sim.planner.on_pose(Point::new(2.0, 1.8), 1.0);
+    let asked = outs.iter().any(|o| matches!(o, Output::RequestPlan { .. }));
+    assert!(asked, "{outs:?}");
+    assert_eq!(sim.planner.state(), State::Replanning);
+    let outs = sim
+        .planner
+        .tick(1.0 + Params::default().plan_timeout_s + 0.1);
+    let blocked = outs
+        .iter()
+        .any(|o| matches!(o, Output::Status(s) if s.error_code == code::DEVIATION));
+    assert!(blocked, "a replan with no answer blocks: {outs:?}");
+}
+
+#[test]
+fn an_obstacle_in_the_overlap_is_seen_before_the_robot_gets_there() {
+    let mut sim = Sim::new(params(), Point::new(0.0, 0.0));
+    sim.goal(&[(0.0, 0.0), (8.0, 0.0)], true);
+    let sent = sim.setpoints()[0].0.clone();
+    assert!(
+        (sent.last().unwrap().x - 1.2).abs() < 1e-9,
+        "1.6 and 2.0 held back: {sent:?}"
+    );
+    // Its safety band (0.9 m) covers the held-back points only.
+    let obstacle = disc(1.9, 0.7, 0.1);
+    assert!(sent.iter().all(|p| p.distance(obstacle.center) > 0.9));
+    sim.obstacles = vec![obstacle];
+    sim.tick(0.0);
+    assert_eq!(sim.planner.state(), State::Dodging);
+}
+
+#[test]
+fn invalid_goal_is_rejected_with_a_reason() {
+    let mut planner = Planner::new(Params::default());
+    let goal = Goal {
+        id: 9,
+        waypoints: vec![],
+        goal: Point::new(f64::NAN, 0.0),
+        use_sensors: true,
+        goal_margin_m: None,
+    };
+    let outs = planner.set_goal(goal, 0.0);
+    let Some(Output::Status(s)) = outs.last() else {
+        panic!("{outs:?}")
+    };
+    assert_eq!(
+        (s.state, s.error_code),
+        (State::Stopped, code::INVALID_GOAL)
+    );
+    assert!(s.detail.contains("not a finite number"));
+}
+
+mod window {
+    use super::*;
+    use crate::local_grid::cell;
+
+    #[test]
+    fn goes_round_a_static_wall_of_the_map_window() {
+        let mut cells = vec![cell::FREE; 100 * 100];
+        for row in 0..55 {
+            for col in [30, 31] {
+                cells[row * 100 + col] = cell::OBSTACLE;
+            }
+        }
+        let window = StaticWindow {
+            origin: Point::new(0.0, 0.0),
+            cell_m: 0.1,
+            width: 100,
+            height: 100,
+            cells,
+            map_width_m: 10.0,
+            map_height_m: 10.0,
+        };
+        let mut planner = Planner::new(Params::default());
+        let mut robot = Point::new(1.5, 5.0);
+        let mut queue: VecDeque<Point> = VecDeque::new();
+        let mut now = 0.0;
+        let mut outs = planner.on_window(window, now);
+        outs.extend(planner.on_pose(robot, now));
+        let goal = Goal {
+            id: 1,
+            waypoints: vec![robot, Point::new(5.0, 5.0)],
+            goal: Point::new(5.0, 5.0),
+            use_sensors: true,
+            goal_margin_m: None,
+        };
+        outs.extend(planner.set_goal(goal, now));
+        let mut dodges = 0;
+        for _ in 0..600 {
+            for o in outs.drain(..) {
+                match o {
+                    Output::Setpoints {
+                        setpoints, replace, ..
+                    } => {
+                        if replace {
+                            queue.clear();
+                        }
+                        queue.extend(setpoints.iter().map(|s| s.point));
+                    }
+                    Output::Stop { .. } => queue.clear(),
+                    Output::Status(s) if s.state == State::Dodging => dodges += 1,
+                    _ => {}
+                }
+            }
+            if planner.state() == State::Arrived {
+                break;
+            }
+            let mut left = 0.1;
+            while let Some(&next) = queue.front() {
+                let d = robot.distance(next);
+                if d > left {
+                    robot = robot.lerp(next, left / d);
+                    break;
+                }
+                robot = next;
+                left -= d;
+                queue.pop_front();
+            }
+            now += 0.1;
+            outs = planner.on_pose(robot, now);
+            outs.extend(planner.on_progress(0, 0, queue.is_empty(), now));
+        }
+        assert_eq!(
+            planner.state(),
+            State::Arrived,
+            "stuck at {robot:?} in {:?}",
+            planner.state()
+        );
+        assert!(
+            dodges <= 2,
+            "{dodges} dodges: the way round should not be replanned over and over"
+        );
+    }
+}
