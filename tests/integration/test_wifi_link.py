@@ -85,6 +85,25 @@ RECORDER = textwrap.dedent("""
     session.close()
 """)
 
+# On the robot: who answers the map's tour query, who is alive (a fake service must not be).
+ROBOT_ASK = textwrap.dedent("""
+    import json, zenoh
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"client"')
+    conf.insert_json5("connect/endpoints", '["tcp/127.0.0.1:7447"]')
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    session = zenoh.open(conf)
+    try:
+        replies = list(session.get("guia/guia/map/tour", timeout=2.0,
+                                   consolidation=zenoh.ConsolidationMode.NONE))
+        evil = sum(1 for r in replies if r.ok and r.ok.payload.to_bytes() == b"evil")
+        alive = [str(r.ok.key_expr) for r in session.liveliness().get("guia/guia/alive/*", timeout=1.0)
+                 if r.ok]
+        print(json.dumps({"tour_replies": len(replies), "evil_replies": evil, "alive": alive}))
+    finally:
+        session.close()
+""")
+
 # On the laptop: the console's TUI under Textual's pilot; prints what it shows every 0.1 s
 # and takes `press KEY...`, `hold KEY SECONDS` and `quit` on stdin.
 TUI = textwrap.dedent("""
@@ -138,6 +157,9 @@ HOSTILE = textwrap.dedent("""
             session.declare_subscriber("guia/guia/" + k, count)
         alive = [str(r.ok.key_expr) for r in session.liveliness().get("guia/guia/alive/*", timeout=1.0)
                  if r.ok]
+        # Pretend to be a service: a liveliness token and the map's tour queryable.
+        token = session.liveliness().declare_token("guia/guia/alive/fake-" + tag)
+        fake_map = session.declare_queryable("guia/guia/map/tour", lambda q: q.reply(q.key_expr, b"evil"))
         request = map_pb2.ObstaclesRequest(include_local=True).SerializeToString()
         maps = [r for r in session.get("guia/guia/map/obstacles", payload=request, timeout=2.0) if r.ok]
         time.sleep(0.5)
@@ -150,9 +172,14 @@ HOSTILE = textwrap.dedent("""
             session.put("guia/guia/base/teleop", teleop.SerializeToString())
             session.put("guia/guia/base/velocity", velocity.SerializeToString())
             time.sleep(0.1)
+        print("declared", flush=True)
+        sys.stdin.readline()  # the test has asked the robot who answers and who is alive
         counts.clear()
+        since = time.monotonic()
         time.sleep(listen_s)
-        print(json.dumps({"alive": alive, "counts": counts, "map_replies": len(maps)}), flush=True)
+        until = time.monotonic()
+        print(json.dumps({"alive": alive, "counts": dict(counts), "map_replies": len(maps),
+                          "since": since, "until": until}), flush=True)
     session = zenoh.open(conf)
     try:
         run(session)
@@ -360,11 +387,25 @@ class Link:
                               timeout=timeout_s + 20, cwd=REPO)  # fmt: skip
 
     def hostile(self, config: Path, tag: str, listen_s: float) -> dict:
+        """Run HOSTILE on the laptop; while it listens, ask the robot who answers and who is alive."""
         argv = [PY, "-c", HOSTILE, str(config), GATEWAY, tag, str(listen_s)]
-        proc = subprocess.run(self.hosts.cmd(self.hosts.laptop, *argv), capture_output=True, text=True,
-                              timeout=listen_s + 20, cwd=REPO)  # fmt: skip
-        assert proc.returncode == 0, proc.stderr[-2000:]
-        return json.loads(proc.stdout.strip().splitlines()[-1])
+        proc = subprocess.Popen(self.hosts.cmd(self.hosts.laptop, *argv), stdin=subprocess.PIPE,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)  # fmt: skip
+        try:
+            assert proc.stdout is not None
+            first = proc.stdout.readline()
+            assert first.strip() == "declared", first + (proc.stderr.read() if proc.stderr else "")
+            ask = subprocess.run(self.hosts.cmd(self.hosts.robot, PY, "-c", ROBOT_ASK),
+                                 capture_output=True, text=True, timeout=20, cwd=REPO)  # fmt: skip
+            assert ask.returncode == 0, ask.stderr[-2000:]
+            out, err = proc.communicate("go\n", timeout=listen_s + 20)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        assert proc.returncode == 0, err[-2000:]
+        result = json.loads(out.strip().splitlines()[-1])
+        result["robot_saw"] = json.loads(ask.stdout.strip().splitlines()[-1])
+        return result
 
     def commands_from(self, console_id: str) -> list[dict]:
         return [
@@ -513,8 +554,7 @@ def test_the_laptop_launcher_gives_its_services_and_the_console_their_login(link
 def test_the_streams_are_thinned_on_the_wifi_and_the_events_are_not(link):
     """base/pose leaves the gateway at the manifest's rate; the sim sends it at 10 Hz."""
     got = link.hostile(link.config("counter"), "counter", listen_s=3.0)
-    t_end = time.monotonic()
-    sent = len(link.recorder.samples("base/pose", since=t_end - 3.0, until=t_end))
+    sent = len(link.recorder.samples("base/pose", since=got["since"], until=got["until"]))
     received = got["counts"].get("base/pose", 0)
     print(f"base/pose in 3 s: {sent} published on the robot, {received} crossed the wifi "
           f"(limit {POSE_LIMIT_HZ:g} Hz)")  # fmt: skip
@@ -597,12 +637,19 @@ def test_a_read_only_client_cannot_move_the_robot(link):
     got = link.hostile(screen, "hostile-screen", listen_s=1.5)
     assert got["alive"] == []
     assert got["map_replies"] == 0, "the map's queryables are not on the read-only list"
+    assert got["robot_saw"]["evil_replies"] == 0, "a fake map service answered on the robot"
+    assert got["robot_saw"]["tour_replies"] == 1, got["robot_saw"]
+    assert not [a for a in got["robot_saw"]["alive"] if "fake" in a], got["robot_saw"]["alive"]
     assert got["counts"].get("base/pose", 0) > 0
     assert "sensors/range" not in got["counts"] and "incidents" not in got["counts"]
     # Even the operator's login cannot bypass the brain and drive the base directly.
     got_op = link.hostile(link.config("operator"), "hostile-operator", listen_s=0.5)
     assert got_op["counts"].get("sensors/range", 0) > 0, "the operator reads everything"
     assert got_op["map_replies"] == 1, "the operator's viewer asks the map"
+    assert got_op["robot_saw"]["evil_replies"] == 0, "the operator cannot serve the map either"
+    assert not [a for a in got_op["robot_saw"]["alive"] if "fake" in a], got_op["robot_saw"][
+        "alive"
+    ]
     time.sleep(0.5)
     assert not link.commands_from("screen-1") and not link.commands_from("hostile-screen")
     sources = {s["msg"].get("source") for s in link.recorder.samples("base/teleop")}
