@@ -24,8 +24,6 @@ use guia_map::geom::{cross, Point};
 /// along a polygon's boundary and still count as touching.
 pub const TOUCH_TOL_M: f64 = 1e-9;
 const ANGLE_EPS: f64 = 1e-9;
-const TAU: f64 = std::f64::consts::TAU;
-const PI: f64 = std::f64::consts::PI;
 
 /// Convex polygons (counter-clockwise) and the free bounds: the configuration space.
 pub struct Space {
@@ -33,6 +31,8 @@ pub struct Space {
     /// Polygon k is `pts[offsets[k]..offsets[k + 1]]`.
     offsets: Vec<usize>,
     boxes: Vec<(Point, Point)>,
+    /// Bounding circle (centre, radius) of each polygon, for cheap angular culling.
+    circles: Vec<(Point, f64)>,
     bvh: Bvh,
     pub lo: Point,
     pub hi: Point,
@@ -58,12 +58,25 @@ impl Space {
             offsets.push(pts.len());
             boxes.push(guia_map::geom::bounds(poly));
         }
+        let circles = boxes
+            .iter()
+            .enumerate()
+            .map(|(k, (lo, hi))| {
+                let c = Point::new((lo.x + hi.x) / 2.0, (lo.y + hi.y) / 2.0);
+                let r = pts[offsets[k]..offsets[k + 1]]
+                    .iter()
+                    .map(|p| (p - c).norm())
+                    .fold(0.0, f64::max);
+                (c, r)
+            })
+            .collect();
         let aabbs: Vec<Aabb> = boxes.iter().map(|(l, h)| to_f32_box(l, h)).collect();
         let bvh = Bvh::from_leaves(BvhBuildStrategy::Binned, &aabbs);
         Space {
             pts,
             offsets,
             boxes,
+            circles,
             bvh,
             lo,
             hi,
@@ -225,18 +238,70 @@ pub struct VisGraph {
     r0: f64,
 }
 
-/// Reusable buffers of one visibility search.
-#[derive(Default)]
+/// Pseudo-angles: the "diamond angle", monotonic in the true angle, period 4,
+/// and `pseudo(-v) = pseudo(v) + 2`; no trigonometry in the inner loops.
+const PERIOD: f64 = 4.0;
+/// Angular buckets of the shadow map.
+const BUCKETS: usize = 512;
+const BW: f64 = PERIOD / BUCKETS as f64;
+
+#[inline]
+fn pseudo(x: f64, y: f64) -> f64 {
+    if y >= 0.0 {
+        if x >= 0.0 {
+            y / (x + y)
+        } else {
+            1.0 - x / (-x + y)
+        }
+    } else if x < 0.0 {
+        2.0 - y / (-x - y)
+    } else {
+        3.0 + x / (x - y)
+    }
+}
+
+/// `a` into [0, PERIOD), for `a` within a few periods (no fmod).
+#[inline]
+fn wrap(mut a: f64) -> f64 {
+    while a < 0.0 {
+        a += PERIOD;
+    }
+    while a >= PERIOD {
+        a -= PERIOD;
+    }
+    a
+}
+
+#[inline]
+fn bucket(a: f64) -> usize {
+    ((a / BW).floor() as i64).rem_euclid(BUCKETS as i64) as usize
+}
+
+/// Reusable buffers of one visibility search. `shadow[b]` is the smallest
+/// far distance of a discovered polygon whose angular sector strictly
+/// contains bucket b: everything in that bucket beyond it is hidden.
 struct Scratch {
     stamp: Vec<u32>,
     epoch: u32,
-    sectors: Vec<Sector>,
+    shadow: Vec<f64>,
 }
 
+impl Default for Scratch {
+    fn default() -> Self {
+        Scratch {
+            stamp: Vec::new(),
+            epoch: 0,
+            shadow: vec![f64::INFINITY; BUCKETS],
+        }
+    }
+}
+
+/// A convex polygon as seen from a point: pseudo-angle span and distances.
 #[derive(Debug, Clone, Copy)]
 struct Sector {
     start: f64,
     width: f64,
+    min_dist: f64,
     max_dist: f64,
 }
 
@@ -251,7 +316,35 @@ impl Scratch {
             self.stamp.iter_mut().for_each(|s| *s = 0);
             self.epoch = 1;
         }
-        self.sectors.clear();
+        self.shadow.iter_mut().for_each(|s| *s = f64::INFINITY);
+    }
+
+    /// Marks the buckets lying strictly inside the sector.
+    fn cast(&mut self, s: &Sector) {
+        let lo = s.start + ANGLE_EPS;
+        let hi = s.start + s.width - ANGLE_EPS;
+        let b0 = (lo / BW).ceil() as i64;
+        let b1 = (hi / BW).floor() as i64 - 1;
+        for b in b0..=b1 {
+            let slot = &mut self.shadow[b.rem_euclid(BUCKETS as i64) as usize];
+            *slot = slot.min(s.max_dist);
+        }
+    }
+
+    /// True when every bucket the span touches is shadowed nearer than `dist`.
+    fn span_hidden(&self, start: f64, width: f64, dist: f64) -> bool {
+        let b0 = (start / BW).floor() as i64;
+        let b1 = ((start + width) / BW).floor() as i64;
+        (b0..=b1).all(|b| self.shadow[b.rem_euclid(BUCKETS as i64) as usize] < dist)
+    }
+
+    /// True when every cone is shadowed within `r`.
+    fn covered(&self, cones: &[(f64, f64)], r: f64) -> bool {
+        cones.iter().all(|&(start, width)| {
+            let b0 = (start / BW).floor() as i64;
+            let b1 = ((start + width) / BW).floor() as i64;
+            (b0..=b1).all(|b| self.shadow[b.rem_euclid(BUCKETS as i64) as usize] <= r)
+        })
     }
 }
 
@@ -264,15 +357,6 @@ enum Source {
         next: Point,
     },
     Point,
-}
-
-fn wrap(a: f64) -> f64 {
-    let r = a.rem_euclid(TAU);
-    if r >= TAU {
-        0.0
-    } else {
-        r
-    }
 }
 
 /// Both neighbours of `at` on one side of the line at -> other (or on it).
@@ -396,7 +480,8 @@ impl VisGraph {
         };
         let extent = (self.space.hi - self.space.lo).norm().max(1.0) + self.r0;
         let mut r = self.r0;
-        let mut fresh: Vec<usize> = Vec::new();
+        let mut fresh: Vec<(f64, usize)> = Vec::new();
+        let mut open: Vec<(usize, Option<Sector>)> = Vec::new();
         loop {
             let half = Point::new(r, r);
             let q = to_f32_box(&(src - half.coords), &(src + half.coords));
@@ -405,17 +490,34 @@ impl VisGraph {
                 let k = k as usize;
                 if scratch.stamp[k] != epoch {
                     scratch.stamp[k] = epoch;
-                    fresh.push(k);
+                    fresh.push(((self.space.circles[k].0 - src).norm_squared(), k));
                 }
             }
-            for &k in &fresh {
-                if Some(k) != own_poly {
-                    if let Some(s) = sector_of(src, self.space.polygon(k)) {
-                        scratch.sectors.push(s);
+            // Nearest first, so near polygons shadow far ones before those are looked at.
+            fresh.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+            open.clear();
+            for &(_, k) in &fresh {
+                if Some(k) == own_poly {
+                    open.push((k, None));
+                    continue;
+                }
+                if self.circle_culled(src, k, &cones, scratch) {
+                    // Outside every cone an edge may leave in (its shadow falls where no
+                    // candidate is looked for), or wholly behind nearer polygons.
+                    continue;
+                }
+                let sector = sector_of(src, self.space.polygon(k));
+                if let Some(s) = &sector {
+                    scratch.cast(s);
+                }
+                open.push((k, sector));
+            }
+            for &(k, sector) in &open {
+                if let Some(s) = sector {
+                    if scratch.span_hidden(s.start, s.width, s.min_dist) {
+                        continue;
                     }
                 }
-            }
-            for &k in &fresh {
                 for &w in &self.poly_nodes[self.poly_off[k]..self.poly_off[k + 1]] {
                     if w < min_index {
                         continue;
@@ -434,17 +536,15 @@ impl VisGraph {
                     if rho == 0.0 {
                         continue;
                     }
-                    let theta = wrap(d.y.atan2(d.x));
-                    let hidden = scratch
-                        .sectors
-                        .iter()
-                        .any(|s| s.max_dist < rho && strictly_in(theta, s));
-                    if !hidden && self.space.segment_clear(src, &node.p) {
+                    if scratch.shadow[bucket(pseudo(d.x, d.y))] < rho {
+                        continue;
+                    }
+                    if self.space.segment_clear(src, &node.p) {
                         out.push(w);
                     }
                 }
             }
-            if r >= extent || covered(&cones, &scratch.sectors, r) {
+            if r >= extent || scratch.covered(&cones, r) {
                 break;
             }
             r *= 2.0;
@@ -452,89 +552,96 @@ impl VisGraph {
     }
 }
 
-fn strictly_in(theta: f64, s: &Sector) -> bool {
-    let rel = wrap(theta - s.start);
-    rel > ANGLE_EPS && rel < s.width - ANGLE_EPS
+impl VisGraph {
+    /// True when polygon k's bounding circle, seen from `src`, misses every
+    /// cone or lies wholly in nearer shadow.
+    fn circle_culled(
+        &self,
+        src: &Point,
+        k: usize,
+        cones: &[(f64, f64)],
+        scratch: &Scratch,
+    ) -> bool {
+        let (c, rad) = self.space.circles[k];
+        let v = c - src;
+        let d = v.norm();
+        if d <= rad * 1.000001 + 1e-9 {
+            return false;
+        }
+        let (sin, cos) = (rad / d, (d * d - rad * rad).sqrt() / d);
+        let (ux, uy) = (v.x / d, v.y / d);
+        // Tangent directions of the circle: u rotated by -alpha and +alpha.
+        let a = pseudo(ux * cos + uy * sin, uy * cos - ux * sin);
+        let b = pseudo(ux * cos - uy * sin, uy * cos + ux * sin);
+        let width = wrap(b - a);
+        let margin = 1e-6;
+        let meets = |&(start, w): &(f64, f64)| {
+            w >= PERIOD - margin
+                || wrap(start - a) <= width + margin
+                || wrap(a - start) <= w + margin
+        };
+        !cones.iter().any(meets) || scratch.span_hidden(a, width, d - rad)
+    }
 }
 
-/// The directions an edge may leave `src` in: for a vertex the two tangent
-/// cones (outside the interior angle and its opposite), else the full turn.
+/// The directions an edge may leave `src` in, as (start, width) pseudo-angle
+/// spans: for a vertex the two tangent cones (from the previous edge's
+/// direction round to the next edge's reversed, and the opposite), else the
+/// full turn.
 fn cones_of(src: &Point, source: &Source) -> Vec<(f64, f64)> {
     match source {
-        Source::Point => vec![(0.0, TAU)],
+        Source::Point => vec![(0.0, PERIOD)],
         Source::Vertex { prev, next, .. } => {
-            let alpha = (next - src).y.atan2((next - src).x);
-            let beta = (prev - src).y.atan2((prev - src).x);
-            let interior = wrap(beta - alpha);
-            let width = (PI - interior).max(0.0);
-            vec![(wrap(beta), width), (wrap(beta + PI), width)]
+            let to_prev = prev - src;
+            let to_next = next - src;
+            let a = pseudo(to_prev.x, to_prev.y);
+            let b = pseudo(-to_next.x, -to_next.y);
+            let c = pseudo(-to_prev.x, -to_prev.y);
+            let d = pseudo(to_next.x, to_next.y);
+            vec![(a, wrap(b - a)), (c, wrap(d - c))]
         }
     }
 }
 
-/// The angular sector a convex polygon hides from `src` (outside it or on its boundary).
+/// The pseudo-angle span and distances of a convex polygon seen from `src`
+/// (outside it); `None` when src is on it or too close to judge.
 fn sector_of(src: &Point, poly: &[Point]) -> Option<Sector> {
     let d0 = poly[0] - src;
-    let a0 = d0.y.atan2(d0.x);
+    let a0 = pseudo(d0.x, d0.y);
     let (mut lo, mut hi) = (0.0_f64, 0.0_f64);
-    let mut max_dist = 0.0_f64;
+    let (mut min_dist, mut max_dist) = (f64::INFINITY, 0.0_f64);
     for p in poly {
         let d = p - src;
-        let n = d.norm();
-        if n < 1e-12 {
-            return None; // src is a vertex of it: it hides nothing certain here
+        let n2 = d.norm_squared();
+        if n2 < 1e-18 {
+            return None;
         }
+        let n = n2.sqrt();
+        min_dist = min_dist.min(n);
         max_dist = max_dist.max(n);
-        let rel = (d0.x * d.y - d0.y * d.x).atan2(d0.x * d.x + d0.y * d.y);
+        let mut rel = wrap(pseudo(d.x, d.y) - a0);
+        if rel > 2.0 {
+            rel -= PERIOD;
+        }
         lo = lo.min(rel);
         hi = hi.max(rel);
     }
     let width = hi - lo;
-    (width > 2.0 * ANGLE_EPS && width < PI + ANGLE_EPS).then_some(Sector {
+    (width > 2.0 * ANGLE_EPS && width < 2.0 - 1e-6).then_some(Sector {
         start: wrap(a0 + lo),
         width,
+        min_dist,
         max_dist,
     })
 }
 
-/// True when the open sectors of polygons entirely within `r` cover every cone.
-fn covered(cones: &[(f64, f64)], sectors: &[Sector], r: f64) -> bool {
-    let mut iv: Vec<(f64, f64)> = Vec::new();
-    cones.iter().all(|&(c0, cw)| {
-        iv.clear();
-        for s in sectors.iter().filter(|s| s.max_dist <= r) {
-            let rel = wrap(s.start - c0);
-            iv.push((rel + ANGLE_EPS, rel + s.width - ANGLE_EPS));
-            iv.push((rel - TAU + ANGLE_EPS, rel - TAU + s.width - ANGLE_EPS));
-        }
-        iv.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let target = cw + ANGLE_EPS;
-        let mut cur = -ANGLE_EPS;
-        let mut i = 0;
-        loop {
-            let mut best = cur;
-            while i < iv.len() && iv[i].0 < cur {
-                best = best.max(iv[i].1);
-                i += 1;
-            }
-            if best <= cur {
-                return false;
-            }
-            cur = best;
-            if cur > target {
-                return true;
-            }
-        }
-    })
-}
-
-/// A first search square about twice the typical spacing of polygons.
+/// A first search square about the typical spacing of polygons.
 fn initial_radius(space: &Space) -> f64 {
     let area = ((space.hi.x - space.lo.x) * (space.hi.y - space.lo.y))
         .abs()
         .max(1e-6);
     let n = space.len().max(1) as f64;
-    2.0 * (area / n).sqrt()
+    (area / n).sqrt()
 }
 
 #[cfg(test)]
@@ -581,19 +688,16 @@ mod tests {
     }
 
     #[test]
-    fn coverage_needs_overlap() {
-        let s = |start: f64, width: f64| Sector {
-            start,
-            width,
-            max_dist: 1.0,
-        };
-        let full = [(0.0, TAU)];
-        assert!(covered(&full, &[s(0.0, 3.5), s(3.0, 3.5)], 2.0));
-        assert!(!covered(&full, &[s(0.0, 3.0), s(3.0, 3.0)], 2.0));
-        assert!(
-            !covered(&full, &[s(0.0, 3.5), s(3.0, 3.5)], 0.5),
-            "too far to count"
-        );
+    fn pseudo_angles_are_monotonic_and_antipodal() {
+        let mut last = -1.0;
+        for k in 0..360 {
+            let a = (k as f64).to_radians();
+            let p = pseudo(a.cos(), a.sin());
+            assert!(p > last && (0.0..4.0).contains(&p));
+            last = p;
+            let q = pseudo(-a.cos(), -a.sin());
+            assert!((wrap(q - p) - 2.0).abs() < 1e-9);
+        }
     }
 
     #[test]
