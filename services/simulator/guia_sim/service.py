@@ -203,7 +203,8 @@ class SimService:
         if t + eps >= self._next_pose_s:
             self._next_pose_s = t + self.pose_period_s
             self._publish_pose()
-            self._publish_progress(only_changed=True)
+            # With every pose, not only on change: a stream sample may be dropped.
+            self._publish_progress(only_changed=False)
         if t + eps >= self._next_sensor_s:
             self._next_sensor_s = t + self.sensor_period_s
             self._publish_sensors()
