@@ -544,8 +544,10 @@ def test_the_laptop_launcher_gives_its_services_and_the_console_their_login(link
             return log.is_file() and "on the mesh" in log.read_text()
 
         wait_for(viewer_on_the_mesh, 20, "the laptop's viewer on the robot's mesh", period_s=0.2)
-        time.sleep(1.0)
+        time.sleep(3.0)  # its map queries time out after 2 s if the gateway refused them
         assert "exited" not in out.read_text(), out.read_text()
+        viewer_log = (link.tmp / "laptop-logs" / "viewer.log").read_text()
+        assert "map not (fully) drawn" not in viewer_log, viewer_log
     finally:
         os.killpg(launcher.pid, 15)
         launcher.wait(15)
