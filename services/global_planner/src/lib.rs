@@ -5,6 +5,8 @@
 //! [`visgraph`], [`search`] and [`planner`] are transport-free; [`service`]
 //! is the mesh adapter and [`cli`] the offline `guia-plan` tool.
 
+#![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
+
 pub mod cli;
 pub mod planner;
 pub mod search;

@@ -4,6 +4,8 @@
 //! shortest-path reference on the same inflated polygons (all-pairs
 //! visibility with a separating-axis test, Dijkstra).
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::sync::Arc;
 
 use guia_global_planner::planner::{self, PlanParams, Status};

@@ -323,7 +323,7 @@ pub fn inflate_convex(ccw: &[Point], d_m: f64) -> Vec<Point> {
         while turn >= std::f64::consts::TAU {
             turn -= std::f64::consts::TAU;
         }
-        if turn < 1e-12 || turn > std::f64::consts::PI + 1e-9 {
+        if !(1e-12..=std::f64::consts::PI + 1e-9).contains(&turn) {
             // Straight (or, defensively, reflex) vertex: the offset point itself.
             out.push(v + n_in * d_m);
             continue;

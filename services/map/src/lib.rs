@@ -4,6 +4,8 @@
 //! [`local`], [`state`]) is plain Rust over metres and never touches the
 //! transport; [`service`] converts protobuf messages and talks to the mesh.
 
+#![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
+
 pub mod geom;
 pub mod grid;
 pub mod inflate;

@@ -138,12 +138,7 @@ pub fn parse_map(text: &str, file: &str) -> Result<Loaded<Map>, FileError> {
                 warnings.push(item.unknown(&section.name, file));
                 continue;
             }
-            let known: &[&str] = if kind == ObstacleKind::Exhibit {
-                &["id"]
-            } else {
-                &["id"]
-            };
-            item.unknown_attrs(known, file, &mut warnings);
+            item.unknown_attrs(&["id"], file, &mut warnings);
             let obstacle = read_polygon(item, kind, &map, file, &mut warnings)?;
             map.obstacles.push(obstacle);
         }
