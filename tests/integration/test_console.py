@@ -428,11 +428,6 @@ def test_teleop_drives_the_simulated_robot_and_the_viewer_records_it(service, pr
     assert rows["status/brain"] >= 1
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="guia-brain publishes brain/state only on transitions: a console that joins later "
-    "sees no state until the next one (needs a periodic republish or a late-joiner cache)",
-)
 def test_a_console_that_joins_late_sees_the_brain_state(real_brain, mesh, probe):
     first = ConsoleApp(mesh.options(), console_id="tui-first")
 

@@ -141,6 +141,7 @@ class MeshPorts:
         self.use_sensors = use_sensors
         self._plan_id = 0
         self._global_safety_m: float | None = None
+        self._last_state: StateReport | None = None
         pub = node.publisher
         self.state_pub = pub("brain/state", brain_pb2.BrainState, EVENT)
         self.ack_pub = pub("brain/command_ack", brain_pb2.CommandAck, EVENT)
@@ -162,7 +163,20 @@ class MeshPorts:
         self.node.log.info(message)
 
     def publish_state(self, report: StateReport) -> None:
+        self._last_state = report
         self.state_pub.put(state_to_proto(report, self.now()))
+
+    def republish_state_every(self, period_s: float) -> None:
+        """Publish the current state again every `period_s` (mesh time), so that a
+        console or viewer that joins late shows it without waiting for a transition."""
+
+        def beat() -> None:
+            if self._last_state is not None:
+                self.state_pub.put(state_to_proto(self._last_state, self.now()))
+            if not self.node.stopping:
+                self.node.clock.call_later(period_s, beat)
+
+        self.node.clock.call_later(period_s, beat)
 
     def ack(self, console_id: str, seq: int, accepted: bool, reason: str, code: int) -> None:
         msg = brain_pb2.CommandAck(console_id=console_id, seq=seq, accepted=accepted, reason=reason)
@@ -371,6 +385,7 @@ class BrainNode:
 
     def run(self) -> None:
         self._worker.start()
+        self.ports.republish_state_every(self.brain.cfg.cycle_s * 2)
         self.node.run(on_stop=self._stop)
 
     def _stop(self) -> None:
