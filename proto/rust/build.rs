@@ -45,7 +45,10 @@ fn write_registry(fds_path: &Path, out: &Path) -> Result<(), Box<dyn std::error:
     let mut rows = Vec::new();
     for file in &fds.file {
         let package = file.package();
-        let module = package.strip_prefix("guia.").unwrap_or(package).replace('.', "::");
+        let module = package
+            .strip_prefix("guia.")
+            .unwrap_or(package)
+            .replace('.', "::");
         for msg in &file.message_type {
             rows.push(format!(
                 "    (\"{package}.{name}\", reencode::<crate::{module}::{name}>),",

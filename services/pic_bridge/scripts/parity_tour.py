@@ -21,7 +21,7 @@ import tempfile
 from pathlib import Path
 
 from guia_pic_bridge.parity import ALIVE, emulated_pic_manifest
-from guia_scenario import runner
+import guia_scenario.runner as runner
 from guia_scenario.manifest import Overrides
 from guia_scenario.report import to_json
 

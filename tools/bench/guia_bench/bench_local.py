@@ -149,7 +149,7 @@ def _reaction(trials: int, seed: int) -> dict[str, Any]:
         goal_pub = node.publisher("local_planner/goal", nav_pb2.NavGoal, EVENT)
         deadline = time.monotonic() + 30
         while (
-            not goal_pub._pub.matching_status.matching or not obst_pub._pub.matching_status.matching
+            not goal_pub.matching or not obst_pub.matching
         ):
             if time.monotonic() > deadline or not planner.running:
                 raise RuntimeError(f"guia-local-planner did not come up; log: {log}")
@@ -186,7 +186,7 @@ def _reaction(trials: int, seed: int) -> dict[str, Any]:
         pong = _Waiter()
         node.subscribe("bench/pong", common_pb2.Pose2D, pong.feed)
         ping = node.publisher("bench/ping", common_pb2.Pose2D, EVENT)
-        while not ping._pub.matching_status.matching:
+        while not ping.matching:
             time.sleep(0.05)
         trips: list[float] = []
         for i in range(trials + 100):

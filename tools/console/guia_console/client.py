@@ -111,8 +111,7 @@ class ConsoleClient:
 
     def commands_matched(self) -> bool:
         """True when some subscriber (the brain) listens on `brain/command`."""
-        # guia_mesh.Publisher has no public matching status yet; zenoh's publisher has.
-        return bool(self._commands._pub.matching_status.matching)  # noqa: SLF001
+        return self._commands.matching
 
     def send(self, cmd: brain_pb2.Command, *, timeout_s: float = 2.0) -> brain_pb2.CommandAck:
         """Send and wait for the brain's ack."""

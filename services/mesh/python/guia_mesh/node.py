@@ -85,7 +85,7 @@ class Publisher:
     @property
     def matching(self) -> bool:
         """True while some subscriber on the mesh matches this key."""
-        return bool(self._pub.matching_status.matching)
+        return bool(self._pub.matching_status.matching)  # type: ignore[attr-defined]
 
     def undeclare(self) -> None:
         self._pub.undeclare()

@@ -77,6 +77,11 @@ fn json_string(s: &str) -> String {
 }
 
 fn json_list(items: &[String]) -> String {
-    serde_json::Value::Array(items.iter().map(|s| serde_json::Value::String(s.clone())).collect())
-        .to_string()
+    serde_json::Value::Array(
+        items
+            .iter()
+            .map(|s| serde_json::Value::String(s.clone()))
+            .collect(),
+    )
+    .to_string()
 }

@@ -52,7 +52,10 @@ impl Clock {
     /// Current mesh time in seconds.
     pub fn now_s(&self) -> f64 {
         if !self.sim {
-            return SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_secs_f64()).unwrap_or(0.0);
+            return SystemTime::now()
+                .duration_since(UNIX_EPOCH)
+                .map(|d| d.as_secs_f64())
+                .unwrap_or(0.0);
         }
         Self::sim_now(&self.lock())
     }
@@ -91,7 +94,10 @@ impl Clock {
             }
             s = if s.rate > 0.0 {
                 let wall = Duration::from_secs_f64(remaining / s.rate);
-                self.changed.wait_timeout(s, wall).unwrap_or_else(|e| e.into_inner()).0
+                self.changed
+                    .wait_timeout(s, wall)
+                    .unwrap_or_else(|e| e.into_inner())
+                    .0
             } else {
                 self.changed.wait(s).unwrap_or_else(|e| e.into_inner())
             };
@@ -113,6 +119,9 @@ mod tests {
         c.update(10.0, 100.0, false);
         c.sleep(Duration::from_secs(2)); // 20 ms of wall time at 100x
         assert!(c.now_s() >= 12.0);
-        assert_eq!(c.wall_timeout(Duration::from_secs(1)), Some(Duration::from_millis(10)));
+        assert_eq!(
+            c.wall_timeout(Duration::from_secs(1)),
+            Some(Duration::from_millis(10))
+        );
     }
 }

@@ -48,7 +48,10 @@ pub struct Publisher<M> {
 
 impl<M: Message + Name> Publisher<M> {
     pub fn put(&self, msg: &M) -> Result<(), MeshError> {
-        self.inner.put(msg.encode_to_vec()).wait().map_err(|e| MeshError::Zenoh(format!("{}: {e}", self.key)))
+        self.inner
+            .put(msg.encode_to_vec())
+            .wait()
+            .map_err(|e| MeshError::Zenoh(format!("{}: {e}", self.key)))
     }
     pub fn key(&self) -> &str {
         &self.key
@@ -110,7 +113,11 @@ impl Node {
         format!("guia/{}/{rel}", self.robot_id)
     }
 
-    pub fn publisher<M: Message + Name>(&self, rel: &str, qos: Qos) -> Result<Publisher<M>, MeshError> {
+    pub fn publisher<M: Message + Name>(
+        &self,
+        rel: &str,
+        qos: Qos,
+    ) -> Result<Publisher<M>, MeshError> {
         let key = self.key(rel);
         let inner = self
             .session
@@ -120,7 +127,11 @@ impl Node {
             .priority(qos.priority())
             .express(true)
             .wait()?;
-        Ok(Publisher { key, inner, _type: std::marker::PhantomData })
+        Ok(Publisher {
+            key,
+            inner,
+            _type: std::marker::PhantomData,
+        })
     }
 
     /// Call `f(msg)` on a Zenoh thread for each valid sample; malformed ones
@@ -185,7 +196,10 @@ impl Node {
                 let result = match request {
                     Ok(req) => {
                         let reply = handler(req);
-                        query.reply(reply_key.clone(), reply.encode_to_vec()).encoding(encoding_for::<R>()).wait()
+                        query
+                            .reply(reply_key.clone(), reply.encode_to_vec())
+                            .encoding(encoding_for::<R>())
+                            .wait()
                     }
                     Err(e) => {
                         malformed.fetch_add(1, Ordering::Relaxed);
@@ -228,13 +242,24 @@ impl Node {
                         Err(e) => errors.push(e.to_string()),
                     }
                 }
-                Err(err) => errors.push(err.payload().try_to_string().map(|s| s.to_string()).unwrap_or_default()),
+                Err(err) => errors.push(
+                    err.payload()
+                        .try_to_string()
+                        .map(|s| s.to_string())
+                        .unwrap_or_default(),
+                ),
             }
         }
         if errors.is_empty() {
-            Err(MeshError::NoReply { key, timeout_s: timeout.as_secs_f64() })
+            Err(MeshError::NoReply {
+                key,
+                timeout_s: timeout.as_secs_f64(),
+            })
         } else {
-            Err(MeshError::Reply { key, reason: errors.join("; ") })
+            Err(MeshError::Reply {
+                key,
+                reason: errors.join("; "),
+            })
         }
     }
 
@@ -242,7 +267,12 @@ impl Node {
     pub fn ready(&self) -> Result<(), MeshError> {
         let mut token = self.token.lock().unwrap_or_else(|e| e.into_inner());
         if token.is_none() {
-            *token = Some(self.session.liveliness().declare_token(self.key(&format!("alive/{}", self.name))).wait()?);
+            *token = Some(
+                self.session
+                    .liveliness()
+                    .declare_token(self.key(&format!("alive/{}", self.name)))
+                    .wait()?,
+            );
         }
         Ok(())
     }

@@ -53,9 +53,14 @@ fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
                 .declare_subscriber(node.key(&format!("roundtrip/{name}/ping")))
                 .callback(move |sample| match reencode(&sample.payload().to_bytes()) {
                     Ok(bytes) => {
-                        let _ = session.put(pong_key.clone(), bytes).encoding(encoding.clone()).wait();
+                        let _ = session
+                            .put(pong_key.clone(), bytes)
+                            .encoding(encoding.clone())
+                            .wait();
                     }
-                    Err(e) => tracing::warn!(key = %sample.key_expr(), error = %e, "does not decode"),
+                    Err(e) => {
+                        tracing::warn!(key = %sample.key_expr(), error = %e, "does not decode")
+                    }
                 })
                 .background()
                 .wait()?;
