@@ -6,8 +6,7 @@ bridge + a pty + the emulated PIC with line faults, and compare the reports.
         --map tests/scenarios/maps/room/map.xml --tour tests/scenarios/maps/room/tour.xml \\
         --sounds tests/scenarios/maps/room/sounds.xml [--corrupt 0.05 --drop 0.02] [--out DIR]
 
-Until the scenario runner has its own `--base emulated-pic`, this wraps its
-`prepare` (the run's manifest) with `guia_pic_bridge.parity.emulated_pic_manifest`.
+Each run is the scenario runner's (`--base simulator` / `--base emulated-pic`).
 Both runs are real time (the PIC is hardware). Exit 0 when both complete with
 zero collisions and every goal ends the same way in both.
 """
@@ -17,10 +16,8 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import tempfile
 from pathlib import Path
 
-from guia_pic_bridge.parity import ALIVE, emulated_pic_manifest
 import guia_scenario.runner as runner
 from guia_scenario.manifest import Overrides
 from guia_scenario.report import to_json
@@ -30,20 +27,13 @@ def run(args: argparse.Namespace, base: str) -> dict:
     overrides = Overrides(
         map=args.map, tour=args.tour, sounds=args.sounds, seed=args.seed, speedup=1.0
     )
-    options = runner.ScenarioOptions(overrides=overrides, timeout_s=args.timeout_s)
-    if base == "emulated-pic":
-        run_dir = Path(tempfile.mkdtemp(prefix="guia-parity-"))
-        prepare = runner.prepare
-        runner.prepare = lambda o: emulated_pic_manifest(
-            prepare(o), run_dir=run_dir, corrupt=args.corrupt, drop=args.drop
-        )
-        runner._ALIVE.update(ALIVE)
-        try:
-            result = runner.run_scenario(options)
-        finally:
-            runner.prepare = prepare
-    else:
-        result = runner.run_scenario(options)
+    options = runner.ScenarioOptions(
+        overrides=overrides,
+        timeout_s=args.timeout_s,
+        base="emulated-pic" if base == "emulated-pic" else "simulator",
+        line_faults=(args.corrupt, args.drop),
+    )
+    result = runner.run_scenario(options)
     report = json.loads(to_json(result.report))
     report["log_dir"] = str(result.log_dir)
     if result.error:

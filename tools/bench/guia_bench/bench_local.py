@@ -148,9 +148,7 @@ def _reaction(trials: int, seed: int) -> dict[str, Any]:
         clear_pub = node.publisher("sensors/obstacles", base_pb2.SensedObstacles, EVENT)
         goal_pub = node.publisher("local_planner/goal", nav_pb2.NavGoal, EVENT)
         deadline = time.monotonic() + 30
-        while (
-            not goal_pub.matching or not obst_pub.matching
-        ):
+        while not goal_pub.matching or not obst_pub.matching:
             if time.monotonic() > deadline or not planner.running:
                 raise RuntimeError(f"guia-local-planner did not come up; log: {log}")
             time.sleep(0.05)

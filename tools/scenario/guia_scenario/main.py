@@ -94,6 +94,12 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--keep-logs", type=Path, metavar="DIR", help="service logs go here")
     p.add_argument(
+        "--base",
+        choices=["simulator", "emulated-pic"],
+        default="simulator",
+        help="the base: the simulator's keys, or the PIC bridge over a pty to an emulated PIC",
+    )
+    p.add_argument(
         "--demo",
         action="store_true",
         help="the museum floor with 5 visitors, real time, recorded to out/demo.rrd",
@@ -130,6 +136,7 @@ def main(argv: list[str] | None = None) -> None:
         timeout_s=args.timeout_s,
         takeover_after_s=args.takeover_after_s,
         keep_logs=args.keep_logs,
+        base=args.base,
     )
     try:
         result = run_scenario(options)

@@ -37,6 +37,8 @@ _ALIVE = {
     "sound": "sound",
     "simulator": "simulator",
     "viewer": "viewer",
+    "pic_bridge": "pic_bridge",
+    "emulated_pic": "emulated_pic",
 }
 
 
@@ -48,6 +50,11 @@ class ScenarioOptions:
     takeover_after_s: float | None = None
     startup_timeout_s: float = 90.0  # wall seconds
     keep_logs: Path | None = None
+    # "simulator" (deploy/sim.toml as it is) or "emulated-pic": the PIC bridge
+    # and an emulated PIC on a pty, standing on the simulator's world.
+    base: str = "simulator"
+    # Line faults of the emulated PIC: fraction of bytes corrupted, dropped.
+    line_faults: tuple[float, float] = (0.05, 0.02)
 
 
 @dataclass
@@ -86,7 +93,18 @@ def prepare(options: ScenarioOptions) -> dict[str, Any]:
     if o.start is None:
         o.start = first_goal_pose(map_path, tour_path)
     o.map, o.tour = map_path, tour_path
-    return apply_overrides(base, o)
+    manifest = apply_overrides(base, o)
+    if options.base == "emulated-pic":
+        import tempfile
+
+        from guia_pic_bridge.parity import emulated_pic_manifest
+
+        run_dir = Path(tempfile.mkdtemp(prefix="guia-parity-"))
+        corrupt, drop = options.line_faults
+        manifest = emulated_pic_manifest(manifest, run_dir=run_dir, corrupt=corrupt, drop=drop)
+    elif options.base != "simulator":
+        raise ScenarioError(f"--base: {options.base!r} is neither simulator nor emulated-pic")
+    return manifest
 
 
 @dataclass
