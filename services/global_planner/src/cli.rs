@@ -220,6 +220,23 @@ fn bench(path: &PathBuf, repeat: usize) -> Result<Value, String> {
     }
     let graph = graph.ok_or("no build")?;
     builds.sort_by(f64::total_cmp);
+    let mut single = Vec::new();
+    for _ in 0..repeat {
+        let t = Instant::now();
+        let g = VisGraph::build_with_threads(
+            Space::new(&polys, Point::new(lox, loy), Point::new(hix, hiy)),
+            1,
+        );
+        single.push(t.elapsed().as_secs_f64() * 1e3);
+        if g.edge_count() != graph.edge_count() {
+            return Err(format!(
+                "single-thread build found {} edges, threaded {}",
+                g.edge_count(),
+                graph.edge_count()
+            ));
+        }
+    }
+    single.sort_by(f64::total_cmp);
     let mut times = Vec::new();
     let mut costs = Vec::new();
     for q in queries {
@@ -240,6 +257,8 @@ fn bench(path: &PathBuf, repeat: usize) -> Result<Value, String> {
     }
     Ok(json!({
         "build_ms": builds[builds.len() / 2],
+        "build_ms_1_thread": single[single.len() / 2],
+        "threads": std::thread::available_parallelism().map_or(1, |n| n.get()),
         "query_ms": times,
         "costs": costs,
         "nodes": graph.node_count(),

@@ -368,8 +368,15 @@ fn tangent(at: &Point, prev: &Point, next: &Point, other: &Point) -> bool {
 }
 
 impl VisGraph {
-    /// Builds the graph (nodes, then each node's visible tangent neighbours).
+    /// Builds the graph (nodes, then each node's visible tangent neighbours)
+    /// on every core.
     pub fn build(space: Space) -> Self {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        Self::build_with_threads(space, cores)
+    }
+
+    /// Builds the graph on `threads` threads (1: in the calling thread's order, same result).
+    pub fn build_with_threads(space: Space, threads: usize) -> Self {
         let mut nodes = Vec::new();
         let mut poly_off = vec![0];
         let mut poly_nodes = Vec::new();
@@ -404,27 +411,46 @@ impl VisGraph {
             adj: Vec::new(),
             r0,
         };
-        let mut lists: Vec<Vec<(u32, f64)>> = vec![Vec::new(); graph.nodes.len()];
-        let mut scratch = Scratch::default();
-        let mut seen = Vec::new();
-        for u in 0..graph.nodes.len() {
-            let node = graph.nodes[u];
-            seen.clear();
-            graph.visible(
-                &node.p,
-                Source::Vertex {
-                    index: u as u32,
-                    prev: node.prev,
-                    next: node.next,
-                },
-                &mut scratch,
-                &mut seen,
-            );
-            for &w in &seen {
-                let dist = (graph.nodes[w as usize].p - node.p).norm();
-                lists[u].push((w, dist));
-                lists[w as usize].push((u as u32, dist));
-            }
+        // Each node's search is independent: split them over the cores
+        // (interleaved, since low indices look at more candidates).
+        let n = graph.nodes.len();
+        let threads = if n < 512 { 1 } else { threads.clamp(1, 8) };
+        let found: Vec<Vec<(u32, u32)>> = std::thread::scope(|scope| {
+            let graph = &graph;
+            let workers: Vec<_> = (0..threads)
+                .map(|t| {
+                    scope.spawn(move || {
+                        let mut scratch = Scratch::default();
+                        let mut seen = Vec::new();
+                        let mut pairs = Vec::new();
+                        for u in (t..n).step_by(threads) {
+                            let node = graph.nodes[u];
+                            seen.clear();
+                            let source = Source::Vertex {
+                                index: u as u32,
+                                prev: node.prev,
+                                next: node.next,
+                            };
+                            graph.visible(&node.p, source, &mut scratch, &mut seen);
+                            pairs.extend(seen.iter().map(|&w| (u as u32, w)));
+                        }
+                        pairs
+                    })
+                })
+                .collect();
+            workers
+                .into_iter()
+                .map(|w| match w.join() {
+                    Ok(pairs) => pairs,
+                    Err(panic) => std::panic::resume_unwind(panic),
+                })
+                .collect()
+        });
+        let mut lists: Vec<Vec<(u32, f64)>> = vec![Vec::new(); n];
+        for (u, w) in found.into_iter().flatten() {
+            let dist = (graph.nodes[w as usize].p - graph.nodes[u as usize].p).norm();
+            lists[u as usize].push((w, dist));
+            lists[w as usize].push((u, dist));
         }
         let mut adj_off = Vec::with_capacity(lists.len() + 1);
         adj_off.push(0);

@@ -6,8 +6,9 @@ both baselines need disjoint holes). Each map is written as seed XML and
 inflated by the real planner (`guia-plan --export-inflated`, robot 0.20 m +
 safety 0.60 m); the SAME polygons, free bounds and queries then go to
 
-- ours: `guia-plan --bench-json` (release), graph build (median of 5) and
-  each query (connect start and goal, A*), timed inside the process;
+- ours: `guia-plan --bench-json` (release), graph build (median of 5, on
+  every core; the single-thread build is timed too and shown) and each
+  query (connect start and goal, A*, one thread), timed inside the process;
 - pyvisgraph (`VisGraph.build`, `shortest_path`), timed in this process;
 - extremitypathfinder (`store` + `prepare`, `find_shortest_path`), likewise.
 
@@ -243,7 +244,7 @@ def run(argv: list[str]) -> dict[str, Any]:
 
     print()
     print(
-        f"{'cases':>6} {'nodes':>6} {'edges':>7} | {'build ms':>9} {'query ms':>9} | "
+        f"{'cases':>6} {'nodes':>6} {'edges':>7} | {'build ms':>9} {'1 thread':>9} {'query ms':>9} | "
         f"{'ext build':>10} {'ext query':>10} {'q ratio':>8} | {'pyv build':>10} {'pyv query':>10} {'speedup':>8} | agree"
     )
     for r in rows:
@@ -262,7 +263,8 @@ def run(argv: list[str]) -> dict[str, Any]:
             f"{k} {r['agree_' + k]:.1e}" for k in ("ext", "pyv") if r["agree_" + k] is not None
         )
         print(
-            f"{r['cases']:6d} {r['nodes']:6d} {r['edges']:7d} | {o['build_ms']:9.2f} {med(o):9.4f} | "
+            f"{r['cases']:6d} {r['nodes']:6d} {r['edges']:7d} | {o['build_ms']:9.2f} "
+            f"{o['build_ms_1_thread']:9.2f} {med(o):9.4f} | "
             f"{ext_cols} | {pyv_cols} | {agree}"
         )
     by = {r["cases"]: r for r in rows}
@@ -281,6 +283,8 @@ def run(argv: list[str]) -> dict[str, Any]:
     figures = {
         "query_ms_100": med(by[100]["ours"]) if 100 in by else None,
         "build_ms_400": by[400]["ours"]["build_ms"] if 400 in by else None,
+        "build_ms_400_1_thread": by[400]["ours"]["build_ms_1_thread"] if 400 in by else None,
+        "build_threads": rows[0]["ours"]["threads"],
         "speedup_vs_pyvisgraph_min": min(speedups) if speedups else None,
         "ratio_vs_extremitypathfinder_query_max": max(
             (med(r["ours"]) / med(r["ext"]) for r in rows if r["ext"]), default=None
