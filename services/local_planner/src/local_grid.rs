@@ -60,6 +60,29 @@ impl StaticWindow {
     }
 }
 
+impl StaticWindow {
+    /// True when the centre `p` of a local cell of `cell_m` is in the
+    /// obstacle the window's cells stand for. The map service marks every
+    /// cell its obstacle touches, so a wall grows by up to a whole window
+    /// cell (10 cm: a wall on the 10 cm lattice grows by all of it, a 2 m
+    /// door shrinks to 1.8 m). The region is taken in by half the difference
+    /// of the cells on each side that has free space beyond it (its edge
+    /// then runs near the boundary cells' centres, within half a window cell
+    /// of the true edge); an obstacle one window cell thin is kept whole.
+    fn is_solid(&self, p: Point, cell_m: f64) -> bool {
+        if !self.is_obstacle(p) {
+            return false;
+        }
+        let h = 0.5 * (self.cell_m - cell_m);
+        if h <= 0.0 {
+            return true;
+        }
+        let thick = |a: Point, b: Point| self.is_obstacle(a) == self.is_obstacle(b);
+        thick(Point::new(p.x - h, p.y), Point::new(p.x + h, p.y))
+            && thick(Point::new(p.x, p.y - h), Point::new(p.x, p.y + h))
+    }
+}
+
 /// Stands for "no obstacle" in squared cell distances (finite: no NaN).
 const FAR: f64 = 1e20;
 
@@ -71,6 +94,10 @@ pub struct LocalGrid {
     size: usize,
     inflation_m: f64,
     reach_m: f64,
+    /// How far the static obstacles' edge may be off the true one (half a
+    /// window cell on a side, half its diagonal at a corner: 0.75 of a cell,
+    /// see `StaticWindow::is_solid`); 0 without a window.
+    static_error_m: f64,
     /// Static obstacle cells (from the map window).
     static_cell: Vec<bool>,
     /// Distance to the nearest static obstacle cell, metres.
@@ -145,6 +172,7 @@ impl LocalGrid {
             size,
             inflation_m,
             reach_m,
+            static_error_m: static_map.map_or(0.0, |w| 0.75 * w.cell_m),
             static_cell: vec![false; n],
             static_m: vec![f32::INFINITY; n],
             local_m: vec![f32::INFINITY; n],
@@ -154,7 +182,7 @@ impl LocalGrid {
         if let Some(window) = static_map {
             for row in 0..size {
                 for col in 0..size {
-                    if window.is_obstacle(grid.cell_center(col, row)) {
+                    if window.is_solid(grid.cell_center(col, row), cell_m) {
                         grid.static_cell[row * size + col] = true;
                     }
                 }
@@ -262,6 +290,9 @@ impl LocalGrid {
     pub fn inflation_m(&self) -> f64 {
         self.inflation_m
     }
+    pub fn static_error_m(&self) -> f64 {
+        self.static_error_m
+    }
 
     /// Centre of cell `(col, row)` in the map frame.
     pub fn cell_center(&self, col: usize, row: usize) -> Point {
@@ -284,6 +315,67 @@ impl LocalGrid {
     pub fn obstacle_distance(&self, p: Point) -> f64 {
         self.cell_of(p).map_or(f64::INFINITY, |(c, r)| {
             self.distance_m[r * self.size + c] as f64
+        })
+    }
+
+    /// Distance from `p` to the nearest static (map) obstacle cell; infinite
+    /// outside the grid or with no map window.
+    pub fn static_distance(&self, p: Point) -> f64 {
+        self.cell_of(p).map_or(f64::INFINITY, |(c, r)| {
+            self.static_m[r * self.size + c] as f64
+        })
+    }
+
+    /// Distance from `p` to the nearest sensed disc kept in the grid
+    /// (infinite beyond the discs' reach or outside the grid).
+    pub fn sensed_distance(&self, p: Point) -> f64 {
+        self.cell_of(p).map_or(f64::INFINITY, |(c, r)| {
+            self.local_m[r * self.size + c] as f64
+        })
+    }
+
+    /// True when a sensed disc is only the echo of a wall or case the map
+    /// already has: seen from the robot at `robot` (rim `robot_radius_m`),
+    /// the disc's cone (its near edge at range rho on the axis, half angle
+    /// atan(radius / rho), as the low level reports an ultrasonic echo)
+    /// holds a static obstacle no farther than rho plus a tolerance (half
+    /// the radius, for the bulge of merged echoes, plus two cells). Such a
+    /// disc adds nothing but its bulge: on an oblique wall it stands out of
+    /// the wall by up to its radius and closes doors and corridors the map
+    /// leaves open. Something in front of the wall (a visitor) is nearer
+    /// than the wall by more than the tolerance and is kept.
+    pub fn explained_by_static(&self, robot: Point, robot_radius_m: f64, disc: &Disc) -> bool {
+        let to_center = disc.center.distance(robot);
+        if to_center < 1e-9 {
+            return false;
+        }
+        let r = disc.radius_m.max(0.0);
+        let rho = to_center - robot_radius_m - r;
+        if rho <= 0.0 {
+            return false;
+        }
+        let axis = (disc.center.y - robot.y).atan2(disc.center.x - robot.x);
+        let half = r.atan2(rho);
+        let limit = rho + 0.5 * r + 2.0 * self.cell_m;
+        const RAYS: usize = 5;
+        (0..RAYS).any(|k| {
+            let angle = axis - half + 2.0 * half * k as f64 / (RAYS - 1) as f64;
+            let (dy, dx) = angle.sin_cos();
+            let mount = Point::new(robot.x + robot_radius_m * dx, robot.y + robot_radius_m * dy);
+            // Sphere tracing on the static distance transform.
+            let mut t = 0.0;
+            while t <= limit {
+                let p = Point::new(mount.x + t * dx, mount.y + t * dy);
+                let d = self.static_distance(p);
+                if !d.is_finite() {
+                    return false;
+                }
+                if d <= self.cell_m {
+                    return true;
+                }
+                t += (d - 0.5 * self.cell_m).max(0.5 * self.cell_m);
+            }
+            false
         })
     }
 
@@ -494,5 +586,118 @@ mod tests {
                 .distance(Point::new(0.55, 0.55))
                 >= 0.2 - 1e-9
         );
+    }
+}
+
+#[cfg(test)]
+mod echo_tests {
+    use super::*;
+
+    /// A 10 m x 10 m map at 2 cm with one case, x 5-7, y 4-5 (maps/museo's
+    /// "maquina_diferencial").
+    fn case_window() -> StaticWindow {
+        let (cell_m, n) = (0.02, 500);
+        let mut cells = vec![cell::FREE; n * n];
+        for row in 0..n {
+            for col in 0..n {
+                let (x, y) = (col as f64 * cell_m, row as f64 * cell_m);
+                if (5.0 - cell_m..7.0).contains(&x) && (4.0 - cell_m..5.0).contains(&y) {
+                    cells[row * n + col] = cell::OBSTACLE;
+                }
+            }
+        }
+        StaticWindow {
+            origin: Point::new(0.0, 0.0),
+            cell_m,
+            width: n,
+            height: n,
+            cells,
+            map_width_m: 10.0,
+            map_height_m: 10.0,
+        }
+    }
+
+    /// The echo as the simulator's low level reports it: on the beam axis,
+    /// near edge at the range, radius the cone's half width.
+    fn echo(robot: Point, bearing: f64, range: f64, half_width_rad: f64) -> Disc {
+        let r = (range * half_width_rad.tan()).max(0.05);
+        let reach = 0.19 + range + r;
+        Disc {
+            center: Point::new(
+                robot.x + reach * bearing.cos(),
+                robot.y + reach * bearing.sin(),
+            ),
+            radius_m: r,
+            id: 1,
+        }
+    }
+
+    #[test]
+    fn an_oblique_echo_of_a_mapped_case_is_explained_a_visitor_is_not() {
+        let robot = Point::new(6.0, 3.0);
+        let grid = LocalGrid::build(robot, 3.0, 0.02, 0.8, Some(&case_window()), &[], 0.5);
+        // The 45 degree sensor: its cone's upper ray (55 degrees) meets the
+        // case's lower edge at 1.06 m; the disc on the axis stands out of
+        // the case toward the path (y 3).
+        let mount_y = 3.0 + 0.19 * 55f64.to_radians().sin();
+        let range = (4.0 - mount_y) / 55f64.to_radians().sin();
+        let wall_echo = echo(robot, 45f64.to_radians(), range, 0.175);
+        assert!(grid.static_distance(wall_echo.center) < wall_echo.radius_m * 1.5);
+        assert!(grid.explained_by_static(robot, 0.2, &wall_echo));
+        // Straight up, echo at the case's face.
+        let face = echo(robot, 90f64.to_radians(), 1.0 - 0.19, 0.175);
+        assert!(grid.explained_by_static(robot, 0.2, &face));
+        // A visitor 0.4 m in front of the case, straight up.
+        let visitor = echo(robot, 90f64.to_radians(), 0.6 - 0.19, 0.175);
+        assert!(!grid.explained_by_static(robot, 0.2, &visitor));
+        // Toward open floor (east): nothing mapped in the cone.
+        let open = echo(robot, 0.0, 1.5, 0.175);
+        assert!(!grid.explained_by_static(robot, 0.2, &open));
+        // No map window: nothing is explained.
+        let bare = LocalGrid::build(robot, 3.0, 0.02, 0.8, None, &[], 0.5);
+        assert!(!bare.explained_by_static(robot, 0.2, &wall_echo));
+    }
+
+    #[test]
+    fn a_door_on_the_window_lattice_keeps_its_width() {
+        // maps/museo's vestibule door: walls y 9.9-10.1, x < 4 and x > 6,
+        // as the map service marks them at 10 cm (every cell they touch:
+        // columns up to x 4.0-4.1 and from x 5.9-6.0, rows y 9.8-10.2).
+        let (cell_m, w, h) = (0.1, 100, 200);
+        let mut cells = vec![cell::FREE; w * h];
+        for row in 98..102 {
+            for col in 0..w {
+                if col <= 40 || col >= 59 {
+                    cells[row * w + col] = cell::OBSTACLE;
+                }
+            }
+        }
+        let window = StaticWindow {
+            origin: Point::new(0.0, 0.0),
+            cell_m,
+            width: w,
+            height: h,
+            cells,
+            map_width_m: 10.0,
+            map_height_m: 20.0,
+        };
+        let grid = LocalGrid::build(
+            Point::new(5.0, 10.0),
+            3.0,
+            0.02,
+            0.8,
+            Some(&window),
+            &[],
+            0.5,
+        );
+        // Half a window cell of the 10 cm growth is taken back on each side.
+        let mid = grid.static_distance(Point::new(5.0, 10.0));
+        assert!((mid - 0.95).abs() < 0.021, "door half width {mid}");
+        // 0.8 m from the true corner (6.0, 9.9), as the global planner goes:
+        // within the band by less than the window's edge error (at a
+        // corner the lattice is off by half the cell's diagonal).
+        let p = Point::new(6.0 - 0.8 * 0.6, 9.9 - 0.8 * 0.8);
+        let d = grid.static_distance(p);
+        assert!(d > 0.8 - grid.static_error_m() && d < 0.8, "{d}");
     }
 }

@@ -8,7 +8,8 @@ use crate::search::{GridSearch, Limits, Status as SearchStatus};
 
 impl Planner {
     /// A point is blocked when it is deeper than `slack_m` in the safety
-    /// band and nearer the obstacle than the robot is now (a robot already
+    /// band (a map obstacle's band: deeper than `slack_m` plus the window's
+    /// edge error) and nearer the obstacle than the robot is now (a robot already
     /// inside the band may still move away).
     pub(super) fn blocked_at(
         grid: &LocalGrid,
@@ -16,8 +17,12 @@ impl Planner {
         robot_clearance: f64,
         slack_m: f64,
     ) -> bool {
-        let d = grid.obstacle_distance(p);
-        d < grid.inflation_m() - slack_m && d < robot_clearance - 1e-3
+        let band = grid.inflation_m() - slack_m;
+        // The map window's edge may lie half a window cell off the true one:
+        // a global path along the band's edge must not look blocked for it.
+        let in_band = grid.sensed_distance(p) < band
+            || grid.static_distance(p) < band - grid.static_error_m();
+        in_band && grid.obstacle_distance(p) < robot_clearance - 1e-3
     }
 
     /// Paths are planned with the whole band but only given up when an
@@ -81,7 +86,7 @@ impl Planner {
             request_id,
             start: robot,
             goal,
-            extra: self.discs.clone(),
+            extra: self.kept_discs(),
         });
         self.set_state(
             State::Replanning,
@@ -171,7 +176,13 @@ impl Planner {
                 a.replace_next = true;
                 a.block_attempts = 0;
                 out.push(Output::LocalPath(path));
-                let detail = format!("dodging the obstacle at ({:.2}, {:.2})", hit.x, hit.y);
+                let detail = format!(
+                    "dodging the obstacle at ({:.2}, {:.2}): map {:.2} m, sensed {:.2} m away",
+                    hit.x,
+                    hit.y,
+                    grid.static_distance(hit),
+                    grid.sensed_distance(hit)
+                );
                 self.set_state(State::Dodging, detail, 0, now_s, out);
                 self.maybe_send_batch(robot, now_s, out);
             }

@@ -166,6 +166,9 @@ pub struct Planner {
     goal_id: u64,
     robot: Option<Point>,
     discs: Vec<Disc>,
+    /// The sensed discs that are not echoes of map obstacles: the ones in the
+    /// grid, sent to the map service and to the global planner.
+    kept: Vec<Disc>,
     window: Option<StaticWindow>,
     window_requested: Option<(Point, f64)>,
     window_stale: bool,
@@ -199,6 +202,7 @@ impl Planner {
             goal_id: 0,
             robot: None,
             discs: Vec::new(),
+            kept: Vec::new(),
             window: None,
             window_requested: None,
             window_stale: false,
@@ -388,10 +392,10 @@ impl Planner {
             .collect();
         self.grid_inputs_changed = true;
         self.process(now_s, &mut out);
-        // After the reaction: a stop or a dodge goes out first.
-        if !self.discs.is_empty() {
-            out.push(Output::KeepObstacles(self.discs.clone()));
-        }
+        // After the reaction: a stop or a dodge goes out first. Sent even
+        // when empty: each update is one of the map service's forgetting
+        // cycles, so what is no longer seen fades there too.
+        out.push(Output::KeepObstacles(self.kept_discs()));
         out
     }
 
@@ -707,25 +711,50 @@ impl Planner {
         match self.grid.as_mut() {
             Some(grid) if near && !self.static_changed => {
                 if self.grid_inputs_changed || grid.inflation_m() != inflation {
-                    grid.update_local(&self.discs, inflation);
+                    self.kept = unexplained(grid, robot, p.robot_radius_m, &self.discs);
+                    grid.update_local(&self.kept, inflation);
                 }
             }
             _ => {
                 self.grid_center = Some(robot);
                 self.static_changed = false;
-                self.grid = Some(LocalGrid::build(
+                let mut grid = LocalGrid::build(
                     robot,
                     p.search_radius_m,
                     p.cell_m,
                     inflation,
                     self.window.as_ref(),
-                    &self.discs,
+                    &[],
                     p.slow_clearance_m,
-                ));
+                );
+                self.kept = unexplained(&grid, robot, p.robot_radius_m, &self.discs);
+                grid.update_local(&self.kept, inflation);
+                self.grid = Some(grid);
             }
         }
         self.grid_inputs_changed = false;
     }
+
+    /// The sensed discs that are not echoes of the map's own obstacles
+    /// (all of them before the first grid).
+    fn kept_discs(&self) -> Vec<Disc> {
+        match (self.grid.as_ref(), self.robot) {
+            (Some(grid), Some(robot)) => {
+                unexplained(grid, robot, self.params.robot_radius_m, &self.discs)
+            }
+            _ => self.discs.clone(),
+        }
+    }
+}
+
+/// The discs of `discs` the map does not already explain
+/// ([`LocalGrid::explained_by_static`]).
+fn unexplained(grid: &LocalGrid, robot: Point, robot_radius_m: f64, discs: &[Disc]) -> Vec<Disc> {
+    discs
+        .iter()
+        .filter(|d| !grid.explained_by_static(robot, robot_radius_m, d))
+        .copied()
+        .collect()
 }
 
 #[cfg(test)]
