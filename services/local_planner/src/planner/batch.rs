@@ -27,7 +27,13 @@ impl Planner {
         let Some(grid) = self.grid.as_ref() else {
             return p_.max_speed_m_s;
         };
-        let clearance = grid.obstacle_distance(p) - grid.inflation_m();
+        // Sensed obstacles (people) slow it from the edge of their band on;
+        // the map's walls and cases, which do not step out, from the robot's
+        // own radius: the global path runs along their band's edge (through
+        // every door), which would otherwise hold it at the minimum speed.
+        let sensed = grid.sensed_distance(p) - grid.inflation_m();
+        let mapped = grid.static_distance(p) - p_.robot_radius_m;
+        let clearance = sensed.min(mapped);
         let t = (clearance / p_.slow_clearance_m).clamp(0.0, 1.0);
         p_.min_speed_m_s + (p_.max_speed_m_s - p_.min_speed_m_s) * t
     }
