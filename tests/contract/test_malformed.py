@@ -26,7 +26,7 @@ SERVICES: dict[str, tuple[str, list[str]]] = {
     "brain": ("guia-brain", []),
     "timer": ("guia-timer", []),
     "sound": ("guia-sound", ["--sounds=maps/planta3/sounds.xml", "--output=null"]),
-    "simulator": ("guia-sim", [f"--map={PLANTA3}"]),
+    "simulator": ("guia-sim", [f"--map={PLANTA3}", "--start-x-m=0.4", "--start-y-m=1.0"]),
     "viewer": ("guia-viewer", []),
 }
 
@@ -71,4 +71,4 @@ def test_malformed_messages_are_logged_and_dropped(name, service, probe):
             f"{name} did not log both malformed messages on {full}:\n{svc.log_text()[-3000:]}"
         )
     assert svc.running, f"{name} died:\n{svc.log_text()[-3000:]}"
-    assert name in probe.alive()
+    probe.wait_alive(name, 10)  # its token is still up

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -51,10 +52,18 @@ def service(
         svc = Service(command, [*mesh.args(clock=clock), *params], log, env)
         started.append(svc)
         if wait_alive:
-            try:
-                probe.wait_alive(name, timeout_s)
-            except AssertionError as exc:
-                raise AssertionError(f"{exc}\n--- {command} log ---\n{svc.log_text()}") from None
+            deadline = time.monotonic() + timeout_s
+            while name not in probe.alive():
+                if not svc.running:  # no point waiting for a token that will not come
+                    raise AssertionError(
+                        f"{command} exited with {svc.proc.returncode} before alive/{name} was up"
+                        f"\n--- {command} log ---\n{svc.log_text()}"
+                    )
+                if time.monotonic() > deadline:
+                    raise AssertionError(
+                        f"alive/{name} not up within {timeout_s} s\n--- {command} log ---\n{svc.log_text()}"
+                    )
+                time.sleep(0.05)
         return svc
 
     yield start
