@@ -31,11 +31,55 @@ impl Planner {
         // the map's walls and cases, which do not step out, from the robot's
         // own radius: the global path runs along their band's edge (through
         // every door), which would otherwise hold it at the minimum speed.
+        // The robot's own clearance from sensed obstacles caps it too.
         let sensed = grid.sensed_distance(p) - grid.inflation_m();
         let mapped = grid.static_distance(p) - p_.robot_radius_m;
-        let clearance = sensed.min(mapped);
-        let t = (clearance / p_.slow_clearance_m).clamp(0.0, 1.0);
+        let own = self.robot.map_or(f64::INFINITY, |r| {
+            grid.sensed_distance(r) - grid.inflation_m()
+        });
+        self.speed_for(sensed.min(mapped).min(own))
+    }
+
+    /// min speed at no clearance, max from `slow_clearance_m` on, linear between.
+    fn speed_for(&self, clearance_m: f64) -> f64 {
+        let p_ = &self.params;
+        let t = (clearance_m / p_.slow_clearance_m).clamp(0.0, 1.0);
         p_.min_speed_m_s + (p_.max_speed_m_s - p_.min_speed_m_s) * t
+    }
+
+    /// A sensed obstacle near the robot caps the speed of what the base has
+    /// queued at once (the speeds were set when the batch went out, maybe
+    /// before a visitor stepped out of a door): the queue is sent again,
+    /// replacing itself, with the speed the robot's own clearance allows.
+    pub(super) fn slow_down_near(&mut self, robot: Point, out: &mut Vec<Output>) {
+        let Some(grid) = self.grid.as_ref() else {
+            return;
+        };
+        let cap = self.speed_for(grid.sensed_distance(robot) - grid.inflation_m());
+        let Some(a) = self.active.as_mut() else {
+            return;
+        };
+        if !a.pending.iter().any(|q| q.max_speed_m_s > cap + 0.05) {
+            return;
+        }
+        let batch_id = self.next_batch_id;
+        self.next_batch_id += 1;
+        let mut setpoints = Vec::with_capacity(a.pending.len());
+        for (i, q) in a.pending.iter_mut().enumerate() {
+            q.batch_id = batch_id;
+            q.index = i as u32;
+            q.max_speed_m_s = q.max_speed_m_s.min(cap);
+            setpoints.push(Setpoint {
+                point: q.point,
+                max_speed_m_s: q.max_speed_m_s,
+            });
+        }
+        self.last_speed_m_s = cap;
+        out.push(Output::Setpoints {
+            batch_id,
+            setpoints,
+            replace: true,
+        });
     }
 
     pub(super) fn remaining_m(robot: Point, a: &Active) -> f64 {
@@ -114,6 +158,7 @@ impl Planner {
                 batch_id,
                 index: i as u32,
                 point: s.point,
+                max_speed_m_s: s.max_speed_m_s,
                 dodge: a.reference[segment + 1].route_index.is_none(),
             });
         }

@@ -136,6 +136,7 @@ struct Pending {
     batch_id: u64,
     index: u32,
     point: Point,
+    max_speed_m_s: f64,
     /// On the way round an obstacle (not yet back on the global path).
     dodge: bool,
 }
@@ -675,6 +676,7 @@ impl Planner {
                 .window_wait_from
                 .is_some_and(|t| now_s - t < WINDOW_WAIT_S);
         if !waiting {
+            self.slow_down_near(robot, out);
             self.maybe_send_batch(robot, now_s, out);
         }
         self.check_dodge_done(now_s, out);
