@@ -172,7 +172,18 @@ pub fn run(args: Args) -> Result<(), String> {
     forward!("base/progress", SetpointProgress, Event::Progress);
     forward!("brain/preempt", Preempt, Event::Preempt);
     forward!("map/safety_state", SafetyState, Event::Safety);
-    forward!("map/changed", MapChanged, |_| Event::MapChanged);
+    // Only a reload changes the map's own obstacles (the window's OBSTACLE
+    // cells); the local obstacles and safety distances change it ~2 Hz and
+    // would make the map service rasterize a window for nothing each time.
+    forward!(
+        "map/changed",
+        MapChanged,
+        |m: MapChanged| if m.reason == "reload" {
+            Event::MapChanged
+        } else {
+            Event::Note(format!("map/changed ({}): window kept", m.reason))
+        }
+    );
     let loop_node = node.clone();
     let cycle = Duration::from_secs_f64(args.cycle_s);
     let grid_period = Duration::from_secs_f64(args.grid_period_s);
