@@ -364,8 +364,10 @@ def test_static_obstacles_from_the_map_window_are_avoided(planner, probe):
         g = reply.grid
         g.origin_x_m, g.origin_y_m, g.cell_m, g.width, g.height = 0.0, 0.0, 0.1, 100, 100
         cells = bytearray([map_pb2.CELL_VALUE_FREE]) * 10000
-        for row in range(0, 55):  # wall x in [3.0, 3.2), y in [0, 5.5): open above
-            for col in (30, 31):
+        # Wall x in [3.0, 3.2], y in [0, 5.5], open above, marked as the map
+        # service marks it: every cell it touches (x 2.9-3.3, y 0-5.6).
+        for row in range(0, 56):
+            for col in (29, 30, 31, 32):
                 cells[row * 100 + col] = map_pb2.CELL_VALUE_OBSTACLE
         g.cells = bytes(cells)
         return reply

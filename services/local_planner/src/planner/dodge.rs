@@ -19,9 +19,15 @@ impl Planner {
     ) -> bool {
         let band = grid.inflation_m() - slack_m;
         // The map window's edge may lie half a window cell off the true one:
-        // a global path along the band's edge must not look blocked for it.
-        let in_band = grid.sensed_distance(p) < band
-            || grid.static_distance(p) < band - grid.static_error_m();
+        // a global path along the band's edge must not look blocked for it
+        // (only when checking a path with slack; planning uses the band).
+        let static_error = if slack_m > 0.0 {
+            grid.static_error_m()
+        } else {
+            0.0
+        };
+        let in_band =
+            grid.sensed_distance(p) < band || grid.static_distance(p) < band - static_error;
         in_band && grid.obstacle_distance(p) < robot_clearance - 1e-3
     }
 
