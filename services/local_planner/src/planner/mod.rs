@@ -16,6 +16,13 @@ mod dodge;
 /// How long the first batch waits for the map service's window.
 const WINDOW_WAIT_S: f64 = 0.5;
 
+/// How long a sensed obstacle stays in the grid after it was last reported:
+/// a visitor's echo that drops out of one sensor frame (a beam between two
+/// legs, a turn) must not clear the way for that moment and let the robot
+/// drive on at speed into it (seed 1 with 5 visitors did). Short, so that a
+/// moving visitor leaves only a short trail.
+const SENSED_HOLD_S: f64 = 0.5;
+
 /// Error codes of the local planner (300-399).
 pub mod code {
     /// A sensed obstacle is inside the robot zone: stopped.
@@ -170,6 +177,8 @@ pub struct Planner {
     /// The sensed discs that are not echoes of map obstacles: the ones in the
     /// grid, sent to the map service and to the global planner.
     kept: Vec<Disc>,
+    /// The kept discs of the last `SENSED_HOLD_S`, by arrival time.
+    recent: VecDeque<(f64, Vec<Disc>)>,
     window: Option<StaticWindow>,
     window_requested: Option<(Point, f64)>,
     window_stale: bool,
@@ -204,6 +213,7 @@ impl Planner {
             robot: None,
             discs: Vec::new(),
             kept: Vec::new(),
+            recent: VecDeque::new(),
             window: None,
             window_requested: None,
             window_stale: false,
@@ -391,12 +401,23 @@ impl Planner {
             .filter(|d| d.center.distance(robot) - d.radius_m <= range)
             .copied()
             .collect();
+        // Echoes of the map's own obstacles are told apart from where they
+        // were sensed; what is left is held for `SENSED_HOLD_S`.
+        let kept = self.kept_discs();
+        self.recent.push_back((now_s, kept.clone()));
+        while self
+            .recent
+            .front()
+            .is_some_and(|(t, _)| now_s - t > SENSED_HOLD_S)
+        {
+            self.recent.pop_front();
+        }
         self.grid_inputs_changed = true;
         self.process(now_s, &mut out);
         // After the reaction: a stop or a dodge goes out first. Sent even
         // when empty: each update is one of the map service's forgetting
         // cycles, so what is no longer seen fades there too.
-        out.push(Output::KeepObstacles(self.kept_discs()));
+        out.push(Output::KeepObstacles(kept));
         out
     }
 
@@ -713,7 +734,7 @@ impl Planner {
         match self.grid.as_mut() {
             Some(grid) if near && !self.static_changed => {
                 if self.grid_inputs_changed || grid.inflation_m() != inflation {
-                    self.kept = unexplained(grid, robot, p.robot_radius_m, &self.discs);
+                    self.kept = self.recent.iter().flat_map(|(_, d)| d).copied().collect();
                     grid.update_local(&self.kept, inflation);
                 }
             }
@@ -729,7 +750,7 @@ impl Planner {
                     &[],
                     p.slow_clearance_m,
                 );
-                self.kept = unexplained(&grid, robot, p.robot_radius_m, &self.discs);
+                self.kept = self.recent.iter().flat_map(|(_, d)| d).copied().collect();
                 grid.update_local(&self.kept, inflation);
                 self.grid = Some(grid);
             }

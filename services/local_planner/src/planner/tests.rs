@@ -324,6 +324,8 @@ fn a_global_replan_is_followed() {
         _ => None,
     });
     sim.obstacles.clear();
+    // The ring is gone for longer than the sensed obstacles are held.
+    sim.now += SENSED_HOLD_S + 0.1;
     let outs = sim.planner.on_obstacles(&[], sim.now);
     assert!(
         !outs.iter().any(|o| matches!(o, Output::Setpoints { .. })),
@@ -532,4 +534,34 @@ mod window {
             "{dodges} dodges: the way round should not be replanned over and over"
         );
     }
+}
+
+#[test]
+fn a_sensed_obstacle_missing_from_one_frame_is_still_avoided() {
+    let mut planner = Planner::new(params());
+    planner.on_pose(Point::new(1.0, 1.0), 0.0);
+    planner.window_unavailable(0.0);
+    planner.set_goal(
+        Goal {
+            id: 1,
+            waypoints: vec![Point::new(1.0, 1.0), Point::new(6.0, 1.0)],
+            goal: Point::new(6.0, 1.0),
+            use_sensors: true,
+            goal_margin_m: None,
+        },
+        0.0,
+    );
+    let ahead = [disc(2.2, 1.0, 0.2)];
+    planner.on_obstacles(&ahead, 0.1);
+    let blocked = |p: &Planner| {
+        let grid = p.grid().unwrap();
+        grid.obstacle_distance(Point::new(2.2, 1.0)) < grid.inflation_m()
+    };
+    assert!(blocked(&planner));
+    // One frame without it (a beam between a visitor's legs): still there.
+    planner.on_obstacles(&[], 0.2);
+    assert!(blocked(&planner), "dropped after one empty frame");
+    // Gone for longer than the hold: cleared.
+    planner.on_obstacles(&[], 0.1 + SENSED_HOLD_S + 0.05);
+    assert!(!blocked(&planner), "held too long");
 }
