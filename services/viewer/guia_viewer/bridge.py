@@ -126,6 +126,7 @@ class Bridge:
         self.rec = rec
         self.show_all = show_all
         self.throttle = Throttle(rates_by_key(DEFAULT_RATES_HZ if rates_hz is None else rates_hz))
+        self._last_content: dict[str, bytes] = {}
         self._now_mesh_s = now_mesh_s
         self._now_wall_s = now_wall_s
         # Wall clock: epoch seconds, shown as dates; sim clock: seconds since the sim started.
@@ -167,11 +168,20 @@ class Bridge:
         return [s for s in STREAMS if self.show_all or not s.detail]
 
     def handle(self, key: str, msg: Any) -> None:
-        """Draw one message that arrived on `key` (rate-limited when the stream has a rate)."""
+        """Draw one message that arrived on `key` (rate-limited when the stream has a rate).
+
+        A stream sample that says what the last one drawn said (a robot standing
+        still) is not drawn again: the recording keeps showing it, and an idle
+        robot costs the viewer nothing.
+        """
         stream = self._streams[key]
         stamp_s = self._stamp(msg)
         with self._lock:
             if stream.rate is not None:
+                content = _without_stamps(msg)
+                if self._last_content.get(key) == content:
+                    return
+                self._last_content[key] = content
                 if self.throttle.offer(key, (msg, stamp_s), self._now_wall_s()) is None:
                     return
             self._draw_and_log(key, msg, stamp_s)
@@ -237,3 +247,15 @@ def rates_by_key(rates_hz: dict[str, float]) -> dict[str, float]:
     if unknown:
         raise ValueError(f"unknown rate stream(s) {unknown}; known: {sorted(known)}")
     return {s.key: rates_hz.get(s.rate, 0.0) for s in STREAMS if s.rate is not None}
+
+
+def _without_stamps(msg: Any) -> bytes:
+    """The message's bytes with its time stamps (top level and one level down) cleared."""
+    copy = type(msg)()
+    copy.CopyFrom(msg)
+    for field, value in copy.ListFields():
+        if field.name == "stamp_s":
+            copy.ClearField("stamp_s")
+        elif field.message_type is not None and not field.is_repeated and hasattr(value, "stamp_s"):
+            value.stamp_s = 0.0
+    return copy.SerializeToString(deterministic=True)

@@ -21,7 +21,7 @@ from typing import Any
 from guia_launcher import Launcher, load
 from guia_launcher.main import open_router
 from guia_mesh import MeshOptions
-from guia_testing.mesh import free_port, peer_config_json5
+from guia_testing.mesh import free_port
 from guia_testing.probe import Probe
 
 from .procstat import cpu_s, descendants
@@ -37,7 +37,9 @@ def run(args: Any = None) -> dict[str, Any]:
     manifest.robot_id = f"idle{uuid.uuid4().hex[:6]}"
     tmp = Path(tempfile.mkdtemp(prefix="guia-idle-"))
     zconf = tmp / "zenoh.json5"
-    zconf.write_text(peer_config_json5(endpoint))
+    # deploy/sim's own Zenoh config, on this run's router port.
+    sim_conf = (REPO / "deploy" / "zenoh" / "sim.json5").read_text()
+    zconf.write_text(sim_conf.replace("tcp/127.0.0.1:7447", endpoint))
     for host in manifest.hosts.values():
         host.zenoh = zconf
     router = open_router(endpoint, None)
