@@ -13,10 +13,10 @@ from __future__ import annotations
 
 import math
 
+import guia_sim.convert as convert
 from guia.common.v1 import common_pb2
 from guia.sim.v1 import sim_pb2
 from guia_mesh import STREAM, Node
-from guia_sim import convert
 from guia_sim.world import World
 
 ERROR_COLLISION = 705
