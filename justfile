@@ -27,7 +27,10 @@ build profile="debug": setup
 # Run the whole test suite: lints, Rust tests, Python tests (unit, contract, integration, scenarios)
 test: setup system-deps build lint
     cargo test --workspace --quiet
-    {{py}} -m pytest -q -n 2 --dist loadgroup "$@"
+    # Whole tours (scenario) run after the rest, so the timing-sensitive tests
+    # (serial line, reaction, watchdogs) never share the cores with them.
+    if [ $# -gt 0 ]; then {{py}} -m pytest -q -n 2 "$@"; else \
+        {{py}} -m pytest -q -n 2 -m "not scenario" && {{py}} -m pytest -q -n 2 -m scenario; fi
 
 # Lints: rustfmt, clippy -D warnings, ruff, mypy
 lint: setup
