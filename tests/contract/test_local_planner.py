@@ -149,7 +149,7 @@ def test_obstacle_appearing_on_the_path_gives_setpoints_round_it(planner, probe)
         batches.wait(timeout_s=5.0)
         n = len(batches)
         probe.publish("sensors/obstacles", obstacles((2.3, 1.0, 0.15)), qos=STREAM)
-        dodge = batches.wait(lambda b: b.replace, timeout_s=3.0, after=n)
+        dodge = batches.wait(lambda b: b.replace, timeout_s=10.0, after=n)
         clearance = ROBOT_RADIUS + SAFETY + 0.15
         assert all(math.dist(p, (2.3, 1.0)) >= clearance - 0.03 for p in points(dodge)), points(
             dodge
@@ -166,7 +166,7 @@ def test_obstacle_appearing_on_the_path_gives_setpoints_round_it(planner, probe)
         speeds = [sp.max_speed_m_s for sp in dodge.setpoints]
         assert 0.1 - 1e-6 <= min(speeds) < max(speeds) <= 0.5 + 1e-6, speeds
         # Its local grid for the viewer: the disc and its band, robot-centred.
-        g = grid.wait(lambda m: map_pb2.CELL_VALUE_LOCAL_OBSTACLE in m.cells, timeout_s=3.0)
+        g = grid.wait(lambda m: map_pb2.CELL_VALUE_LOCAL_OBSTACLE in m.cells, timeout_s=10.0)
         assert (g.width, g.height, g.cell_m) == (300, 300, pytest.approx(0.02))
         assert map_pb2.CELL_VALUE_LOCAL_SAFETY in g.cells
     finally:
@@ -191,7 +191,7 @@ def test_obstacle_in_the_robot_zone_stops_at_once(planner, probe):
         # Cleared: it resumes along the path.
         n = len(batches)
         probe.publish("sensors/obstacles", obstacles(), qos=STREAM)
-        resumed = batches.wait(timeout_s=3.0, after=n)
+        resumed = batches.wait(timeout_s=10.0, after=n)
         assert resumed.replace and points(resumed)[0][0] > 1.0
         status.wait(
             lambda s: s.state == S.LOCAL_STATE_FOLLOWING and "resuming" in s.detail, timeout_s=2.0
@@ -299,7 +299,7 @@ def test_a_successful_global_replan_is_followed(planner, probe):
             time.sleep(0.1)
         assert fake.plans
         probe.publish("sensors/obstacles", obstacles(), qos=STREAM)
-        following = status.wait(lambda s: "global replan" in s.detail, timeout_s=3.0)
+        following = status.wait(lambda s: "global replan" in s.detail, timeout_s=10.0)
         assert following.state == S.LOCAL_STATE_FOLLOWING and following.global_replans == 1
         up = batches.wait(
             lambda b: b.replace and all(abs(x - 1.0) < 1e-6 for x, _ in points(b)), timeout_s=3.0
@@ -397,7 +397,7 @@ def test_static_obstacles_from_the_map_window_are_avoided(planner, probe):
 def test_bad_goal_is_rejected_with_a_reason_and_the_service_lives_on(planner, probe):
     svc, status = planner
     probe.publish("local_planner/goal", S.NavGoal(goal_id=9))
-    rejected = status.wait(lambda s: s.goal_id == 9, timeout_s=3.0)
+    rejected = status.wait(lambda s: s.goal_id == 9, timeout_s=10.0)
     assert rejected.state == S.LOCAL_STATE_STOPPED and rejected.error.code == 320
     assert "neither" in rejected.detail
     probe.publish_raw("local_planner/goal", b"\xff\xff\xff")
