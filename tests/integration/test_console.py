@@ -17,8 +17,9 @@ from guia.base.v1 import base_pb2
 from guia.brain.v1 import brain_pb2
 from guia.common.v1 import common_pb2
 from guia_console.tui import ConsoleApp
+from guia_launcher.main import open_router
 from guia_mesh import EVENT, STREAM, MeshOptions
-from guia_testing.mesh import free_port, open_router
+from guia_testing.mesh import free_port
 from guia_testing.paths import REPO
 from textual.widgets import RichLog, Static
 
@@ -296,7 +297,7 @@ def test_console_connects_late_and_reconnects_after_the_link_drops():
     def start_robot(x):
         from guia_mesh import Node
 
-        holder["router"] = open_router(endpoint)
+        holder["router"] = open_router(endpoint, lease_ms=1000)
         node = Node("base", robot_options)
         holder["node"] = node
         pub = node.publisher("base/pose", common_pb2.Pose2D, STREAM)

@@ -10,7 +10,7 @@ import time
 import uuid
 from pathlib import Path
 
-import zenoh
+from guia_launcher.main import open_router
 from guia_mesh import MeshOptions
 
 from .paths import REPO, resolve_command
@@ -32,15 +32,6 @@ def peer_config_json5(router: str) -> str:
     )
 
 
-def open_router(endpoint: str) -> zenoh.Session:
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"router"')
-    conf.insert_json5("listen/endpoints", f'["{endpoint}"]')
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    conf.insert_json5("transport/link/tx/lease", "1000")
-    return zenoh.open(conf)
-
-
 class Mesh:
     """One router and a robot id nobody else uses: tests never cross-talk."""
 
@@ -48,7 +39,7 @@ class Mesh:
         self.port = free_port()
         self.endpoint = f"tcp/127.0.0.1:{self.port}"
         self.robot_id = robot_id or f"t{uuid.uuid4().hex[:10]}"
-        self.router = open_router(self.endpoint)
+        self.router = open_router(self.endpoint, lease_ms=1000)
 
     def options(self, *, clock: str = "wall", log_level: str = "info") -> MeshOptions:
         return MeshOptions(

@@ -22,12 +22,18 @@ from .supervisor import Launcher
 from .wifi import WifiClient, WifiError, WifiServer, gateway_config, write_client_config
 
 
-def open_router(endpoint: str, zenoh_config: Path | None) -> zenoh.Session:
+def open_router(
+    endpoint: str, zenoh_config: Path | None = None, *, lease_ms: int | None = None
+) -> zenoh.Session:
+    """A Zenoh router listening on `endpoint`, multicast off; `lease_ms` shortens the
+    lease (tests and scenario runs: a hung service's token goes within about a second)."""
     conf = zenoh.Config.from_file(str(zenoh_config)) if zenoh_config else zenoh.Config()
     conf.insert_json5("mode", '"router"')
     conf.insert_json5("listen/endpoints", f'["{endpoint}"]')
     conf.insert_json5("connect/endpoints", "[]")
     conf.insert_json5("scouting/multicast/enabled", "false")
+    if lease_ms is not None:
+        conf.insert_json5("transport/link/tx/lease", str(lease_ms))
     return zenoh.open(conf)
 
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import zenoh
+from guia_launcher.main import open_router
 from guia_mesh import MeshOptions
 
 from .manifest import (
@@ -69,15 +69,6 @@ def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
-
-
-def _router(endpoint: str) -> zenoh.Session:
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"router"')
-    conf.insert_json5("listen/endpoints", f'["{endpoint}"]')
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    conf.insert_json5("transport/link/tx/lease", "1000")
-    return zenoh.open(conf)
 
 
 def prepare(options: ScenarioOptions) -> dict[str, Any]:
@@ -151,7 +142,7 @@ def run_scenario(options: ScenarioOptions) -> ScenarioResult:
         robot_id=robot_id,
         clock="sim" if manifest.get("clock") == "sim" else "wall",
     )
-    router = _router(endpoint)
+    router = open_router(endpoint, lease_ms=1000)
     stack = Stack(manifest, robot_id=robot_id, endpoint=endpoint, log_dir=log_dir)
     wall0 = time.monotonic()
     obs: Observer | None = None
