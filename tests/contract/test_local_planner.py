@@ -283,11 +283,6 @@ def test_no_way_round_retries_locally_then_asks_for_a_replan_then_blocks(planner
         base.close()
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason="known open (issue 4): since the last tour fixes, the batch after a followed "
-    "global replan is not sent along the new path",
-)
 def test_a_successful_global_replan_is_followed(planner, probe):
     _, status = planner
     fake = FakeMapAndPlanner(probe, plan_ok=True)
@@ -312,6 +307,26 @@ def test_a_successful_global_replan_is_followed(planner, probe):
         assert points(up)[-1][1] > 1.5, "along the new path, north first"
     finally:
         base.close()
+
+
+def test_a_path_is_planned_from_the_pose_and_obstacles_it_holds(planner, probe):
+    """A still robot's simulator sends pose and scans on change only: one pose and
+    one scan, then silence for longer than the sensed-obstacle hold, then a path.
+    The batch comes at once, from that pose, round that obstacle."""
+    _, status = planner
+    batches = probe.collect("base/setpoints", base_pb2.SetpointBatch)
+    probe.publish("base/pose", common_pb2.Pose2D(x_m=1.0, y_m=1.0, frame="map"), qos=STREAM)
+    probe.publish("sensors/obstacles", obstacles((2.3, 1.0, 0.15)), qos=STREAM)
+    time.sleep(1.0)  # no pose, no scan, no progress from here on
+    probe.publish("local_planner/goal", goal(13, [(1.0, 1.0), (6.0, 1.0)]))
+    first = batches.wait(timeout_s=10.0)
+    assert first.replace
+    sent = points(first)
+    assert math.dist(sent[0], (1.0, 1.0)) <= 0.4 + 1e-6, "split from the pose it holds"
+    clearance = ROBOT_RADIUS + SAFETY + 0.15
+    assert all(math.dist(p, (2.3, 1.0)) >= clearance - 0.03 for p in sent), sent
+    assert any(abs(y - 1.0) > 0.3 for _, y in sent), "it goes round the obstacle it holds"
+    assert not any(s.state == S.LOCAL_STATE_STOPPED for s in status.messages)
 
 
 def test_preempt_stops_and_clears(planner, probe):

@@ -60,7 +60,8 @@ pub struct Args {
     pub slow_clearance_m: f64,
     #[arg(long, default_value_t = 5.0)]
     pub plan_timeout_s: f64,
-    /// Period of the planner's own cycle when no message arrives (retries, timeouts).
+    /// Period of the planner's own cycle when no message arrives (retries,
+    /// timeouts), while it has a goal; idle, it has no cycle.
     #[arg(long, default_value_t = 0.1)]
     pub cycle_s: f64,
     /// Period of `local_planner/grid` (it is large; the viewer needs a few per second).
@@ -217,7 +218,14 @@ fn event_loop(
     let clock = node.clock();
     let mut last_grid = Instant::now();
     loop {
-        let first = match rx.recv_timeout(cycle) {
+        // The cycle runs only while there is a goal (retries, timeouts, the
+        // hold of sensed obstacles); idle, the loop sleeps until a message.
+        let received = if planner.is_active() {
+            rx.recv_timeout(cycle)
+        } else {
+            rx.recv().map_err(|_| flume::RecvTimeoutError::Disconnected)
+        };
+        let first = match received {
             Ok(event) => event,
             Err(flume::RecvTimeoutError::Timeout) => {
                 let now = clock.now_s();

@@ -388,30 +388,24 @@ impl Planner {
     }
 
     /// Sensed obstacles: those within sensor range are kept (all of them,
-    /// the robot may reverse), the others ignored.
+    /// the robot may reverse), the others ignored. A frame that comes before
+    /// the first pose is kept whole (the sensors see only their range): with
+    /// sensors that report changes only, it may be the last one for a while.
     pub fn on_obstacles(&mut self, discs: &[Disc], now_s: f64) -> Vec<Output> {
         let mut out = Vec::new();
-        let Some(robot) = self.robot else {
-            return out;
-        };
         let range = self.params.sensor_radius_m;
+        let robot = self.robot;
         self.discs = discs
             .iter()
             .filter(|d| d.center.is_finite() && d.radius_m.is_finite() && d.radius_m >= 0.0)
-            .filter(|d| d.center.distance(robot) - d.radius_m <= range)
+            .filter(|d| robot.is_none_or(|r| d.center.distance(r) - d.radius_m <= range))
             .copied()
             .collect();
         // Echoes of the map's own obstacles are told apart from where they
         // were sensed; what is left is held for `SENSED_HOLD_S`.
         let kept = self.kept_discs();
         self.recent.push_back((now_s, kept.clone()));
-        while self
-            .recent
-            .front()
-            .is_some_and(|(t, _)| now_s - t > SENSED_HOLD_S)
-        {
-            self.recent.pop_front();
-        }
+        self.expire_held(now_s);
         self.grid_inputs_changed = true;
         self.process(now_s, &mut out);
         // After the reaction: a stop or a dodge goes out first. Sent even
@@ -465,7 +459,14 @@ impl Planner {
         }
     }
 
-    /// Drives retries and timeouts when nothing else arrives.
+    /// True while there is a goal to work on: only then does the planner
+    /// need [`Planner::tick`] (idle, it waits for a message and does nothing).
+    pub fn is_active(&self) -> bool {
+        self.active.is_some()
+    }
+
+    /// Drives retries, timeouts and the hold of sensed obstacles when nothing
+    /// else arrives (only needed while [`Planner::is_active`]).
     pub fn tick(&mut self, now_s: f64) -> Vec<Output> {
         let mut out = Vec::new();
         self.process(now_s, &mut out);
@@ -627,6 +628,7 @@ impl Planner {
         }
         if use_sensors {
             self.maybe_request_window(robot, now_s, out);
+            self.expire_held(now_s);
             self.rebuild_grid(robot);
             if let Some(d) = self
                 .discs
@@ -756,6 +758,24 @@ impl Planner {
             }
         }
         self.grid_inputs_changed = false;
+    }
+
+    /// Drops the frames held longer than `SENSED_HOLD_S`, by the clock and
+    /// not only when the next frame comes: the sensors may fall silent (a
+    /// last empty frame, then only changes) and a visitor gone must not stay
+    /// in the grid for good. The newest frame is what the sensors see now and
+    /// stays, however old.
+    fn expire_held(&mut self, now_s: f64) {
+        while self.recent.len() > 1
+            && self
+                .recent
+                .front()
+                .is_some_and(|(t, _)| now_s - t > SENSED_HOLD_S)
+        {
+            if self.recent.pop_front().is_some_and(|(_, d)| !d.is_empty()) {
+                self.grid_inputs_changed = true;
+            }
+        }
     }
 
     /// The sensed discs that are not echoes of the map's own obstacles

@@ -324,13 +324,14 @@ fn a_global_replan_is_followed() {
         _ => None,
     });
     sim.obstacles.clear();
-    // The ring is gone for longer than the sensed obstacles are held.
-    sim.now += SENSED_HOLD_S + 0.1;
+    // One empty frame, then the sensors fall silent (they report changes
+    // only); the answer comes once the ring's frames are older than the hold.
     let outs = sim.planner.on_obstacles(&[], sim.now);
     assert!(
         !outs.iter().any(|o| matches!(o, Output::Setpoints { .. })),
         "waits for the planner"
     );
+    sim.now += SENSED_HOLD_S + 0.1;
     let path = vec![
         Point::new(1.0, 1.0),
         Point::new(1.0, 3.0),
@@ -536,32 +537,78 @@ mod window {
     }
 }
 
-#[test]
-fn a_sensed_obstacle_missing_from_one_frame_is_still_avoided() {
+/// A path from (1, 1) east along y = 1.
+fn east_goal() -> Goal {
+    Goal {
+        id: 1,
+        waypoints: vec![Point::new(1.0, 1.0), Point::new(6.0, 1.0)],
+        goal: Point::new(6.0, 1.0),
+        use_sensors: true,
+        goal_margin_m: None,
+    }
+}
+
+/// A planner at (1, 1) following [`east_goal`], no map service.
+fn following_east() -> Planner {
     let mut planner = Planner::new(params());
     planner.on_pose(Point::new(1.0, 1.0), 0.0);
     planner.window_unavailable(0.0);
-    planner.set_goal(
-        Goal {
-            id: 1,
-            waypoints: vec![Point::new(1.0, 1.0), Point::new(6.0, 1.0)],
-            goal: Point::new(6.0, 1.0),
-            use_sensors: true,
-            goal_margin_m: None,
-        },
-        0.0,
-    );
-    let ahead = [disc(2.2, 1.0, 0.2)];
-    planner.on_obstacles(&ahead, 0.1);
-    let blocked = |p: &Planner| {
-        let grid = p.grid().unwrap();
-        grid.obstacle_distance(Point::new(2.2, 1.0)) < grid.inflation_m()
-    };
-    assert!(blocked(&planner));
+    planner.set_goal(east_goal(), 0.0);
+    planner
+}
+
+/// The grid holds an obstacle at (2.2, 1.0).
+fn blocked_at_2_2(planner: &Planner) -> bool {
+    let grid = planner.grid().unwrap();
+    grid.obstacle_distance(Point::new(2.2, 1.0)) < grid.inflation_m()
+}
+
+#[test]
+fn a_sensed_obstacle_missing_from_one_frame_is_still_avoided() {
+    let mut planner = following_east();
+    planner.on_obstacles(&[disc(2.2, 1.0, 0.2)], 0.1);
+    assert!(blocked_at_2_2(&planner));
     // One frame without it (a beam between a visitor's legs): still there.
     planner.on_obstacles(&[], 0.2);
-    assert!(blocked(&planner), "dropped after one empty frame");
-    // Gone for longer than the hold: cleared.
-    planner.on_obstacles(&[], 0.1 + SENSED_HOLD_S + 0.05);
-    assert!(!blocked(&planner), "held too long");
+    assert!(blocked_at_2_2(&planner), "dropped after one empty frame");
+    // Gone for longer than the hold, with no frame since: cleared by the clock.
+    planner.tick(0.1 + SENSED_HOLD_S + 0.05);
+    assert!(!blocked_at_2_2(&planner), "held too long");
+}
+
+#[test]
+fn a_still_obstacle_reported_once_stays_until_the_sensors_say_otherwise() {
+    // Sensors that report only changes: the newest frame stands, however old.
+    let mut planner = following_east();
+    planner.on_obstacles(&[disc(2.2, 1.0, 0.2)], 0.1);
+    planner.tick(10.0);
+    assert!(blocked_at_2_2(&planner));
+}
+
+#[test]
+fn a_goal_is_planned_at_once_from_the_pose_and_obstacles_held() {
+    // A frame before the first pose, the pose, then long silence, then the goal.
+    let mut planner = Planner::new(params());
+    planner.on_obstacles(&[disc(2.2, 1.0, 0.2)], 0.0);
+    planner.on_pose(Point::new(1.0, 1.0), 0.1);
+    planner.window_unavailable(0.1);
+    assert!(!planner.is_active(), "idle: no cycle needed");
+    let outs = planner.set_goal(east_goal(), 30.0);
+    assert!(planner.is_active());
+    assert!(
+        blocked_at_2_2(&planner),
+        "the frame before the pose was kept"
+    );
+    let batch = outs
+        .iter()
+        .find_map(|o| match o {
+            Output::Setpoints { setpoints, .. } => Some(setpoints.clone()),
+            _ => None,
+        })
+        .expect("a batch at once, with no new pose");
+    assert!(batch[0].point.distance(Point::new(1.0, 1.0)) <= 0.4 + 1e-9);
+    assert!(
+        batch.iter().any(|s| (s.point.y - 1.0).abs() > 0.3),
+        "round the obstacle held: {batch:?}"
+    );
 }
