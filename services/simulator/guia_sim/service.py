@@ -5,8 +5,9 @@ then sleeps (a condition wait, woken by commands and control) until the next
 output is due: a pose or a scan on the sim-time cadence, a clock message on
 the wall-time one. A command first catches the world up to now, so it acts
 at the sim time it arrived. When nothing moves the clock jumps instead of
-stepping, the pose and the cached scan still go out on their period (the
-planners run on them), and nothing is ray-cast again.
+stepping, and pose and scan go out only on change plus the slow republish
+(`idle_period_s`, wall): a still robot costs the mesh almost nothing, and the
+planners work from the last pose and scan they hold.
 """
 
 from __future__ import annotations
@@ -65,7 +66,7 @@ class SimService:
         self._incident_seq = 0
         self._next_pose_s = 0.0
         self._next_sensor_s = 0.0
-        self._next_clock_wall = 0.0
+        self._last_clock_wall = float("-inf")
         self._next_slow_wall = 0.0
         self._last_pose: tuple | None = None
         self._last_scan_version: tuple | None = None
@@ -125,7 +126,9 @@ class SimService:
                     self._cond.wait(timeout)
 
     def _next_wake(self) -> float:
-        wake = min(self._next_clock_wall, self._next_slow_wall)
+        wake = min(self._clock_due(), self._next_slow_wall)
+        if self.world.quiet:
+            return wake  # nothing is due on the sim-time cadence until something moves
         due = min(self._next_pose_s, self._next_sensor_s)
         due = max(due, self.world.time_s + self.world.params.dt_s)
         return min(wake, self.pacer.wall_at(due))
@@ -151,7 +154,7 @@ class SimService:
             count += 1
             if count % 32 == 0:
                 now = self._now()
-                if now >= self._next_clock_wall:
+                if now >= self._clock_due():
                     self._publish_clock()  # a long catch-up still keeps the followers in step
                 if now - started > 0.05:
                     break
@@ -197,8 +200,8 @@ class SimService:
         if world.battery_changed:
             world.battery_changed = False
             self._publish_battery()
-        # Pose and readings go out on their sim-time period even when nothing moves
-        # (the planners run on them); a still world re-sends the cached scan, no new cast.
+        if world.quiet:
+            return  # still: pose and readings go out with the slow republish
         eps = 1e-9
         if t + eps >= self._next_pose_s:
             self._next_pose_s = t + self.pose_period_s
@@ -225,7 +228,7 @@ class SimService:
 
     def _wall_outputs(self, now: float) -> None:
         # Awake anyway for a pose and the clock nearly due: send it now, one wake-up less.
-        if now >= self._next_clock_wall - self.clock_period_s / 2:
+        if now >= self._clock_due() - self.clock_period_s / 2:
             self._publish_clock()
         if now >= self._next_slow_wall:
             self._next_slow_wall = now + self.idle_period_s
@@ -233,11 +236,24 @@ class SimService:
 
     def _publish_all(self) -> None:
         """The slow republish of what changes rarely (and, at start, of everything)."""
+        if self.world.quiet:
+            # Moving, they go out on their sim-time period; still, this is their heartbeat
+            # (a stream sample may be dropped, a late joiner must see where the robot is).
+            self._publish_pose()
+            self._publish_sensors()
         self._publish_world()
         self._publish_battery()
         self._publish_progress(only_changed=False)
         self._publish_bumpers()
         self._publish_stats()
+
+    def _clock_due(self) -> float:
+        """When the next clock message is due (wall): on its period while anything moves;
+        still, at the slow republish (followers extrapolate the unchanged rate exactly)."""
+        period = self.clock_period_s
+        if self.world.quiet:
+            period = max(period, self.idle_period_s)
+        return self._last_clock_wall + period
 
     def _publish_clock(self) -> common_pb2.Clock:
         self._clock_seq += 1
@@ -257,7 +273,7 @@ class SimService:
             seq=self._clock_seq,
         )
         self.pub_clock.put(msg)
-        self._next_clock_wall = self._now() + self.clock_period_s
+        self._last_clock_wall = self._now()
         return msg
 
     def _publish_pose(self) -> None:

@@ -132,6 +132,8 @@ class Bridge:
         # Wall clock: epoch seconds, shown as dates; sim clock: seconds since the sim started.
         self._wall_clock = wall_clock
         self._lock = threading.Lock()
+        self._wake = threading.Condition(self._lock)  # a sample was held back, or close()
+        self._closed = False
         self.logged: dict[str, int] = {}
         self.failed = 0
         self._streams = {s.key: s for s in STREAMS}
@@ -183,14 +185,39 @@ class Bridge:
                     return
                 self._last_content[key] = content
                 if self.throttle.offer(key, (msg, stamp_s), self._now_wall_s()) is None:
+                    self._wake.notify()  # held back: `flush_held` logs it when its period is up
                     return
             self._draw_and_log(key, msg, stamp_s)
 
     def tick(self) -> None:
         """Log the pending samples of throttled streams whose period has elapsed."""
         with self._lock:
-            for key, (msg, stamp_s) in self.throttle.due(self._now_wall_s()):
-                self._draw_and_log(key, msg, stamp_s)
+            self._log_due()
+
+    def flush_held(self) -> None:
+        """Until `close()`: log each held-back sample as soon as its period is up.
+
+        Sleeps while nothing is held back (no polling): an idle robot sends
+        nothing new, so the viewer does nothing.
+        """
+        with self._wake:
+            while not self._closed:
+                due = self.throttle.next_due_s()
+                left = None if due is None else due - self._now_wall_s()
+                if left is None or left > 0:
+                    self._wake.wait(left)
+                    continue
+                self._log_due()
+
+    def close(self) -> None:
+        """Stop `flush_held`."""
+        with self._wake:
+            self._closed = True
+            self._wake.notify_all()
+
+    def _log_due(self) -> None:
+        for key, (msg, stamp_s) in self.throttle.due(self._now_wall_s()):
+            self._draw_and_log(key, msg, stamp_s)
 
     def log_map(self, entries: list[Entry]) -> None:
         """Log what the map queries returned (obstacles, inflated, grid) at the current time."""

@@ -192,9 +192,10 @@ class MapFetcher:
         return self._node.query(key, request, reply_type, timeout_s=2.0)  # type: ignore[arg-type]
 
     def _run(self) -> None:
-        while not self._stop.is_set():
-            if not self._wanted.wait(timeout=0.5):
-                continue
+        while True:
+            self._wanted.wait()
+            if self._stop.is_set():
+                return
             wait_s = self._last_fetch_s + self._min_period_s - time.monotonic()
             if wait_s > 0 and self._stop.wait(wait_s):
                 return
@@ -212,15 +213,6 @@ class MapFetcher:
                 self._node.log.warning("map not (fully) drawn, retrying", errors=drawing.errors)
             self._failing = True
             threading.Timer(self._retry_s, self._wanted.set).start()
-
-
-def _ticker(stop: threading.Event, bridge: Bridge) -> None:
-    """Flush throttled streams' last samples (half the shortest period: at most 1.5x late)."""
-    period = bridge.throttle.shortest_period_s()
-    if period is None:
-        return
-    while not stop.wait(period / 2):
-        bridge.tick()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -257,9 +249,15 @@ def main(argv: list[str] | None = None) -> int:
         node.subscribe(stream.key, stream.message, on_msg,
                        qos=STREAM if stream.qos == "stream" else EVENT)  # fmt: skip
     fetcher.start()
-    threading.Thread(target=_ticker, args=(stop, bridge), name="throttle", daemon=True).start()
+    threading.Thread(target=bridge.flush_held, name="throttle", daemon=True).start()
     node.log.info("viewer bridge up", sinks="; ".join(sinks), show_all=args.show_all)
-    node.run(on_stop=stop.set)
+
+    def on_stop() -> None:
+        stop.set()
+        fetcher.request()  # wakes the fetcher, which sees `stop`
+        bridge.close()
+
+    node.run(on_stop=on_stop)
     try:
         rec.flush(timeout_sec=5.0)
     except RuntimeError as exc:  # a viewer that never answered: its buffer is dropped

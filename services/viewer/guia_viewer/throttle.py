@@ -43,7 +43,7 @@ class Throttle:
         if lane is None:
             self.passed += 1
             return item
-        if lane.last_s is None or now_s - lane.last_s >= lane.period_s:
+        if lane.last_s is None or now_s >= lane.last_s + lane.period_s:
             lane.last_s = now_s
             if lane.has_pending:
                 self.superseded += 1
@@ -62,7 +62,7 @@ class Throttle:
             if (
                 lane.has_pending
                 and lane.last_s is not None
-                and now_s - lane.last_s >= lane.period_s
+                and now_s >= lane.last_s + lane.period_s  # the test `next_due_s` answers
             ):
                 out.append((name, lane.pending))
                 lane.last_s = now_s
@@ -70,7 +70,11 @@ class Throttle:
                 self.passed += 1
         return out
 
-    def shortest_period_s(self) -> float | None:
-        """How often `due()` needs calling, or None when nothing is limited."""
-        periods = [lane.period_s for lane in self._lanes.values()]
-        return min(periods) if periods else None
+    def next_due_s(self) -> float | None:
+        """When the earliest pending item may go (same clock as `offer`), or None if none waits."""
+        times = [
+            lane.last_s + lane.period_s
+            for lane in self._lanes.values()
+            if lane.has_pending and lane.last_s is not None
+        ]
+        return min(times) if times else None

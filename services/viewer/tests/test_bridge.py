@@ -1,6 +1,10 @@
 """The bridge writes a recording with the entities and counts the messages imply."""
 
+import threading
+import time
+
 import rerun as rr
+from guia.common.v1 import common_pb2
 from guia_viewer.bridge import STREAMS, Bridge, rates_by_key
 from guia_viewer.map_fetch import fetch_map
 from guia_viewer.recording import entity_rows
@@ -69,6 +73,25 @@ def test_throttled_recording_keeps_the_rate_and_the_last_pose(tmp_path, drive_ro
     # Unthrottled streams are untouched.
     assert rows["world/map/paths/local"] == n
     assert bridge.logged["base/pose"] == rows["world/map/robot/body"]
+
+
+def test_flush_held_logs_a_held_back_pose_when_its_period_is_up_and_stops_on_close(tmp_path):
+    rec = rr.RecordingStream("guia-test", recording_id="flush")
+    rec.set_sinks(rr.FileSink(str(tmp_path / "flush.rrd")))
+    bridge = Bridge(rec, robot_radius_m=0.2, sensor_radius_m=2.0, rates_hz={"pose": 5.0})
+    flusher = threading.Thread(target=bridge.flush_held, daemon=True)
+    flusher.start()
+    bridge.handle("base/pose", common_pb2.Pose2D(x_m=1.0, stamp_s=1.0))
+    bridge.handle("base/pose", common_pb2.Pose2D(x_m=2.0, stamp_s=1.1))  # held: 0.2 s period
+    assert bridge.logged["base/pose"] == 1
+    deadline = time.monotonic() + 5.0
+    while bridge.logged["base/pose"] < 2 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert bridge.logged["base/pose"] == 2  # the robot is drawn where it stopped
+    bridge.close()
+    flusher.join(timeout=5.0)
+    assert not flusher.is_alive()
+    close(rec)
 
 
 def test_show_all_false_subscribes_fewer_streams(tmp_path):

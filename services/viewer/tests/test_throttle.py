@@ -50,6 +50,17 @@ def test_negative_rate_is_rejected_with_its_name():
         Throttle({"range": -1.0})
 
 
-def test_shortest_period():
-    assert Throttle({}).shortest_period_s() is None
-    assert Throttle({"a": 2.0, "b": 10.0, "c": 0.0}).shortest_period_s() == pytest.approx(0.1)
+def test_next_due_is_when_the_earliest_held_sample_may_go():
+    t = Throttle({"a": 2.0, "b": 10.0})
+    assert t.next_due_s() is None  # nothing held: nothing to wake for
+    assert t.offer("a", 1, now_s=0.0) == 1
+    assert t.next_due_s() is None
+    assert t.offer("a", 2, now_s=0.1) is None
+    assert t.next_due_s() == pytest.approx(0.5)
+    assert t.offer("b", 1, now_s=0.2) == 1
+    assert t.offer("b", 2, now_s=0.25) is None
+    assert t.next_due_s() == pytest.approx(0.3)
+    assert t.due(t.next_due_s()) == [("b", 2)]  # exactly at its due time
+    assert t.next_due_s() == pytest.approx(0.5)
+    assert t.due(t.next_due_s()) == [("a", 2)]
+    assert t.next_due_s() is None

@@ -1,9 +1,9 @@
 """`just bench idle`: CPU of every deploy/sim service, idle, over 10 s.
 
 The whole of deploy/sim runs under the launcher (its own router port and
-robot id); once every liveliness token is up and a settling second has
-passed, the CPU time of each service (all threads, and any child it spawned)
-is read from /proc before and after 10 s. Baseline, same run: one bare
+robot id); once every liveliness token is up and Zenoh's start-up threads
+have retired (11 s), the CPU time of each service (all threads, and any child it spawned)
+is read from /proc (per thread, in ns) before and after 10 s. Baseline, same run: one bare
 Python node on the mesh, idle, over the same 10 s. Goal: all services
 together under 1 % of one core.
 """
@@ -15,6 +15,7 @@ import sys
 import tempfile
 import time
 import uuid
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -24,10 +25,11 @@ from guia_mesh import MeshOptions
 from guia_testing.mesh import free_port
 from guia_testing.probe import Probe
 
-from .procstat import cpu_s, descendants
+from .procstat import descendants, sample, used_s
 
 REPO = Path(__file__).resolve().parents[3]
 WINDOW_S = 10.0
+SETTLE_S = 11.0
 
 
 def run(args: Any = None) -> dict[str, Any]:
@@ -84,16 +86,25 @@ def run(args: Any = None) -> dict[str, Any]:
         missing = expected - probe.alive()
         if missing:
             print(f"warning: not alive after 60 s: {sorted(missing)} (see {tmp / 'logs'})")
-        time.sleep(1.0)
+        # Zenoh's start-up threads (connecting to the peers) retire after 10 s idle:
+        # let them go first, or their exit hides the time they used in the window.
+        print(f"all up; settling {SETTLE_S:.0f} s, then measuring {WINDOW_S:.0f} s", flush=True)
+        time.sleep(SETTLE_S)
         pids = {c.spec.name: c.proc.pid for c in launcher.children if c.proc is not None}
         trees = {name: descendants([pid]) for name, pid in pids.items()}
-        before = {name: sum(cpu_s(p) for p in tree) for name, tree in trees.items()}
-        base_before = cpu_s(baseline.pid)
+        counts: Counter[str] = Counter()  # what still flows on the mesh while idle
+        prefix = probe.node.key("x")[:-1]
+        sniffer = probe.node.session.declare_subscriber(
+            probe.node.key("**"), lambda s: counts.update([str(s.key_expr).removeprefix(prefix)])
+        )
+        before = {name: sample(tree) for name, tree in trees.items()}
+        base_before = sample([baseline.pid])
         t0 = time.monotonic()
         time.sleep(WINDOW_S)
         dt = time.monotonic() - t0
-        after = {name: sum(cpu_s(p) for p in tree) for name, tree in trees.items()}
-        base_after = cpu_s(baseline.pid)
+        after = {name: sample(tree) for name, tree in trees.items()}
+        base_after = sample([baseline.pid])
+        sniffer.undeclare()
         crashed = launcher.crashed()
     finally:
         launcher.stop()
@@ -101,14 +112,29 @@ def run(args: Any = None) -> dict[str, Any]:
         baseline.wait(10)
         probe.close()
         router.close()
-    per = {n: 100.0 * (after[n] - before[n]) / dt for n in names if n in before}
-    base = 100.0 * (base_after - base_before) / dt
+    used = {n: used_s(before[n], after[n]) for n in names if n in before}
+    per = {n: 100.0 * sum(threads.values()) / dt for n, threads in used.items()}
+    base = 100.0 * sum(used_s(base_before, base_after).values()) / dt
     total = sum(per.values())
+    exited = Counter(
+        f"{n}/{before[n].names[k]}" for n in used for k in before[n].threads - after[n].threads
+    )
     print(f"{'service':16} {'% of a core':>12} {'x bare node':>12}")
     for name, pct in per.items():
         ratio = f"{pct / base:.1f}" if base > 0 else "-"
         print(f"{name:16} {pct:12.3f} {ratio:>12}")
     print(f"{'bare node':16} {base:12.3f} {'1.0':>12}")
+    busiest = sorted(
+        ((100.0 * cpu / dt, n, after[n].names[k]) for n, threads in used.items()
+         for k, cpu in threads.items()),
+        reverse=True,
+    )  # fmt: skip
+    busy = ", ".join(f"{n}/{t} {pct:.3f}" for pct, n, t in busiest[:8])
+    print(f"busiest threads (% of a core): {busy}")
+    flows = ", ".join(f"{key} {n / dt:.1f}" for key, n in counts.most_common())
+    print(f"messages/s on the mesh while idle: {flows or 'none'}")
+    if exited:
+        print(f"note: threads exited inside the window, their time not counted: {dict(exited)}")
     print(
         f"{'total':16} {total:12.3f}   (goal < 1 %; window {dt:.1f} s; crashed: {crashed or 'none'})"
     )

@@ -62,6 +62,9 @@ class MeshOptions:
     def zenoh_config(self) -> zenoh.Config:
         """A Zenoh config: the file (if any), then the flags on top of it."""
         conf = zenoh.Config.from_file(self.config) if self.config else zenoh.Config()
+        # Our links are TCP; the Python binding's shared memory keeps a 10 Hz timer
+        # running in every idle process (the Rust side is built without it).
+        conf.insert_json5("transport/shared_memory/enabled", "false")
         if self.mode:
             conf.insert_json5("mode", json.dumps(self.mode))
         if self.connect:

@@ -49,6 +49,8 @@ impl MeshArgs {
                 .insert_json5(key, &value)
                 .map_err(|e| MeshError::Config(format!("{key}={value}: {e}")))
         };
+        // The same as the Python side, which needs it: no shared memory (our links are TCP).
+        insert("transport/shared_memory/enabled", "false".into())?;
         if let Some(mode) = &self.mode {
             insert("mode", json_string(mode))?;
         }
