@@ -96,6 +96,9 @@ class Brain(RecoveryActions, PresentationActions):
         self.charging_now = False
         self.detail = ""
         self._pending_command: Command | None = None
+        # The last answer to each console: a command resent with the same seq (its
+        # ack was slow, or lost) gets that answer again and is not carried out twice.
+        self._answered: dict[str, tuple[int, tuple[bool, str, int]]] = {}
         self._last_teleop: tuple[str, float] | None = None
         self._bumped = False
         self._presentation: list[Step] = []
@@ -169,8 +172,13 @@ class Brain(RecoveryActions, PresentationActions):
     # --- commands -------------------------------------------------------------
 
     def on_command(self, cmd: Command) -> None:
-        accepted, reason, code = self._command(cmd)
-        self.ports.ack(cmd.console_id, cmd.seq, accepted, reason, code)
+        last = self._answered.get(cmd.console_id)
+        if cmd.seq and last is not None and last[0] == cmd.seq:
+            answer = last[1]
+        else:
+            answer = self._command(cmd)
+            self._answered[cmd.console_id] = (cmd.seq, answer)
+        self.ports.ack(cmd.console_id, cmd.seq, *answer)
 
     def _command(self, cmd: Command) -> tuple[bool, str, int]:
         if cmd.kind == "empty":

@@ -41,6 +41,19 @@ def test_tour_skips_reached_goals_plans_each_leg_and_finishes(world, make_brain)
     assert world.named("ack") == [("ack", 1, True, "")]
 
 
+def test_a_resent_command_gets_its_first_answer_and_is_not_carried_out_twice(world, make_brain):
+    brain = make_brain()
+    start(world, brain, [g("a", 2.0, 0.0), g("b", 4.0, 0.0)])
+    plans = len(world.named("plan"))
+    brain.on_command(Command("c", 1, "start_guide"))  # the console's retry: its ack was slow
+    assert world.named("ack") == [("ack", 1, True, ""), ("ack", 1, True, "")]
+    assert len(world.named("fetch_tour")) == 1 and len(world.named("plan")) == plans
+    brain.on_command(Command("c", 2, "start_guide"))  # a new command is judged afresh
+    assert world.named("ack")[-1][:3] == ("ack", 2, False)
+    brain.on_command(Command("other", 1, "start_guide"))  # seq is per console
+    assert world.named("ack")[-1][:3] == ("ack", 1, False)
+
+
 def test_tour_is_reread_at_each_start(world, make_brain):
     brain = make_brain()
     start(world, brain, [g("a", 1.0, 0.0)])
@@ -278,7 +291,7 @@ transitions.unreachable = { next = "guide", action = "skip_goal" }
 """
     )
     brain = make_brain(machine=str(path))
-    brain.on_command(Command("c", 1, "set_mode", user_mode=True))
+    brain.on_command(Command("c", 9, "set_mode", user_mode=True))
     assert world.named("ack")[-1][2] is False  # this machine has no user mode
     start(world, brain, [g("a", 1.0, 0.0)])
     arrive(world, brain, (1.0, 0.0))
