@@ -14,9 +14,9 @@
 //! search stops once the angular sectors of discovered polygons cover every
 //! direction an edge may leave in; everything further is hidden behind them.
 
-use parry2d::bounding_volume::Aabb;
+use parry2d::bounding_volume::{Aabb, BoundingVolume};
 use parry2d::na::Point2;
-use parry2d::partitioning::{Bvh, BvhBuildStrategy, BvhNode};
+use parry2d::partitioning::{Bvh, BvhBuildStrategy, BvhNode, TraversalAction};
 
 use guia_map::geom::{cross, Point};
 
@@ -260,40 +260,106 @@ fn pseudo(x: f64, y: f64) -> f64 {
     }
 }
 
-/// `a` into [0, PERIOD), for `a` within a few periods (no fmod).
+/// `a` into [0, PERIOD), for `a` in [-PERIOD, 2 PERIOD) (no fmod).
 #[inline]
-fn wrap(mut a: f64) -> f64 {
-    while a < 0.0 {
-        a += PERIOD;
+fn wrap(a: f64) -> f64 {
+    let a = if a < 0.0 { a + PERIOD } else { a };
+    if a >= PERIOD {
+        a - PERIOD
+    } else {
+        a
     }
-    while a >= PERIOD {
-        a -= PERIOD;
-    }
-    a
 }
 
+/// The bucket of a (possibly wrapped) bucket number.
 #[inline]
-fn bucket(a: f64) -> usize {
-    ((a / BW).floor() as i64).rem_euclid(BUCKETS as i64) as usize
+fn slot(b: i64) -> usize {
+    b.rem_euclid(BUCKETS as i64) as usize
 }
 
-/// Reusable buffers of one visibility search. `shadow[b]` is the smallest
-/// far distance of a discovered polygon whose angular sector strictly
-/// contains bucket b: everything in that bucket beyond it is hidden.
+/// `x.floor()` as an integer, without the libm call.
+#[inline]
+fn floor_i(x: f64) -> i64 {
+    let t = x as i64;
+    t - i64::from((t as f64) > x)
+}
+
+/// A run of buckets `first..=last`; the numbers may run past `BUCKETS` (they wrap).
+type Run = (i64, i64);
+
+/// Slack on the angular spans looked at (pseudo-angle), against rounding.
+const SPAN_MARGIN: f64 = 1e-6;
+
+/// The buckets a span `[start, start + width]` touches, with the slack.
+#[inline]
+fn touched(start: f64, width: f64) -> Run {
+    (
+        floor_i((start - SPAN_MARGIN) / BW),
+        floor_i((start + width + SPAN_MARGIN) / BW),
+    )
+}
+
+/// The pieces of `run` inside `cone`: none, one, or two when each wraps
+/// round the other's ends.
+#[inline]
+fn clip(run: Run, cone: Run) -> [Option<Run>; 2] {
+    let n = BUCKETS as i64;
+    let cone_len = cone.1 - cone.0;
+    if run.1 < run.0 {
+        return [None, None];
+    }
+    if cone_len + 1 >= n {
+        return [Some(run), None];
+    }
+    // The cone's first bucket at or after the run's first.
+    let c0 = run.0 + (cone.0 - run.0).rem_euclid(n);
+    let c1 = c0 + cone_len;
+    [
+        (c0 <= run.1).then(|| (c0, c1.min(run.1))),
+        (c1 - n >= run.0).then(|| (run.0, (c1 - n).min(run.1))),
+    ]
+}
+
+/// The indices of a run in the doubled bucket array (a run is at most `BUCKETS` long).
+#[inline]
+fn indices((first, last): Run) -> std::ops::RangeInclusive<usize> {
+    let lo = slot(first);
+    lo..=lo + (last - first) as usize
+}
+
+/// Reusable buffers of one visibility search.
+#[derive(Default)]
 struct Scratch {
     stamp: Vec<u32>,
     epoch: u32,
-    shadow: Vec<f64>,
+    shadow: Shadow,
 }
 
-impl Default for Scratch {
-    fn default() -> Self {
-        Scratch {
-            stamp: Vec::new(),
-            epoch: 0,
-            shadow: vec![f64::INFINITY; BUCKETS],
+impl Scratch {
+    fn reset(&mut self, polys: usize, cones: &[(f64, f64)]) {
+        if self.stamp.len() != polys {
+            self.stamp = vec![0; polys];
+            self.epoch = 0;
         }
+        self.epoch = self.epoch.wrapping_add(1);
+        if self.epoch == 0 {
+            self.stamp.iter_mut().for_each(|s| *s = 0);
+            self.epoch = 1;
+        }
+        self.shadow.reset(cones);
     }
+}
+
+/// The angular shadow map of one search, kept only inside the cones an edge
+/// may leave in: `dist[b]` is the smallest far distance of a discovered
+/// polygon whose angular sector strictly contains bucket b; everything in
+/// that bucket beyond it is hidden. Outside the cones nothing is hidden.
+/// `dist` holds the buckets twice over, so a run that wraps past the last
+/// bucket is one slice.
+#[derive(Default)]
+struct Shadow {
+    dist: Vec<f64>,
+    cones: Vec<Run>,
 }
 
 /// A convex polygon as seen from a point: pseudo-angle span and distances.
@@ -305,46 +371,68 @@ struct Sector {
     max_dist: f64,
 }
 
-impl Scratch {
-    fn reset(&mut self, polys: usize) {
-        if self.stamp.len() != polys {
-            self.stamp = vec![0; polys];
-            self.epoch = 0;
-        }
-        self.epoch = self.epoch.wrapping_add(1);
-        if self.epoch == 0 {
-            self.stamp.iter_mut().for_each(|s| *s = 0);
-            self.epoch = 1;
-        }
-        self.shadow.iter_mut().for_each(|s| *s = f64::INFINITY);
+impl Shadow {
+    fn reset(&mut self, cones: &[(f64, f64)]) {
+        self.dist.clear();
+        self.dist.resize(2 * BUCKETS, f64::INFINITY);
+        self.cones.clear();
+        self.cones.extend(cones.iter().map(|&(start, width)| {
+            let run = touched(start, width);
+            if run.1 - run.0 + 1 >= BUCKETS as i64 {
+                (0, BUCKETS as i64 - 1) // the full turn
+            } else {
+                run
+            }
+        }));
     }
 
-    /// Marks the buckets lying strictly inside the sector.
+    /// Marks the buckets lying strictly inside the sector (within the cones).
     fn cast(&mut self, s: &Sector) {
-        let lo = s.start + ANGLE_EPS;
-        let hi = s.start + s.width - ANGLE_EPS;
-        let b0 = (lo / BW).ceil() as i64;
-        let b1 = (hi / BW).floor() as i64 - 1;
-        for b in b0..=b1 {
-            let slot = &mut self.shadow[b.rem_euclid(BUCKETS as i64) as usize];
-            *slot = slot.min(s.max_dist);
+        let strict = (
+            -floor_i(-(s.start + ANGLE_EPS) / BW),
+            floor_i((s.start + s.width - ANGLE_EPS) / BW) - 1,
+        );
+        for cone in 0..self.cones.len() {
+            for run in clip(strict, self.cones[cone]).into_iter().flatten() {
+                for b in indices(run) {
+                    let b = b % BUCKETS;
+                    for cell in [b, b + BUCKETS] {
+                        if s.max_dist < self.dist[cell] {
+                            self.dist[cell] = s.max_dist;
+                        }
+                    }
+                }
+            }
         }
     }
 
-    /// True when every bucket the span touches is shadowed nearer than `dist`.
-    fn span_hidden(&self, start: f64, width: f64, dist: f64) -> bool {
-        let b0 = (start / BW).floor() as i64;
-        let b1 = ((start + width) / BW).floor() as i64;
-        (b0..=b1).all(|b| self.shadow[b.rem_euclid(BUCKETS as i64) as usize] < dist)
+    /// True when bucket `b` lies in a cone (where the shadow is kept).
+    fn in_cones(&self, b: i64) -> bool {
+        self.cones
+            .iter()
+            .any(|&(c0, c1)| (b - c0).rem_euclid(BUCKETS as i64) <= c1 - c0)
     }
 
-    /// True when every cone is shadowed within `r`.
-    fn covered(&self, cones: &[(f64, f64)], r: f64) -> bool {
-        cones.iter().all(|&(start, width)| {
-            let b0 = (start / BW).floor() as i64;
-            let b1 = ((start + width) / BW).floor() as i64;
-            (b0..=b1).all(|b| self.shadow[b.rem_euclid(BUCKETS as i64) as usize] <= r)
-        })
+    /// True when the span `[start, start + width]`, nearest at `near`, lies
+    /// in shadow nearer than `near` wherever it meets a cone (or meets none):
+    /// nothing in it can be an edge's other end.
+    fn culled(&self, start: f64, width: f64, near: f64) -> bool {
+        let run = touched(start, width);
+        for &cone in &self.cones {
+            for piece in clip(run, cone).into_iter().flatten() {
+                if self.dist[indices(piece)].iter().any(|&d| d >= near) {
+                    return false;
+                }
+            }
+        }
+        true
+    }
+
+    /// True when the cones are shadowed within `r` everywhere.
+    fn covered(&self, r: f64) -> bool {
+        self.cones
+            .iter()
+            .all(|&run| self.dist[indices(run)].iter().all(|&d| d <= r))
     }
 }
 
@@ -494,10 +582,18 @@ impl VisGraph {
 
     /// Pushes onto `out` the nodes that `src` sees along edges tangent at
     /// both ends; from a vertex only nodes with a higher index (each pair once).
+    ///
+    /// Polygons are discovered in squares of doubling size about `src`;
+    /// those wholly outside the cones or in nearer shadow are skipped (whole
+    /// BVH subtrees at once). Every polygon that could block a segment to a
+    /// node inside the square is then among the discovered ones (one that
+    /// was skipped as shadowed lies beyond the shadow, which already hides
+    /// the node), so the segment is tested against those alone; nodes outside
+    /// the square wait for a later round.
     fn visible(&self, src: &Point, source: Source, scratch: &mut Scratch, out: &mut Vec<u32>) {
-        scratch.reset(self.space.len());
-        let epoch = scratch.epoch;
         let cones = cones_of(src, &source);
+        scratch.reset(self.space.len(), &cones);
+        let epoch = scratch.epoch;
         let (own_poly, min_index) = match source {
             Source::Vertex { index, .. } => {
                 (Some(self.nodes[index as usize].poly as usize), index + 1)
@@ -507,87 +603,125 @@ impl VisGraph {
         let extent = (self.space.hi - self.space.lo).norm().max(1.0) + self.r0;
         let mut r = self.r0;
         let mut fresh: Vec<(f64, usize)> = Vec::new();
-        let mut open: Vec<(usize, Option<Sector>)> = Vec::new();
+        // Discovered polygons that may block (sector `None`: seen too close to judge).
+        let mut seen: Vec<(usize, Option<Sector>)> = Vec::new();
+        // Tangent nodes outside the square searched so far.
+        let mut pending: Vec<u32> = Vec::new();
+        // The square searched in the previous round: every BVH node inside it
+        // has been looked at already.
+        let mut inner: Option<Aabb> = None;
         loop {
             let half = Point::new(r, r);
             let q = to_f32_box(&(src - half.coords), &(src + half.coords));
             fresh.clear();
-            for k in self.space.bvh.intersect_aabb(&q) {
-                let k = k as usize;
-                if scratch.stamp[k] != epoch {
-                    scratch.stamp[k] = epoch;
-                    fresh.push(((self.space.circles[k].0 - src).norm_squared(), k));
+            let (stamp, shadow) = (&mut scratch.stamp, &scratch.shadow);
+            self.space.bvh.traverse(|node| {
+                let node_box = node.aabb();
+                if !q.intersects(&node_box)
+                    || inner.is_some_and(|p| p.contains(&node_box))
+                    || (!node.is_leaf() && box_culled(src, &node_box, shadow))
+                {
+                    // Outside the square, seen in an earlier round, outside every cone
+                    // an edge may leave in, or wholly behind nearer polygons.
+                    return TraversalAction::Prune;
                 }
-            }
+                if let Some(k) = node.leaf_data() {
+                    let k = k as usize;
+                    if stamp[k] != epoch {
+                        stamp[k] = epoch;
+                        fresh.push(((self.space.circles[k].0 - src).norm_squared(), k));
+                    }
+                }
+                TraversalAction::Continue
+            });
+            inner = Some(q);
             // Nearest first, so near polygons shadow far ones before those are looked at.
             fresh.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
-            open.clear();
+            let first_new = seen.len();
             for &(_, k) in &fresh {
                 if Some(k) == own_poly {
-                    open.push((k, None));
-                    continue;
-                }
-                if self.circle_culled(src, k, &cones, scratch) {
-                    // Outside every cone an edge may leave in (its shadow falls where no
-                    // candidate is looked for), or wholly behind nearer polygons.
-                    continue;
-                }
-                let sector = sector_of(src, self.space.polygon(k));
-                if let Some(s) = &sector {
-                    scratch.cast(s);
-                }
-                open.push((k, sector));
-            }
-            for &(k, sector) in &open {
-                if let Some(s) = sector {
-                    if scratch.span_hidden(s.start, s.width, s.min_dist) {
-                        continue;
+                    seen.push((k, None));
+                } else if !self.circle_culled(src, k, &scratch.shadow) {
+                    let sector = sector_of(src, self.space.polygon(k));
+                    if let Some(s) = &sector {
+                        scratch.shadow.cast(s);
                     }
-                }
-                for &w in &self.poly_nodes[self.poly_off[k]..self.poly_off[k + 1]] {
-                    if w < min_index {
-                        continue;
-                    }
-                    let node = &self.nodes[w as usize];
-                    if let Source::Vertex { prev, next, .. } = source {
-                        if !tangent(src, &prev, &next, &node.p) {
-                            continue;
-                        }
-                    }
-                    if !tangent(&node.p, &node.prev, &node.next, src) {
-                        continue;
-                    }
-                    let d = node.p - src;
-                    let rho = d.norm();
-                    if rho == 0.0 {
-                        continue;
-                    }
-                    if scratch.shadow[bucket(pseudo(d.x, d.y))] < rho {
-                        continue;
-                    }
-                    if self.space.segment_clear(src, &node.p) {
-                        out.push(w);
-                    }
+                    seen.push((k, sector));
                 }
             }
-            if r >= extent || scratch.covered(&cones, r) {
+            for &(k, sector) in &seen[first_new..] {
+                if sector.is_some_and(|s| scratch.shadow.culled(s.start, s.width, s.min_dist)) {
+                    continue;
+                }
+                let nodes = &self.poly_nodes[self.poly_off[k]..self.poly_off[k + 1]];
+                pending.extend(nodes.iter().filter(|&&w| {
+                    w >= min_index && {
+                        let node = &self.nodes[w as usize];
+                        let tangent_here = match source {
+                            Source::Vertex { prev, next, .. } => {
+                                tangent(src, &prev, &next, &node.p)
+                            }
+                            Source::Point => true,
+                        };
+                        tangent_here
+                            && tangent(&node.p, &node.prev, &node.next, src)
+                            && node.p != *src
+                    }
+                }));
+            }
+            let done = r >= extent || scratch.shadow.covered(r);
+            // Nodes in the square are decided now, the rest wait.
+            pending.retain(|&w| {
+                let p = self.nodes[w as usize].p;
+                let d = p - src;
+                let inside = d.x.abs() <= r && d.y.abs() <= r;
+                if !(inside || done) {
+                    return true;
+                }
+                if self.sees(src, &p, &seen, &scratch.shadow, inside) {
+                    out.push(w);
+                }
+                false
+            });
+            if done {
                 break;
             }
             r *= 2.0;
         }
+    }
+
+    /// True when `src` sees `p`: not in shadow, and no discovered polygon
+    /// blocks the segment (`inside`: p lies in the square searched, so those
+    /// are all that can); otherwise parry2d's BVH decides.
+    fn sees(
+        &self,
+        src: &Point,
+        p: &Point,
+        seen: &[(usize, Option<Sector>)],
+        shadow: &Shadow,
+        inside: bool,
+    ) -> bool {
+        let d = p - src;
+        let rho = d.norm();
+        let a = pseudo(d.x, d.y);
+        let b = floor_i(a / BW);
+        if shadow.dist[slot(b)] < rho {
+            return false;
+        }
+        if !inside || !shadow.in_cones(b) {
+            return self.space.segment_clear(src, p);
+        }
+        seen.iter().all(|&(k, sector)| {
+            sector.is_some_and(|s| wrap(a - s.start) > s.width + SPAN_MARGIN)
+                || !crosses_interior(src, p, self.space.polygon(k))
+        })
     }
 }
 
 impl VisGraph {
     /// True when polygon k's bounding circle, seen from `src`, misses every
     /// cone or lies wholly in nearer shadow.
-    fn circle_culled(
-        &self,
-        src: &Point,
-        k: usize,
-        cones: &[(f64, f64)],
-        scratch: &Scratch,
-    ) -> bool {
+    fn circle_culled(&self, src: &Point, k: usize, shadow: &Shadow) -> bool {
         let (c, rad) = self.space.circles[k];
         let v = c - src;
         let d = v.norm();
@@ -599,15 +733,65 @@ impl VisGraph {
         // Tangent directions of the circle: u rotated by -alpha and +alpha.
         let a = pseudo(ux * cos + uy * sin, uy * cos - ux * sin);
         let b = pseudo(ux * cos - uy * sin, uy * cos + ux * sin);
-        let width = wrap(b - a);
-        let margin = 1e-6;
-        let meets = |&(start, w): &(f64, f64)| {
-            w >= PERIOD - margin
-                || wrap(start - a) <= width + margin
-                || wrap(a - start) <= w + margin
-        };
-        !cones.iter().any(meets) || scratch.span_hidden(a, width, d - rad)
+        shadow.culled(a, wrap(b - a), d - rad)
     }
+}
+
+/// True when the box (a BVH node's), seen from `src` outside it, misses
+/// every cone or lies wholly in nearer shadow: nothing inside can be an
+/// edge's other end.
+fn box_culled(src: &Point, node_box: &Aabb, shadow: &Shadow) -> bool {
+    let (lo, hi) = (node_box.mins, node_box.maxs);
+    let (lox, loy, hix, hiy) = (
+        f64::from(lo.x),
+        f64::from(lo.y),
+        f64::from(hi.x),
+        f64::from(hi.y),
+    );
+    // Where src lies along each axis: -1 below the box, 0 across it, 1 above.
+    let side = |v: f64, lo: f64, hi: f64| (v > hi) as i8 - (v < lo) as i8;
+    let (sx, sy) = (side(src.x, lox, hix), side(src.y, loy, hiy));
+    // The silhouette corners, first and last counter-clockwise as seen from src.
+    let ((ax, ay), (bx, by)) = match (sx, sy) {
+        (0, 0) => return false,
+        (-1, -1) => ((hix, loy), (lox, hiy)),
+        (0, -1) => ((hix, loy), (lox, loy)),
+        (1, -1) => ((hix, hiy), (lox, loy)),
+        (1, 0) => ((hix, hiy), (hix, loy)),
+        (1, 1) => ((lox, hiy), (hix, loy)),
+        (0, 1) => ((lox, hiy), (hix, hiy)),
+        (-1, 1) => ((lox, loy), (hix, hiy)),
+        _ => ((lox, loy), (lox, hiy)),
+    };
+    let start = pseudo(ax - src.x, ay - src.y);
+    let width = wrap(pseudo(bx - src.x, by - src.y) - start);
+    let (dx, dy) = (
+        (lox - src.x).max(src.x - hix).max(0.0),
+        (loy - src.y).max(src.y - hiy).max(0.0),
+    );
+    shadow.culled(start, width, (dx * dx + dy * dy).sqrt())
+}
+
+/// The pseudo-angle span (start, width) of points seen from `src`, when
+/// they fit in less than a half turn and none is at `src`.
+fn span_of(src: &Point, pts: &[Point]) -> Option<(f64, f64)> {
+    let d0 = pts[0] - src;
+    let a0 = pseudo(d0.x, d0.y);
+    let (mut lo, mut hi) = (0.0_f64, 0.0_f64);
+    for p in pts {
+        let d = p - src;
+        if d.norm_squared() < 1e-18 {
+            return None;
+        }
+        let mut rel = wrap(pseudo(d.x, d.y) - a0);
+        if rel > 2.0 {
+            rel -= PERIOD;
+        }
+        lo = lo.min(rel);
+        hi = hi.max(rel);
+    }
+    let width = hi - lo;
+    (width < 2.0 - 1e-6).then_some((wrap(a0 + lo), width))
 }
 
 /// The directions an edge may leave `src` in, as (start, width) pseudo-angle
@@ -632,29 +816,16 @@ fn cones_of(src: &Point, source: &Source) -> Vec<(f64, f64)> {
 /// The pseudo-angle span and distances of a convex polygon seen from `src`
 /// (outside it); `None` when src is on it or too close to judge.
 fn sector_of(src: &Point, poly: &[Point]) -> Option<Sector> {
-    let d0 = poly[0] - src;
-    let a0 = pseudo(d0.x, d0.y);
-    let (mut lo, mut hi) = (0.0_f64, 0.0_f64);
-    let (mut min_dist, mut max_dist) = (f64::INFINITY, 0.0_f64);
-    for p in poly {
-        let d = p - src;
-        let n2 = d.norm_squared();
-        if n2 < 1e-18 {
-            return None;
-        }
-        let n = n2.sqrt();
-        min_dist = min_dist.min(n);
-        max_dist = max_dist.max(n);
-        let mut rel = wrap(pseudo(d.x, d.y) - a0);
-        if rel > 2.0 {
-            rel -= PERIOD;
-        }
-        lo = lo.min(rel);
-        hi = hi.max(rel);
+    let (start, width) = span_of(src, poly)?;
+    if width <= 2.0 * ANGLE_EPS {
+        return None;
     }
-    let width = hi - lo;
-    (width > 2.0 * ANGLE_EPS && width < 2.0 - 1e-6).then_some(Sector {
-        start: wrap(a0 + lo),
+    let (min_dist, max_dist) = poly.iter().fold((f64::INFINITY, 0.0_f64), |(lo, hi), p| {
+        let n = (p - src).norm();
+        (lo.min(n), hi.max(n))
+    });
+    Some(Sector {
+        start,
         width,
         min_dist,
         max_dist,
@@ -673,6 +844,9 @@ fn initial_radius(space: &Space) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::search::{self, Query};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
 
     fn square(cx: f64, cy: f64, h: f64) -> Vec<Point> {
         vec![
@@ -744,5 +918,232 @@ mod tests {
             2,
             "only the two left corners of the first square are tangent and visible"
         );
+    }
+
+    /// A convex polygon: points of a rotated ellipse at sorted random angles.
+    fn random_convex(rng: &mut ChaCha8Rng, c: Point, size: f64) -> Vec<Point> {
+        let (a, b) = (
+            rng.gen_range(0.2..1.0) * size,
+            rng.gen_range(0.2..1.0) * size,
+        );
+        let rot: f64 = rng.gen_range(0.0..std::f64::consts::PI);
+        let mut angles: Vec<f64> = (0..rng.gen_range(3..9))
+            .map(|_| rng.gen_range(0.0..std::f64::consts::TAU))
+            .collect();
+        angles.sort_by(f64::total_cmp);
+        angles.dedup_by(|x, y| *x - *y < 0.3);
+        if angles.len() < 3 {
+            angles = vec![0.0, 2.1, 4.2];
+        }
+        angles
+            .iter()
+            .map(|t| {
+                let (x, y) = (a * t.cos(), b * t.sin());
+                Point::new(
+                    c.x + x * rot.cos() - y * rot.sin(),
+                    c.y + x * rot.sin() + y * rot.cos(),
+                )
+            })
+            .collect()
+    }
+
+    /// An exhibit case of the bench's floors: a rotated 1.2 x 0.6 m box
+    /// grown by `m` with cut corners (an octagon).
+    fn case(c: Point, rot: f64, m: f64) -> Vec<Point> {
+        let (hx, hy) = (0.6, 0.3);
+        let local = [
+            (-hx, -hy - m),
+            (hx, -hy - m),
+            (hx + m, -hy),
+            (hx + m, hy),
+            (hx, hy + m),
+            (-hx, hy + m),
+            (-hx - m, hy),
+            (-hx - m, -hy),
+        ];
+        local
+            .iter()
+            .map(|&(x, y)| {
+                Point::new(
+                    c.x + x * rot.cos() - y * rot.sin(),
+                    c.y + x * rot.sin() + y * rot.cos(),
+                )
+            })
+            .collect()
+    }
+
+    /// The full visibility graph of every free polygon vertex in the bounds
+    /// `[0, hi]`: all pairs, every polygon tested (a bounding-box check
+    /// first), no BVH, no tangent or shadow pruning.
+    struct BruteForce<'a> {
+        polys: &'a [Vec<Point>],
+        boxes: Vec<(Point, Point)>,
+        pts: Vec<Point>,
+        /// `seen[i * n + j]`: node i sees node j.
+        seen: Vec<bool>,
+    }
+
+    impl<'a> BruteForce<'a> {
+        fn new(polys: &'a [Vec<Point>], hi: Point) -> Self {
+            let boxes = polys.iter().map(|q| guia_map::geom::bounds(q)).collect();
+            let mut pts = Vec::new();
+            for (k, q) in polys.iter().enumerate() {
+                pts.extend(q.iter().filter(|p| {
+                    (0.0..=hi.x).contains(&p.x)
+                        && (0.0..=hi.y).contains(&p.y)
+                        && !polys
+                            .iter()
+                            .enumerate()
+                            .any(|(j, other)| j != k && strictly_inside(p, other))
+                }));
+            }
+            let mut brute = BruteForce {
+                polys,
+                boxes,
+                pts,
+                seen: Vec::new(),
+            };
+            let n = brute.pts.len();
+            brute.seen = vec![false; n * n];
+            for i in 0..n {
+                for j in i + 1..n {
+                    let clear = brute.clear(&brute.pts[i], &brute.pts[j]);
+                    brute.seen[i * n + j] = clear;
+                    brute.seen[j * n + i] = clear;
+                }
+            }
+            brute
+        }
+
+        fn clear(&self, a: &Point, b: &Point) -> bool {
+            self.polys.iter().zip(&self.boxes).all(|(q, (lo, hi))| {
+                a.x.max(b.x) < lo.x
+                    || a.x.min(b.x) > hi.x
+                    || a.y.max(b.y) < lo.y
+                    || a.y.min(b.y) > hi.y
+                    || !crosses_interior(a, b, q)
+            })
+        }
+
+        /// Shortest length from `s` to `g` (Dijkstra), `None` when unreachable.
+        fn shortest(&self, s: Point, g: Point) -> Option<f64> {
+            if self.clear(&s, &g) {
+                return Some((g - s).norm());
+            }
+            let n = self.pts.len();
+            let to_goal: Vec<bool> = self.pts.iter().map(|p| self.clear(p, &g)).collect();
+            let mut dist: Vec<f64> = self
+                .pts
+                .iter()
+                .map(|p| {
+                    if self.clear(&s, p) {
+                        (p - s).norm()
+                    } else {
+                        f64::INFINITY
+                    }
+                })
+                .collect();
+            let mut done = vec![false; n];
+            let mut best = f64::INFINITY;
+            while let Some(u) = (0..n)
+                .filter(|&i| !done[i] && dist[i] < best)
+                .min_by(|&i, &j| dist[i].total_cmp(&dist[j]))
+            {
+                done[u] = true;
+                if to_goal[u] {
+                    best = best.min(dist[u] + (g - self.pts[u]).norm());
+                }
+                for v in 0..n {
+                    let len = (self.pts[v] - self.pts[u]).norm();
+                    if self.seen[u * n + v] && dist[u] + len < dist[v] {
+                        dist[v] = dist[u] + len;
+                    }
+                }
+            }
+            best.is_finite().then_some(best)
+        }
+    }
+
+    /// The pruned graph (tangent edges, BVH, cone and shadow culling, early
+    /// stop) answers every query with the brute-force shortest length.
+    fn same_lengths_as_brute_force(
+        rng: &mut ChaCha8Rng,
+        polys: &[Vec<Point>],
+        hi: Point,
+        queries: usize,
+    ) -> usize {
+        let polys: Vec<Vec<Point>> = polys.iter().map(|p| guia_map::geom::to_ccw(p)).collect();
+        let graph = VisGraph::build(Space::new(&polys, Point::new(0.0, 0.0), hi));
+        let single = VisGraph::build_with_threads(Space::new(&polys, Point::new(0.0, 0.0), hi), 1);
+        assert_eq!(graph.edge_count(), single.edge_count());
+        let free = |p: &Point| !polys.iter().any(|q| strictly_inside(p, q));
+        let brute = BruteForce::new(&polys, hi);
+        let mut paths = 0;
+        let mut asked = 0;
+        while asked < queries {
+            let s = Point::new(rng.gen_range(0.0..hi.x), rng.gen_range(0.0..hi.y));
+            let g = Point::new(rng.gen_range(0.0..hi.x), rng.gen_range(0.0..hi.y));
+            if !free(&s) || !free(&g) {
+                continue;
+            }
+            asked += 1;
+            let want = brute.shortest(s, g);
+            match (search::query(&graph, &s, &g), want) {
+                (Query::Path(_, cost), Some(best)) => {
+                    assert!(
+                        (cost - best).abs() <= 1e-9,
+                        "{s:?} -> {g:?}: pruned graph {cost}, brute force {best}"
+                    );
+                    paths += 1;
+                }
+                (Query::NoPath, None) => {}
+                (got, want) => panic!("{s:?} -> {g:?}: pruned graph {got:?}, brute force {want:?}"),
+            }
+        }
+        paths
+    }
+
+    #[test]
+    fn pruned_graph_gives_brute_force_lengths_on_random_scenes() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut paths = 0;
+        // Scattered convex polygons, overlapping at times.
+        for _ in 0..25 {
+            let hi = Point::new(20.0, 14.0);
+            let polys: Vec<Vec<Point>> = (0..rng.gen_range(5..25))
+                .map(|_| {
+                    let c = Point::new(rng.gen_range(1.0..19.0), rng.gen_range(1.0..13.0));
+                    random_convex(&mut rng, c, 2.0)
+                })
+                .collect();
+            paths += same_lengths_as_brute_force(&mut rng, &polys, hi, 8);
+        }
+        // The bench's lattice floors: long open aisles, searches go far.
+        for _ in 0..4 {
+            let (cols, rows) = (6, 5);
+            let hi = Point::new(1.9 * 2.0 + cols as f64 * 3.2, 1.9 * 2.0 + rows as f64 * 3.2);
+            let polys: Vec<Vec<Point>> = (0..cols * rows)
+                .map(|k| {
+                    let c = Point::new(
+                        1.9 + (f64::from(k % cols) + 0.5) * 3.2 + rng.gen_range(-0.05..0.05),
+                        1.9 + (f64::from(k / cols) + 0.5) * 3.2 + rng.gen_range(-0.05..0.05),
+                    );
+                    case(c, rng.gen_range(0.0..std::f64::consts::PI), 0.8)
+                })
+                .collect();
+            paths += same_lengths_as_brute_force(&mut rng, &polys, hi, 10);
+        }
+        // Many small obstacles: searches stop early, behind near shadows.
+        for _ in 0..3 {
+            let hi = Point::new(30.0, 20.0);
+            let polys: Vec<Vec<Point>> = (0..70)
+                .map(|_| {
+                    let c = Point::new(rng.gen_range(0.5..29.5), rng.gen_range(0.5..19.5));
+                    random_convex(&mut rng, c, 0.8)
+                })
+                .collect();
+            paths += same_lengths_as_brute_force(&mut rng, &polys, hi, 8);
+        }
+        assert!(paths > 150, "{paths} paths compared");
     }
 }
