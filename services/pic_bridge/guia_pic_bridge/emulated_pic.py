@@ -5,11 +5,19 @@
     guia-pic-bridge --port /tmp/pic-host ...
 
 It runs the simulator's world (every `guia-sim` world parameter is accepted)
-behind the serial protocol, in real time, at the line's own speed (`--baud`),
-and damages the line both ways: corrupted, dropped and duplicated bytes,
-delayed writes. `SIGUSR1` toggles a silent line (cable pulled: nothing in,
-nothing out); `SIGUSR2` power-cycles the PIC. SIGTERM/SIGINT end it, writing
-the statistics as JSON to `--stats-file` if given.
+behind the serial protocol, at the line's own speed (`--baud`), and damages
+the line both ways: corrupted, dropped and duplicated bytes, delayed writes.
+`SIGUSR1` toggles a silent line (cable pulled: nothing in, nothing out);
+`SIGUSR2` power-cycles the PIC. SIGTERM/SIGINT end it, writing the
+statistics as JSON to `--stats-file` if given.
+
+Time: real time by default (the PIC is hardware). With `--speedup X` it
+runs X sim seconds per wall second, as the simulator does: the world, the
+firmware's periods and watchdog, the line's pacing (`--baud` bits per *sim*
+second) and the faults' delays are all on its sim clock, which `--truth`
+publishes on `clock`; a bridge on the mesh's sim clock follows it. A loop
+that falls more than `MAX_STEP_S` behind (the machine is busy) slows the
+clock down rather than jump the world ahead in silence.
 """
 
 from __future__ import annotations
@@ -31,10 +39,15 @@ from pathlib import Path
 import serial
 from guia_mesh import Node, add_mesh_args
 from guia_sim.config import add_sim_args, build_world
+from guia_sim.pacer import Pacer
 
 from .faults import FaultConfig, FaultInjector
 from .firmware import FirmwareParams, PicFirmware
 from .pacing import LinePacer
+
+# The most sim time one loop may advance: under the firmware's and the bridge's
+# 0.5 s timeouts, so a stalled loop is not mistaken for a silent line.
+MAX_STEP_S = 0.2
 
 
 def _bool(text: str) -> bool:
@@ -82,7 +95,16 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "--host-timeout-s", type=float, default=0.5, help="PIC watchdog: silence -> stop"
     )
     parser.add_argument(
-        "--odometry-period-s", type=float, default=0.1, help="odometry frame period"
+        "--host-hold-s",
+        type=float,
+        default=2.0,
+        help="host back within this: the setpoint queue held by the watchdog goes on",
+    )
+    parser.add_argument(
+        "--odometry-period-s",
+        type=float,
+        default=0.05,
+        help="period of the odometry, progress and ACK-state frames",
     )
     parser.add_argument(
         "--sensor-period-s-pic", type=float, default=0.1, help="obstacles frame period"
@@ -120,6 +142,7 @@ def main(argv: list[str] | None = None) -> None:
         odometry_period_s=args.odometry_period_s,
         sensor_period_s=args.sensor_period_s_pic,
         host_timeout_s=args.host_timeout_s,
+        host_hold_s=args.host_hold_s,
     )
     firmware = PicFirmware(world, params)
     acted_log = open(args.acted_log, "w", encoding="utf-8") if args.acted_log else None
@@ -129,7 +152,13 @@ def main(argv: list[str] | None = None) -> None:
     if args.truth:
         from .truth import GroundTruth
 
-        truth = GroundTruth(Node("emulated_pic", args), world)
+        truth = GroundTruth(
+            Node("emulated_pic", args),
+            world,
+            clock_period_s=args.clock_period_s,
+            pose_period_s=args.pose_period_s,
+            world_period_s=args.sensor_period_s,
+        )
     rx_faults = FaultInjector(faults, random.Random(rng.random()))
     tx_faults = FaultInjector(faults, random.Random(rng.random()))
     socat = None
@@ -155,11 +184,20 @@ def main(argv: list[str] | None = None) -> None:
     release_s = 0.0
     line_gone = False
     slowest_loop_s = 0.0
+    slowed = 0
     previous = time.monotonic()
+    clock = Pacer(speedup=args.speedup, paused=False, wall_s=previous, sim_s=0.0)
+    now = 0.0  # sim seconds (wall seconds from the start at --speedup 1)
     while state["run"]:
-        now = time.monotonic()
-        slowest_loop_s = max(slowest_loop_s, now - previous)
-        previous = now
+        wall = time.monotonic()
+        slowest_loop_s = max(slowest_loop_s, wall - previous)
+        previous = wall
+        target = clock.target(wall)
+        if target - now > MAX_STEP_S:
+            slowed += 1
+            target = now + MAX_STEP_S
+            clock.rebase(wall, target)
+        now = target
         if state["reset"]:
             state["reset"] = False
             firmware.reset()
@@ -176,7 +214,7 @@ def main(argv: list[str] | None = None) -> None:
             replies += firmware.receive(rx_faults.apply(data), now)
         replies += firmware.tick(now)
         if truth is not None:
-            truth.publish(now)
+            truth.publish(wall, clock.speedup)
         if acted_log is not None and firmware.acted:
             acted_log.writelines(repr(c) + "\n" for c in firmware.acted)
             firmware.acted.clear()
@@ -213,7 +251,9 @@ def main(argv: list[str] | None = None) -> None:
         "rx_faults": asdict(rx_faults.stats),
         "tx_faults": asdict(tx_faults.stats),
         "watchdog_stops": firmware.watchdog_stops,
+        "resumed": firmware.resumed,
         "slowest_loop_s": round(slowest_loop_s, 4),
+        "clock_slowed": slowed,
         "collisions": world.collisions,
     }
     if args.stats_file:

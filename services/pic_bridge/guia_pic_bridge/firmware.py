@@ -3,16 +3,24 @@
 The world is `guia_sim`'s pure core (robot, sensors, visitors, battery), so a
 tour driven through the bridge and a pty moves the same robot among the
 same visitors as one driven through the simulator's direct keys. No serial
-port here: bytes in, bytes out, time passed in (wall seconds, real time:
-the PIC is hardware).
+port here: bytes in, bytes out, time passed in (the emulated PIC's clock:
+wall seconds in real time, sim seconds when it runs faster).
+
+The PIC's watchdog: no valid frame from the host for `host_timeout_s`, the
+motors stop. A setpoint queue is held, not dropped: a noisy line goes
+silent for half a second now and then, and the host, back within
+`host_hold_s` in the same session, expects its plan to go on (so does the
+planner above it, as on the simulator). Longer silence, a SYNC or a power
+cycle drop it.
 """
 
 from __future__ import annotations
 
-import math
+import itertools
+from collections.abc import Sequence
 from dataclasses import dataclass
 
-from guia_sim.robot import TELEOP_MOVES, Pose
+from guia_sim.robot import TELEOP_MOVES, Pose, QueuedSetpoint
 from guia_sim.world import World
 
 from . import protocol as p
@@ -37,11 +45,17 @@ assert set(TELEOP_NAMES.values()) == set(TELEOP_MOVES)
 
 @dataclass
 class FirmwareParams:
-    odometry_period_s: float = 0.1
+    # Odometry and progress, and the ACK state again (a lost ACK is repaired within a
+    # period). 20 Hz: on a line losing most frames, enough of them still get through.
+    odometry_period_s: float = 0.05
     sensor_period_s: float = 0.1
     battery_period_s: float = 1.0
     # No valid frame from the host for this long: motors off (the PIC's own watchdog).
     host_timeout_s: float = 0.5
+    # The host back within this (from its last frame): the held setpoint queue goes on.
+    host_hold_s: float = 2.0
+    # Obstacles per OBSTACLES frame: short frames get through a noisy line.
+    obstacles_per_frame: int = 1
 
 
 class PicFirmware:
@@ -55,16 +69,20 @@ class PicFirmware:
         self._last_host_s: float | None = None
         self.host_lost = False
         self.watchdog_stops = 0
+        self.resumed = 0  # held queues taken up again when the host came back
+        self._held: list[QueuedSetpoint] = []  # the queue paused while the host is silent
         self._next = {"odometry": 0.0, "sensors": 0.0, "battery": 0.0}
         self._bumpers: tuple[bool, ...] | None = None
         self._start_s: float | None = None
         self._hello_due = True
+        self._scan = 0
 
     def reset(self) -> None:
         """A power cycle: forget the link, stop, say HELLO."""
         self.receiver.reset()
         self.decoder = FrameDecoder()
         self.world.robot.stop()
+        self._held = []
         self._hello_due = True
 
     # ----- host -> PIC ----------------------------------------------------
@@ -72,9 +90,13 @@ class PicFirmware:
         """Bytes read from the line; returns the frames to write back (ACKs)."""
         out = []
         for frame in self.decoder.feed(data):
-            self._last_host_s = now_s
             if self.host_lost:
                 self.host_lost = False
+                held, self._held = self._held, []
+                last = self._last_host_s
+                if held and last is not None and now_s - last <= self.params.host_hold_s:
+                    self._resume(held)
+            self._last_host_s = now_s
             acted, ack = self.receiver.on_frame(frame)
             for command in acted:
                 self._act(command)
@@ -90,16 +112,36 @@ class PicFirmware:
             robot.stop()
         elif isinstance(command, p.Setpoints):
             points = [(s.x_m, s.y_m, s.max_speed_m_s) for s in command.points]
-            robot.command_setpoints(points, batch_id=command.batch_id, replace=command.replace)
-            if command.first_index:  # a batch split over several frames
-                for queued in list(robot.queue)[-len(points) :]:
-                    queued.index += command.first_index
+            first = command.first_index  # a batch split over several frames
+            self._enqueue(
+                command.batch_id, range(first, first + len(points)), points, command.replace
+            )
         elif isinstance(command, p.Velocity):
             robot.command_velocity(command.linear_m_s, command.angular_rad_s)
         elif isinstance(command, p.Teleop):
             robot.command_teleop(TELEOP_NAMES[command.move], command.speed_fraction)
         elif isinstance(command, p.SetPose):
             self.world.set_pose(Pose(command.x_m, command.y_m, command.yaw_rad))
+
+    def _enqueue(
+        self,
+        batch_id: int,
+        indices: Sequence[int],
+        points: list[tuple[float, float, float]],
+        replace: bool,
+    ) -> None:
+        robot = self.world.robot
+        robot.command_setpoints(points, batch_id=batch_id, replace=replace)
+        for queued, index in zip(list(robot.queue)[-len(points) :], indices, strict=True):
+            queued.index = index
+
+    def _resume(self, held: list[QueuedSetpoint]) -> None:
+        """The held queue again, batch by batch, with its own ids and indices."""
+        self.resumed += 1
+        for n, (batch_id, group) in enumerate(itertools.groupby(held, lambda q: q.batch_id)):
+            items = list(group)
+            points = [(q.x_m, q.y_m, q.max_speed_m_s) for q in items]
+            self._enqueue(batch_id, [q.index for q in items], points, replace=n == 0)
 
     # ----- time and PIC -> host -------------------------------------------
     def tick(self, now_s: float) -> list[bytes]:
@@ -112,21 +154,31 @@ class PicFirmware:
             frames.append(p.Hello(VERSION))
             self._hello_due = False
         last = self._last_host_s
+        robot = self.world.robot
         if last is not None and not self.host_lost and now_s - last > self.params.host_timeout_s:
             self.host_lost = True
-            if self.world.robot.moving:
+            if robot.moving:
                 self.watchdog_stops += 1
-            self.world.robot.stop()
+            self._held = list(robot.queue)
+            robot.stop()
+        if self._held and last is not None and now_s - last > self.params.host_hold_s:
+            self._held = []  # silent too long: the plan is stale
         if now_s >= self._next["odometry"]:
             self._next["odometry"] = now_s + self.params.odometry_period_s
             odom = self.world.odometry_pose
             t_ms = int(self.world.time_s * 1000)
+            if self.receiver.synced:
+                frames.append(self.receiver.ack())
             frames.append(p.Odometry(odom.x_m, odom.y_m, odom.yaw_rad, t_ms))
-            prog = self.world.robot.progress()
-            frames.append(p.Progress(prog.batch_id, prog.next_index, prog.remaining, prog.idle))
+            if self._held:  # paused, not done
+                head = self._held[0]
+                frames.append(p.Progress(head.batch_id, head.index, len(self._held), False))
+            else:
+                prog = robot.progress()
+                frames.append(p.Progress(prog.batch_id, prog.next_index, prog.remaining, prog.idle))
         if now_s >= self._next["sensors"]:
             self._next["sensors"] = now_s + self.params.sensor_period_s
-            frames.append(self._obstacles())
+            frames += self._obstacles()
         bumpers = tuple(self.world.bumpers)
         if now_s >= self._next["battery"] or bumpers != self._bumpers:
             if now_s >= self._next["battery"]:
@@ -137,12 +189,13 @@ class PicFirmware:
             frames.append(p.BumperState(bumpers))
         return [Frame(seq=0, type=p.TYPE_OF[type(f)], payload=f.pack()).encode() for f in frames]
 
-    def _obstacles(self) -> p.Obstacles:
-        """Sensed obstacles in the robot frame of the odometry pose (what the PIC knows)."""
-        odom = self.world.odometry_pose
-        c, s = math.cos(odom.yaw_rad), math.sin(odom.yaw_rad)
-        items = []
-        for ob in self.world.sensed_obstacles()[: p.MAX_OBSTACLES_PER_FRAME]:
-            dx, dy = ob.x_m - odom.x_m, ob.y_m - odom.y_m
-            items.append(p.Obstacle(c * dx + s * dy, -s * dx + c * dy, ob.radius_m))
-        return p.Obstacles(tuple(items))
+    def _obstacles(self) -> list[p.Payload]:
+        """This scan's sensed obstacles, in the odometry frame (what the PIC believes), in parts."""
+        found = [
+            p.Obstacle(ob.x_m, ob.y_m, ob.radius_m)
+            for ob in self.world.sensed_obstacles()[: p.MAX_OBSTACLES_PER_SCAN]
+        ]
+        n = max(1, min(p.MAX_OBSTACLES_PER_FRAME, self.params.obstacles_per_frame))
+        parts = [tuple(found[i : i + n]) for i in range(0, len(found), n)] or [()]
+        self._scan = (self._scan + 1) & 0xFF
+        return [p.Obstacles(self._scan, i, len(parts), part) for i, part in enumerate(parts)]

@@ -74,6 +74,7 @@ class CommandSender:
         self.synced = False
         self.stats = SenderStats()
         self.failed: list[tuple[Hashable, str]] = []  # taken by the caller with take_failed()
+        self.resyncs: list[str] = []  # causes, taken by the caller
         self.delivered: list[Hashable] = []
 
     @property
@@ -83,9 +84,12 @@ class CommandSender:
     def submit(self, payload: p.Payload, token: Hashable, now: float) -> None:
         self._waiting.append((payload, token, now))
 
-    def resync(self, now: float, reason: str) -> None:
+    def resync(self, now: float, reason: str, cause: str = "other") -> None:
         """Start over: every command sent and not acknowledged is reported failed
-        (it may or may not have been acted on); those not yet sent go after the SYNC."""
+        (it may or may not have been acted on); those not yet sent go after the SYNC.
+        `cause` ("gave_up", "restart", "down", "reopen", ...) is kept in `resyncs`
+        for the caller (what the PIC lost with its queue depends on it)."""
+        self.resyncs.append(cause)
         for item in self._inflight.values():
             if item.token is not None:
                 self._fail(item.token, reason)
@@ -122,7 +126,7 @@ class CommandSender:
             self._start_sync(now)
         oldest = next(iter(self._inflight.values()), None)
         if oldest is not None and now - oldest.entered_s > self.give_up_s:
-            self.resync(now, f"no acknowledgement in {self.give_up_s:.1f} s")
+            self.resync(now, f"no acknowledgement in {self.give_up_s:.1f} s", "gave_up")
         if self.synced:
             while self._waiting and len(self._inflight) < WINDOW:
                 payload, token, _submitted = self._waiting.popleft()
@@ -159,7 +163,7 @@ class CommandSender:
     def on_ack(self, ack: p.Ack, now: float) -> None:
         if ack.unsynced:
             if self._sync_seq is None:  # the PIC rebooted under us
-                self.resync(now, "the PIC restarted")
+                self.resync(now, "the PIC restarted", "restart")
             return
         if ack.session != self.session or not self._inflight:
             return  # from before the last SYNC, or nothing to acknowledge

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import time
 
 from guia_mesh import Node, add_mesh_args
 
@@ -36,7 +37,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--link-timeout-s", type=float, default=0.5, help="no valid frame this long: link lost"
     )
-    parser.add_argument("--heartbeat-s", type=float, default=0.1, help="heartbeat period when idle")
+    parser.add_argument(
+        "--heartbeat-s",
+        type=float,
+        default=0.05,
+        help="heartbeat period when idle (the PIC stops after 0.5 s without a valid frame)",
+    )
     parser.add_argument(
         "--reconnect-s", type=float, default=0.5, help="retry period of a vanished port"
     )
@@ -66,6 +72,10 @@ def main(argv: list[str] | None = None) -> None:
         watchdog_s=args.watchdog_s,
         setpoint_watchdog_s=args.setpoint_watchdog_s,
         sensor_range_m=args.sensor_range_m,
+        # On the mesh's sim clock (a simulation, the PIC emulated), the line's
+        # timeouts and pacing are sim seconds, so a run faster than real time
+        # keeps them; on the robot (wall clock), monotonic seconds.
+        clock=node.clock.now if node.clock.sim else time.monotonic,
     )
     service.start()
     node.run(on_stop=service.close)

@@ -1,13 +1,16 @@
 """The sim manifest with the base behind the serial line: sim-to-real parity runs.
 
-`emulated_pic_manifest(sim)` turns a `deploy/sim.toml`-style manifest (its
-`[services.base]` the simulator) into one where `base` is the PIC bridge
-and a new service `pic` is the emulated PIC, standing on the same world
+`emulated_pic_manifest(sim, bridge=...)` turns a `deploy/sim.toml`-style
+manifest (its `[services.base]` the simulator) into one where `base` is the
+PIC bridge (with `bridge`'s parameters: the runner passes deploy/robot.toml's,
+so the robot's own bridge is what runs) and a new service `pic` is the
+emulated PIC, standing on the same world
 (every simulator parameter is passed on), making its own pty pair with
 socat, damaging the line, and publishing the ground truth a scenario is
 judged on (`--truth`). Nothing else in the manifest changes: the same map,
-planners, brain, sounds. The PIC is hardware: it runs in real time, so the
-simulator's `speedup` is dropped.
+planners, brain, sounds. The simulator's `speedup` goes to the emulated PIC,
+whose sim clock (the mesh's `clock`) the bridge follows: the serial line
+keeps 115200 baud and its timeouts in sim seconds (`emulated_pic.py`).
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ def emulated_pic_manifest(
     sim: dict[str, Any],
     *,
     run_dir: Path,
+    bridge: dict[str, Any] | None = None,
     corrupt: float = 0.05,
     drop: float = 0.02,
     fault_seed: int = 7,
@@ -34,15 +38,14 @@ def emulated_pic_manifest(
     if base is None or base.get("impl", "base") != "simulator":
         raise ValueError("the manifest's [services.base] is not the simulator (impl = 'simulator')")
     world = dict(base.get("params", {}))
-    world.pop("speedup", None)
     host_end, device_end = run_dir / "pic-host", run_dir / "pic-dev"
     services["base"] = {
         "host": base.get("host", "robot"),
         "impl": "pic_bridge",
         "params": {
+            **(bridge or {}),
             "port": str(host_end),
             "sensor_range_m": world.get("sensor_range_m", 2.0),
-            "reconnect_s": 0.2,
         },
     }
     services["pic"] = {
@@ -56,6 +59,7 @@ def emulated_pic_manifest(
             "corrupt": corrupt,
             "drop": drop,
             "fault_seed": fault_seed,
+            "stats_file": str(run_dir / "pic-stats.json"),
         },
     }
     return manifest

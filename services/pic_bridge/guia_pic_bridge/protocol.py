@@ -32,7 +32,8 @@ HELLO = 0x87
 
 SEQUENCED = {SYNC, SETPOINTS, VELOCITY, TELEOP, STOP, SET_POSE}
 MAX_SETPOINTS_PER_FRAME = 20
-MAX_OBSTACLES_PER_FRAME = 30
+MAX_OBSTACLES_PER_FRAME = 19  # 4 + 19 x 12 bytes <= 240
+MAX_OBSTACLES_PER_SCAN = 30
 
 
 class PayloadError(ValueError):
@@ -252,7 +253,7 @@ class Progress:
 
 @dataclass(frozen=True)
 class Obstacle:
-    """Robot frame: x ahead, y left."""
+    """Odometry frame (the one ODOMETRY reports the pose in): where the PIC believes it is."""
 
     x_m: float
     y_m: float
@@ -262,36 +263,88 @@ class Obstacle:
 
 @dataclass(frozen=True)
 class Obstacles:
+    """Part `part` (0-based) of `parts` of scan `scan` (a counter, mod 256).
+
+    A scan goes as several short frames: at a per-byte error rate a frame's
+    odds fall with its length, and each obstacle is placed on its own (no
+    pose from another frame needed), so whatever part arrives is good.
+    """
+
+    scan: int = 0
+    part: int = 0
+    parts: int = 1
     obstacles: tuple[Obstacle, ...] = field(default_factory=tuple)
 
     def pack(self) -> bytes:
         items = self.obstacles[:MAX_OBSTACLES_PER_FRAME]
         body = b"".join(
             struct.pack(
-                "<hhHH",
-                _mm(o.x_m, -32768, 32767),
-                _mm(o.y_m, -32768, 32767),
+                "<iiHH",
+                _mm(o.x_m),
+                _mm(o.y_m),
                 _mm(o.radius_m, 0, 0xFFFF),
                 o.track_id & 0xFFFF,
             )
             for o in items
         )
-        return struct.pack("<B", len(items)) + body
+        head = struct.pack("<BBBB", self.scan & 0xFF, self.part, self.parts, len(items))
+        return head + body
 
     @staticmethod
     def unpack(payload: bytes) -> Obstacles:
-        if (
-            not payload
-            or payload[0] > MAX_OBSTACLES_PER_FRAME
-            or len(payload) != 1 + 8 * payload[0]
-        ):
+        if len(payload) < 4:
             raise PayloadError(f"OBSTACLES: {len(payload)} bytes")
+        scan, part, parts, count = struct.unpack_from("<BBBB", payload)
+        if count > MAX_OBSTACLES_PER_FRAME or len(payload) != 4 + 12 * count:
+            raise PayloadError(f"OBSTACLES: {len(payload)} bytes for {count} obstacles")
+        if not part < parts:
+            raise PayloadError(f"OBSTACLES: part {part} of {parts}")
         return Obstacles(
+            scan,
+            part,
+            parts,
             tuple(
                 Obstacle(x / 1000.0, y / 1000.0, r / 1000.0, i)
-                for x, y, r, i in struct.iter_unpack("<hhHH", payload[1:])
-            )
+                for x, y, r, i in struct.iter_unpack("<iiHH", payload[4:])
+            ),
         )
+
+
+class ScanAssembler:
+    """Whole scans from OBSTACLES parts, for the host.
+
+    A scan is given out when all its parts are in, or, with the parts that
+    came, at the first frame that is not one of its parts (the PIC writes a
+    scan's parts back to back, so anything after them means the rest was
+    lost). Parts of a scan already given out (line duplicates) are ignored.
+    """
+
+    def __init__(self) -> None:
+        self._scan: int | None = None
+        self._parts: dict[int, tuple[Obstacle, ...]] = {}
+        self._done: int | None = None
+
+    def feed(self, msg: Payload) -> list[tuple[Obstacle, ...]]:
+        """Every telemetry frame, in order; returns the scans completed by it."""
+        out = []
+        if not isinstance(msg, Obstacles):
+            if self._scan is not None:
+                out.append(self._take())
+            return out
+        if msg.scan == self._done:
+            return out
+        if self._scan is not None and msg.scan != self._scan:
+            out.append(self._take())
+        self._scan = msg.scan
+        self._parts[msg.part] = msg.obstacles
+        if len(self._parts) >= msg.parts:
+            out.append(self._take())
+        return out
+
+    def _take(self) -> tuple[Obstacle, ...]:
+        found = tuple(o for part in sorted(self._parts) for o in self._parts[part])
+        self._done, self._scan, self._parts = self._scan, None, {}
+        return found
 
 
 @dataclass(frozen=True)

@@ -4,9 +4,18 @@ Two threads. The reader only moves bytes from the port into a SafeBuffer
 (so nothing received is lost while the other thread is busy); the link
 thread decodes frames, feeds ACKs to the CommandSender, hands telemetry to
 the caller, writes commands and resends, sends heartbeats, and watches the
-line: no valid frame for `link_timeout_s` is "serial_lost"; a port that
-errors or vanishes (USB unplugged) is "serial_unplugged", then it retries
-every `reconnect_s` until the device is back.
+line. No valid frame for `link_timeout_s` is "serial_lost", reported and
+nothing more: on a noisy line that is a burst of bad frames, the PIC carries
+on with its queue and commands keep being resent. Silent for `give_up_s`,
+the line is down: resynchronised (the PIC stops), commands in flight and
+sent meanwhile reported failed. A port that errors or vanishes (USB
+unplugged) is "serial_unplugged" and down at once, then it retries every
+`reconnect_s` until the device is back.
+
+Every timeout, period and the line's pacing run on `clock` (default
+`time.monotonic`): on the robot, wall time; in a simulation run faster than
+real time (the mesh's sim clock, followed from the emulated PIC), sim
+seconds, so the line and its timeouts keep their sim-time meaning.
 """
 
 from __future__ import annotations
@@ -31,7 +40,7 @@ class LinkConfig:
     baud: int = 115200
     resend_s: float = 0.1
     give_up_s: float = 2.0
-    heartbeat_s: float = 0.1
+    heartbeat_s: float = 0.05
     link_timeout_s: float = 0.5
     reconnect_s: float = 0.5
     tick_s: float = 0.005
@@ -56,6 +65,10 @@ class LinkCallbacks:
     failed: Callable[[Hashable, str], None] = lambda token, reason: None
     # (kind, detail, up): up False when the line went away, True when it came back.
     link: Callable[[str, str, bool], None] = lambda kind, detail, up: None
+    # The line was resynchronised (the PIC stopped, its queue dropped), and why:
+    # "gave_up" (a command unacknowledged for give_up_s, the line alive), "down",
+    # "restart" (the PIC), "reopen" (the port).
+    resynced: Callable[[str], None] = lambda cause: None
 
 
 @dataclass
@@ -65,9 +78,15 @@ class _Outgoing:
 
 
 class PicLink:
-    def __init__(self, config: LinkConfig, callbacks: LinkCallbacks) -> None:
+    def __init__(
+        self,
+        config: LinkConfig,
+        callbacks: LinkCallbacks,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
         self.config = config
         self.cb = callbacks
+        self.clock = clock
         self.sender = CommandSender(resend_s=config.resend_s, give_up_s=config.give_up_s)
         self.decoder = FrameDecoder()
         self.stats = LinkStats()
@@ -79,7 +98,8 @@ class PicLink:
         self._port: serial.Serial | None = None
         self._port_error = threading.Event()  # a fresh one per opened port
         self._last_rx_s: float | None = None
-        self.alive = False
+        self.alive = False  # a valid frame within link_timeout_s
+        self.down = True  # no port, or silent for give_up_s: commands fail at once
         self._threads: list[threading.Thread] = []
 
     # ----- caller side ----------------------------------------------------
@@ -161,26 +181,27 @@ class PicLink:
         pacer = LinePacer(cfg.baud)
         loop_start = time.monotonic()
         while not self._stop.is_set():
-            self._take_inbox(time.monotonic())
+            self._take_inbox(self.clock())
             if self._port is None:
                 if self._open():
                     if was_open is False:
                         self.cb.link("serial_reconnected", f"{cfg.port} is back", True)
                     was_open = True
-                    self._last_rx_s = time.monotonic()
-                    self.sender.resync(time.monotonic(), "port reopened")
+                    self._last_rx_s = self.clock()
+                    self.sender.resync(self._last_rx_s, "port reopened", "reopen")
                     self._report()
                 else:
                     if was_open is not False:
                         self.stats.unplugged += 1
-                        self._lost(f"cannot open {cfg.port}", kind="serial_unplugged")
+                        self._down(f"cannot open {cfg.port}", kind="serial_unplugged")
                         was_open = False
                     self._stop.wait(cfg.reconnect_s)
                     continue
             data = self._buffer.read_available(cfg.tick_s)
-            now = time.monotonic()
-            self.stats.slowest_loop_s = max(self.stats.slowest_loop_s, now - loop_start)
-            loop_start = now
+            wall = time.monotonic()
+            self.stats.slowest_loop_s = max(self.stats.slowest_loop_s, wall - loop_start)
+            loop_start = wall
+            now = self.clock()
             if data:
                 self.stats.bytes_in += len(data)
                 self._handle(self.decoder.feed(data), now)
@@ -194,31 +215,42 @@ class PicLink:
                 self._write(data)
                 last_write = now
             self._report()
-            if self.alive and now - (self._last_rx_s or now) > cfg.link_timeout_s:
+            silent_s = now - (self._last_rx_s if self._last_rx_s is not None else now)
+            if self.alive and silent_s > cfg.link_timeout_s:
+                self.alive = False
                 self.stats.lost += 1
-                self._lost(
+                self.cb.link(
+                    "serial_lost",
                     f"no valid frame from the PIC for {cfg.link_timeout_s:.2f} s",
+                    False,
+                )
+            if not self.down and silent_s > cfg.give_up_s:
+                self._down(
+                    f"no valid frame from the PIC for {cfg.give_up_s:.2f} s: "
+                    "resynchronising (the PIC stops)",
                     kind="serial_lost",
                 )
             if self._port_error.is_set():
                 self._close_port()
                 self.stats.unplugged += 1
-                self._lost(f"{cfg.port} failed (unplugged?)", kind="serial_unplugged")
+                self._down(f"{cfg.port} failed (unplugged?)", kind="serial_unplugged")
                 was_open = False
 
     def _take_inbox(self, now: float) -> None:
         with self._lock:
             inbox, self._inbox = self._inbox, []
         for item in inbox:
-            if self.alive:
-                self.sender.submit(item.payload, item.token, now)
-            else:
+            if self.down:
                 self.cb.failed(item.token, "serial link down")
+            else:
+                self.sender.submit(item.payload, item.token, now)
 
-    def _lost(self, detail: str, *, kind: str) -> None:
-        if self.alive or kind == "serial_unplugged":
+    def _down(self, detail: str, *, kind: str) -> None:
+        """The line is unusable: start over, fail what is waiting, report (once)."""
+        if not self.down or kind == "serial_unplugged":
             self.alive = False
-            self.sender.resync(time.monotonic(), detail)
+            self.down = True
+            self.sender.resync(self.clock(), detail, "down")
             self.sender.fail_waiting(detail)
             self._report()
             self.cb.link(kind, detail, False)
@@ -233,17 +265,21 @@ class PicLink:
             self._last_rx_s = now
             if not self.alive:
                 self.alive = True
+                self.down = False
                 self.cb.link("serial_back", "frames from the PIC again", True)
             if isinstance(msg, p.Ack):
                 self.sender.on_ack(msg, now)
             elif isinstance(msg, p.Hello):
                 if self.sender.synced:
-                    self.sender.resync(now, "the PIC restarted")
+                    self.sender.resync(now, "the PIC restarted", "restart")
             elif frame.type >= 0x80:
                 self.stats.telemetry += 1
                 self.cb.telemetry(msg, now)
 
     def _report(self) -> None:
+        causes, self.sender.resyncs = self.sender.resyncs, []
+        for cause in causes:
+            self.cb.resynced(cause)
         for token in self.sender.take_delivered():
             self.cb.delivered(token)
         for token, reason in self.sender.take_failed():

@@ -12,6 +12,7 @@ import math
 import queue
 import threading
 import time
+from collections.abc import Callable
 
 from guia.base.v1.base_pb2 import (
     TELEOP_MOVE_STOP,
@@ -30,6 +31,7 @@ from guia.nav.v1.nav_pb2 import Preempt
 from guia_mesh import EVENT, STREAM, Node
 
 from . import protocol as p
+from .plan import SetpointPlan, setpoint_frames
 from .serial_link import LinkCallbacks, LinkConfig, PicLink
 from .watchdog import MotionWatchdog
 
@@ -48,7 +50,8 @@ class BridgeService:
         watchdog_s: float,
         setpoint_watchdog_s: float,
         sensor_range_m: float,
-        setpoints_per_frame: int = 2,
+        setpoints_per_frame: int = 1,
+        clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.node = node
         self.setpoints_per_frame = max(1, min(p.MAX_SETPOINTS_PER_FRAME, setpoints_per_frame))
@@ -61,18 +64,28 @@ class BridgeService:
         self._bumpers = node.publisher("base/bumpers", Bumpers, EVENT)
         self._obstacles = node.publisher("sensors/obstacles", SensedObstacles, STREAM)
         self._last_odometry: p.Odometry | None = None
+        self._scans = p.ScanAssembler()
         self._last_bumpers: tuple[bool, ...] | None = None
         self._lost_lock = threading.Lock()
         self._lost_pending: list[str] = []
+        # What the PIC should be following, given back after a resync it did not ask
+        # for (plan.py); the lock keeps a batch's frames and a restore from interleaving.
+        self._plan = SetpointPlan()
+        self._plan_lock = threading.Lock()
+        self._restoring: set[tuple[str, int]] = set()  # tokens of a restore in flight
+        self._restores = 0
         # The link thread only queues; publishing (which may block on congestion) is here.
         self._outbox: queue.Queue = queue.Queue(maxsize=10_000)
         self.link = PicLink(
             config,
             LinkCallbacks(
                 telemetry=lambda msg, t: self._queue(self._on_telemetry, msg, t),
+                delivered=self._on_delivered,
                 failed=self._on_failed,
                 link=lambda kind, detail, up: self._queue(self._on_link, kind, detail, up),
+                resynced=lambda cause: self._queue(self._on_resynced, cause),
             ),
+            clock,
         )
         self._publisher = threading.Thread(
             target=self._publish, name="guia-pic-publish", daemon=True
@@ -95,9 +108,24 @@ class BridgeService:
 
     def close(self) -> None:
         self._closing.set()
-        self.link.send(p.Stop(), "shutdown")
+        self._send_stop("shutdown")
         time.sleep(0.1)
         self.link.close()
+        sender, link = self.link.sender, self.link.stats
+        self.node.log.info(
+            "line statistics",
+            sent=sender.stats.sent,
+            resent=sender.stats.resent,
+            delivered=sender.stats.delivered,
+            failed=sender.stats.failed,
+            syncs=sender.stats.syncs,
+            srtt_ms=None if sender.srtt_s is None else round(1000 * sender.srtt_s, 1),
+            corrupt_frames=self.link.decoder.stats.corrupt,
+            telemetry=link.telemetry,
+            lost=link.lost,
+            slowest_loop_ms=round(1000 * link.slowest_loop_s, 1),
+            plans_restored=self._restores,
+        )
 
     # ----- commands -------------------------------------------------------
     def _on_setpoints(self, batch: SetpointBatch) -> None:
@@ -115,24 +143,23 @@ class BridgeService:
             if batch.replace:
                 self._stop("empty replacing batch")
             return
-        # Short frames: at a per-byte error rate, a frame's odds fall with its length.
-        n = self.setpoints_per_frame
-        for first in range(0, len(points), n):
-            chunk = tuple(points[first : first + n])
-            replace = batch.replace if first == 0 else False
-            self.link.send(
-                p.Setpoints(batch.batch_id, first, replace, chunk), f"setpoints {batch.batch_id}"
-            )
+        frames = setpoint_frames(batch.batch_id, 0, points, batch.replace, self.setpoints_per_frame)
+        with self._plan_lock:
+            self._plan.batch(batch.batch_id, points, batch.replace)
+            for frame in frames:
+                self.link.send(frame, f"setpoints {batch.batch_id}")
         self.watchdog.stopped()
-        self.setpoint_watchdog.command(time.monotonic())
+        self.setpoint_watchdog.command(self.link.clock())
 
     def _on_velocity(self, cmd: VelocityCommand) -> None:
         if not (math.isfinite(cmd.linear_m_s) and math.isfinite(cmd.angular_rad_s)):
             self._bad("base/velocity: not finite")
             return
-        self.link.send(p.Velocity(cmd.linear_m_s, cmd.angular_rad_s), "velocity")
+        with self._plan_lock:
+            self._plan.clear()
+            self.link.send(p.Velocity(cmd.linear_m_s, cmd.angular_rad_s), "velocity")
         self.setpoint_watchdog.stopped()
-        self.watchdog.command(time.monotonic())
+        self.watchdog.command(self.link.clock())
 
     def _on_teleop(self, cmd: TeleopCommand) -> None:
         if cmd.move == TELEOP_MOVE_UNSPECIFIED or not 1 <= cmd.move <= 9:
@@ -142,9 +169,11 @@ class BridgeService:
             self._stop(f"teleop stop from {cmd.source or '?'}")
             return
         fraction = cmd.speed_fraction if 0 < cmd.speed_fraction <= 1 else 1.0
-        self.link.send(p.Teleop(cmd.move, fraction), "teleop")
+        with self._plan_lock:
+            self._plan.clear()
+            self.link.send(p.Teleop(cmd.move, fraction), "teleop")
         self.setpoint_watchdog.stopped()
-        self.watchdog.command(time.monotonic())
+        self.watchdog.command(self.link.clock())
 
     def _on_set_pose(self, pose: Pose2D) -> None:
         if not all(math.isfinite(v) for v in (pose.x_m, pose.y_m, pose.yaw_rad)):
@@ -156,21 +185,26 @@ class BridgeService:
         self.node.log.info("stop", why=why)
         self.watchdog.stopped()
         self.setpoint_watchdog.stopped()
-        self.link.send(p.Stop(), "stop")
+        self._send_stop("stop")
+
+    def _send_stop(self, token: str) -> None:
+        with self._plan_lock:
+            self._plan.clear()
+            self.link.send(p.Stop(), token)
 
     def _bad(self, detail: str) -> None:
         self.node.incident("malformed_message", detail, code=ERROR_BAD_COMMAND)
 
     def _tick(self) -> None:
-        last_report = time.monotonic()
-        while not self._closing.wait(0.02):
-            now = time.monotonic()
+        last_report = self.link.clock()
+        while not self._closing.wait(0.01):
+            now = self.link.clock()
             for dog, what in (
                 (self.watchdog, "velocity/teleop"),
                 (self.setpoint_watchdog, "setpoints"),
             ):
                 if dog.check(now):
-                    self.link.send(p.Stop(), "watchdog")
+                    self._send_stop("watchdog")
                     self.node.incident(
                         "watchdog_stop",
                         f"no fresh {what} command for {dog.timeout_s:.2f} s: stopped the motors",
@@ -195,7 +229,34 @@ class BridgeService:
                 continue
             fn(*args)
 
+    def _on_delivered(self, token) -> None:
+        with self._plan_lock:
+            self._restoring.discard(token)
+
+    def _on_resynced(self, cause: str) -> None:
+        """The PIC stopped and dropped its queue. After a give-up on a live line, the
+        plan goes back at once; after a line really down or a PIC restart it is stale."""
+        with self._plan_lock:
+            if cause != "gave_up":
+                self._plan.clear()
+                return
+            if self._restoring or not len(self._plan):
+                return  # nothing to give back, or already on its way
+            frames = self._plan.frames(self.setpoints_per_frame)
+            self._restores += 1
+            for k, frame in enumerate(frames):
+                token = (f"restored setpoints {frame.batch_id}", self._restores * 1000 + k)
+                self._restoring.add(token)
+                self.link.send(frame, token)
+        self.node.log.info(
+            "plan given back to the PIC after a resync",
+            setpoints=sum(len(f.points) for f in frames),
+            batch=frames[0].batch_id,
+        )
+
     def _on_failed(self, token, reason: str) -> None:
+        with self._plan_lock:
+            self._restoring.discard(token)
         with self._lost_lock:
             self._lost_pending.append(f"{token} ({reason})")
 
@@ -219,12 +280,18 @@ class BridgeService:
 
     def _on_telemetry(self, msg: p.Payload, _wall_s: float) -> None:
         now = self.node.clock.now()
+        for scan in self._scans.feed(msg):  # first: a scan ends before what follows it
+            self._obstacles.put(self._sensed(scan, now))
         if isinstance(msg, p.Odometry):
             self._last_odometry = msg
             self._pose.put(
                 Pose2D(x_m=msg.x_m, y_m=msg.y_m, yaw_rad=msg.yaw_rad, stamp_s=now, frame="map")
             )
         elif isinstance(msg, p.Progress):
+            with self._plan_lock:
+                self._plan.passed(msg.batch_id, msg.next_index)
+                if msg.idle and self._restoring:
+                    return  # the stop of the resync, not the end of the plan
             self._progress.put(
                 SetpointProgress(
                     batch_id=msg.batch_id,
@@ -247,20 +314,19 @@ class BridgeService:
             if msg.pressed != self._last_bumpers:
                 self._last_bumpers = msg.pressed
                 self._bumpers.put(Bumpers(pressed=list(msg.pressed), stamp_s=now))
-        elif isinstance(msg, p.Obstacles) and self._last_odometry is not None:
-            self._obstacles.put(self._to_map(msg, self._last_odometry, now))
 
-    def _to_map(self, msg: p.Obstacles, pose: p.Odometry, now: float) -> SensedObstacles:
+    def _sensed(self, found: tuple[p.Obstacle, ...], now: float) -> SensedObstacles:
+        """A scan as the simulator sends it: obstacles and robot pose in the odometry frame."""
         out = SensedObstacles(sensor_range_m=self.sensor_range_m, stamp_s=now, frame="map")
-        out.robot_pose.x_m, out.robot_pose.y_m, out.robot_pose.yaw_rad = (
-            pose.x_m,
-            pose.y_m,
-            pose.yaw_rad,
-        )
-        out.robot_pose.stamp_s, out.robot_pose.frame = now, "map"
-        c, s = math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)
-        for ob in msg.obstacles:
+        pose = self._last_odometry
+        if pose is not None:
+            out.robot_pose.x_m, out.robot_pose.y_m, out.robot_pose.yaw_rad = (
+                pose.x_m,
+                pose.y_m,
+                pose.yaw_rad,
+            )
+            out.robot_pose.stamp_s, out.robot_pose.frame = now, "map"
+        for ob in found:
             o = out.obstacles.add(radius_m=ob.radius_m, id=ob.track_id)
-            o.center.x_m = pose.x_m + c * ob.x_m - s * ob.y_m
-            o.center.y_m = pose.y_m + s * ob.x_m + c * ob.y_m
+            o.center.x_m, o.center.y_m = ob.x_m, ob.y_m
         return out

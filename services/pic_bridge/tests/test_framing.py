@@ -84,7 +84,8 @@ def test_fuzz_payload_decoders_only_raise_payload_error():
         p.Ack(17, 0b1010, 3),
         p.Odometry(12.5, -3.25, 3.14, 123456),
         p.Progress(99, 4, 16, False),
-        p.Obstacles((p.Obstacle(0.5, -0.2, 0.3, 4),)),
+        p.Obstacles(3, 1, 2, (p.Obstacle(40.5, -0.2, 0.3, 4),)),
+        p.Obstacles(255, 0, 1, ()),
         p.BatteryState(0.5, 12.0, True),
         p.BumperState((False, True, False, False)),
         p.Hello(1),
@@ -102,6 +103,10 @@ def test_payload_errors_name_the_type():
         p.decode_payload(p.VELOCITY, b"abc")
     with pytest.raises(p.PayloadError, match="TELEOP: move 0"):
         p.decode_payload(p.TELEOP, bytes([0, 10]))
+    with pytest.raises(p.PayloadError, match="OBSTACLES: part 2 of 2"):
+        p.decode_payload(p.OBSTACLES, bytes([0, 2, 2, 0]))
+    with pytest.raises(p.PayloadError, match="OBSTACLES: 5 bytes for 1 obstacles"):
+        p.decode_payload(p.OBSTACLES, bytes([0, 0, 1, 1, 9]))
 
 
 def test_safe_buffer_read_n_and_until():

@@ -7,18 +7,26 @@ import pytest
 from guia_pic_bridge.emulated_pic import parse_args
 from guia_pic_bridge.parity import emulated_pic_manifest
 
-SIM = Path(__file__).resolve().parents[3] / "deploy" / "sim.toml"
+DEPLOY = Path(__file__).resolve().parents[3] / "deploy"
 
 
 def test_only_the_base_changes_and_the_pic_gets_the_world():
-    sim = tomllib.loads(SIM.read_text())
-    out = emulated_pic_manifest(sim, run_dir=Path("/tmp/x"), corrupt=0.05, drop=0.02)
+    sim = tomllib.loads((DEPLOY / "sim.toml").read_text())
+    robot = tomllib.loads((DEPLOY / "robot.toml").read_text())["services"]["base"]["params"]
+    out = emulated_pic_manifest(sim, run_dir=Path("/tmp/x"), bridge=robot, corrupt=0.05, drop=0.02)
     assert {k: v for k, v in out["services"].items() if k not in ("base", "pic")} == {
         k: v for k, v in sim["services"].items() if k != "base"
     }
     assert out["services"]["base"]["impl"] == "pic_bridge"
+    # The robot's own bridge, on the pty instead of its USB port.
+    bridge = out["services"]["base"]["params"]
+    assert bridge["port"] == "/tmp/x/pic-host" and robot["port"] != bridge["port"]
+    assert {k: v for k, v in bridge.items() if k != "port"} == {
+        k: v for k, v in robot.items() if k != "port"
+    }
     pic = out["services"]["pic"]["params"]
-    assert pic["map"] == sim["services"]["base"]["params"]["map"] and "speedup" not in pic
+    assert pic["map"] == sim["services"]["base"]["params"]["map"]
+    assert pic["speedup"] == sim["services"]["base"]["params"]["speedup"]
     assert pic["socat_link"] == out["services"]["base"]["params"]["port"]
     # Every parameter is one the emulated PIC takes, as the launcher passes it.
     flags = []

@@ -188,12 +188,29 @@ def test_unplug_and_replug_recover(rig):
 
 
 def test_silent_line_is_reported_and_recovers(rig):
+    """Shorter than give_up_s: reported, and the session goes on (no resync, so the
+    PIC keeps its queue); a command sent meanwhile is resent until it gets through."""
     _pair, pic, link, rec = rig()
+    syncs = link.sender.stats.syncs
     pic.signal(signal.SIGUSR1)  # cable pulled, device still there
     rec.wait(lambda: any(kind == "serial_lost" for kind, up, _ in rec.events), 3)
+    link.send(p.Stop(), "during")
     pic.signal(signal.SIGUSR1)
     rec.wait(lambda: any(kind == "serial_back" for kind, up, _ in rec.events[1:]), 3)
-    rec.wait(lambda: link.sender.synced, 3)
+    rec.wait(lambda: "during" in rec.delivered, 3)
+    assert link.sender.stats.syncs == syncs and not rec.failed
+
+
+def test_a_line_silent_for_give_up_s_is_down_and_resynchronised(rig):
+    _pair, pic, link, rec = rig()
+    syncs = link.sender.stats.syncs
+    pic.signal(signal.SIGUSR1)
+    rec.wait(lambda: sum(kind == "serial_lost" for kind, up, _ in rec.events) == 2, 5)
+    assert link.down
+    link.send(p.Stop(), "stale")
+    rec.wait(lambda: ("stale", "serial link down") in rec.failed, 3)
+    pic.signal(signal.SIGUSR1)
+    rec.wait(lambda: link.sender.synced and link.sender.stats.syncs > syncs, 5)
     link.send(p.Stop(), "x")
     rec.wait(lambda: "x" in rec.delivered, 3)
 

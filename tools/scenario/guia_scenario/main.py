@@ -3,6 +3,7 @@
     just scenario --map M --tour T [--sounds S] [--seed N] [--visitors N]
         [--random-obstacles P] [--speedup X] [--battery F] [--start X,Y,YAW]
         [--timeout-s S] [--report R.json] [--record R.rrd]
+        [--base emulated-pic [--line-faults CORRUPT,DROP]]
 
 Exit status 0 when the tour completed with no collision, 1 otherwise, 2 on
 bad input.
@@ -37,6 +38,22 @@ def _fraction(text: str) -> float:
     if not 0.0 <= v <= 1.0:
         raise argparse.ArgumentTypeError(f"expected a fraction in [0, 1], got {text}")
     return v
+
+
+def _faults(text: str) -> tuple[float, float]:
+    parts = text.split(",")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        corrupt, drop = (float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected CORRUPT,DROP (fractions of bytes), got {text!r}"
+        ) from None
+    for name, v in (("CORRUPT", corrupt), ("DROP", drop)):
+        if not 0.0 <= v <= 1.0:
+            raise argparse.ArgumentTypeError(f"{name} must be a fraction in [0, 1], got {v}")
+    return (corrupt, drop)
 
 
 def _positive(text: str) -> float:
@@ -100,6 +117,13 @@ def parser() -> argparse.ArgumentParser:
         help="the base: the simulator's keys, or the PIC bridge over a pty to an emulated PIC",
     )
     p.add_argument(
+        "--line-faults",
+        type=_faults,
+        metavar="CORRUPT,DROP",
+        help="with --base emulated-pic: fractions of the line's bytes corrupted and dropped, "
+        "both ways (default 0.05,0.02; 0,0 for a clean line)",
+    )
+    p.add_argument(
         "--demo",
         action="store_true",
         help="the museum floor with 5 visitors, real time, recorded to out/demo.rrd",
@@ -108,7 +132,10 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> None:
-    args = parser().parse_args(argv)
+    cli = parser()
+    args = cli.parse_args(argv)
+    if args.line_faults is not None and args.base != "emulated-pic":
+        cli.error("--line-faults needs --base emulated-pic (the simulator has no serial line)")
     if args.demo:
         args.visitors = 5 if args.visitors is None else args.visitors
         args.speedup = args.speedup or 1.0
@@ -138,6 +165,8 @@ def main(argv: list[str] | None = None) -> None:
         keep_logs=args.keep_logs,
         base=args.base,
     )
+    if args.line_faults is not None:
+        options.line_faults = args.line_faults
     try:
         result = run_scenario(options)
     except ScenarioError as err:

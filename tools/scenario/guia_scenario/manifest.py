@@ -12,6 +12,8 @@ from typing import Any
 
 REPO = Path(__file__).resolve().parents[3]
 SIM_MANIFEST = REPO / "deploy" / "sim.toml"
+# Its [services.base]: the PIC bridge as the robot runs it (`--base emulated-pic`).
+ROBOT_MANIFEST = REPO / "deploy" / "robot.toml"
 
 
 class ScenarioError(ValueError):

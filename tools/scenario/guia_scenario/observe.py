@@ -31,6 +31,7 @@ class Observer:
         self.acks: dict[int, brain_pb2.CommandAck] = {}
         self.stats: sim_pb2.SimStats | None = None
         self.true_poses: list[tuple[float, float, float]] = []
+        self.base_pose = False  # a base/pose seen (what the brain needs to start a guide)
         self.observed = Observed()
         self._last_safety: float | None = None
         # Charges the simulator counted before the guide started (a robot starting
@@ -43,6 +44,7 @@ class Observer:
         sub("brain/command_ack", brain_pb2.CommandAck, self._on_ack, qos=EVENT)
         sub("sim/stats", sim_pb2.SimStats, self._on_stats, qos=STREAM)
         sub("sim/true_pose", common_pb2.Pose2D, self._on_true_pose, qos=EVENT)
+        sub("base/pose", common_pb2.Pose2D, self._on_base_pose, qos=STREAM)
         sub("incidents", common_pb2.Incident, self._on_incident, qos=EVENT)
         sub("local_planner/status", nav_pb2.LocalStatus, self._on_local, qos=EVENT)
         sub("map/safety_state", map_pb2.SafetyState, self._on_safety, qos=EVENT)
@@ -62,6 +64,7 @@ class Observer:
     def _on_stats(self, msg: sim_pb2.SimStats) -> None:
         with self.lock:
             self.stats = msg
+            self.lock.notify_all()
 
     def _on_true_pose(self, msg: common_pb2.Pose2D) -> None:
         with self.lock:
@@ -69,6 +72,12 @@ class Observer:
             if len(self.true_poses) > 20_000:
                 del self.true_poses[:10_000]
             self.lock.notify_all()
+
+    def _on_base_pose(self, _msg: common_pb2.Pose2D) -> None:
+        if not self.base_pose:
+            with self.lock:
+                self.base_pose = True
+                self.lock.notify_all()
 
     def _on_incident(self, msg: common_pb2.Incident) -> None:
         with self.lock:
@@ -131,6 +140,13 @@ class Observer:
             if reply.ok is not None:
                 names.add(str(reply.ok.key_expr).removeprefix(prefix))
         return names
+
+    def wait_stats_after(self, t_s: float, timeout_s: float) -> bool:
+        """Wait (wall time) for a sim/stats stamped at or after `t_s` (sim seconds)."""
+        with self.lock:
+            return self.lock.wait_for(
+                lambda: self.stats is not None and self.stats.stamp_s >= t_s, timeout=timeout_s
+            )
 
     def speed_at(self, t0: float) -> list[tuple[float, float, float]]:
         """(start, end, mean true speed) of each interval between true poses after `t0` (sim s)."""

@@ -17,6 +17,7 @@ from guia_mesh import MeshOptions
 
 from .manifest import (
     REPO,
+    ROBOT_MANIFEST,
     Overrides,
     ScenarioError,
     apply_overrides,
@@ -71,8 +72,9 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def prepare(options: ScenarioOptions) -> dict[str, Any]:
-    """The run's manifest (deploy/sim.toml with overrides and the default start)."""
+def prepare(options: ScenarioOptions, run_dir: Path) -> dict[str, Any]:
+    """The run's manifest (deploy/sim.toml with overrides and the default start);
+    `run_dir` holds what the run makes (the pty pair of an emulated PIC)."""
     o = options.overrides
     base = load_manifest()
     params = base["services"]
@@ -86,13 +88,13 @@ def prepare(options: ScenarioOptions) -> dict[str, Any]:
     o.map, o.tour = map_path, tour_path
     manifest = apply_overrides(base, o)
     if options.base == "emulated-pic":
-        import tempfile
-
         from guia_pic_bridge.parity import emulated_pic_manifest
 
-        run_dir = Path(tempfile.mkdtemp(prefix="guia-parity-"))
         corrupt, drop = options.line_faults
-        manifest = emulated_pic_manifest(manifest, run_dir=run_dir, corrupt=corrupt, drop=drop)
+        robot = load_manifest(ROBOT_MANIFEST)["services"]["base"]
+        manifest = emulated_pic_manifest(
+            manifest, run_dir=run_dir, bridge=robot["params"], corrupt=corrupt, drop=drop
+        )
     elif options.base != "simulator":
         raise ScenarioError(f"--base: {options.base!r} is neither simulator nor emulated-pic")
     return manifest
@@ -127,10 +129,12 @@ def measure_takeover(intervals: list[tuple[float, float, float]], t_cmd: float) 
 
 
 def run_scenario(options: ScenarioOptions) -> ScenarioResult:
-    manifest = prepare(options)
-    speedup = float(manifest["services"]["base"]["params"].get("speedup", 1.0))
     log_dir = options.keep_logs or Path(tempfile.mkdtemp(prefix="guia-scenario-"))
     log_dir.mkdir(parents=True, exist_ok=True)
+    manifest = prepare(options, log_dir)
+    # Whoever runs the world (the simulator, or the emulated PIC) sets the pace.
+    world = manifest["services"].get("pic", manifest["services"]["base"])
+    speedup = float(world["params"].get("speedup", 1.0))
     endpoint = f"tcp/127.0.0.1:{_free_port()}"
     robot_id = f"scn{uuid.uuid4().hex[:8]}"
     mesh = MeshOptions(
@@ -171,12 +175,16 @@ def run_scenario(options: ScenarioOptions) -> ScenarioResult:
         clock = obs.node.clock
         if not clock.wait_started(30.0):
             raise ScenarioError("no `clock` from the simulator within 30 s")
-        # The brain needs a pose before a guide can start.
+        # The brain needs a pose before a guide can start (through the bridge, the
+        # base's comes over the line, after the simulator's own ground truth).
         with obs.lock:
             if not obs.lock.wait_for(
-                lambda: bool(obs.true_poses) and obs.stats is not None, timeout=30.0
+                lambda: bool(obs.true_poses) and obs.stats is not None and obs.base_pose,
+                timeout=30.0,
             ):
-                raise ScenarioError("no sim/true_pose or sim/stats from the simulator in 30 s")
+                raise ScenarioError(
+                    "no sim/true_pose, sim/stats or base/pose within 30 s of the clock"
+                )
         time.sleep(0.3)
         ack = obs.start_guide()
         if not ack.accepted:
@@ -185,11 +193,16 @@ def run_scenario(options: ScenarioOptions) -> ScenarioResult:
         t_end = t_start + options.timeout_s
         wall_guard = time.monotonic() + options.timeout_s / max(speedup, 0.1) * 3 + 60
         took_over = False
+        t_done: float | None = None  # when the brain said the tour finished
         while True:
             now = clock.now()
             with obs.lock:
                 state = obs.state
             if state is not None and state.tour_finished:
+                # The report's distance and clearance from a sim/stats sent after the
+                # end (the simulator republishes unchanged stats once a wall second).
+                t_done = clock.now()
+                obs.wait_stats_after(t_done, timeout_s=3.0)
                 break
             if options.takeover_after_s is not None and not took_over:
                 if now - t_start >= options.takeover_after_s:
@@ -208,7 +221,7 @@ def run_scenario(options: ScenarioOptions) -> ScenarioResult:
                 break
             time.sleep(0.05)
         observed = obs.snapshot()
-        observed.sim_time_s = clock.now() - t_start
+        observed.sim_time_s = (clock.now() if t_done is None else t_done) - t_start
     except ScenarioError as err:
         error = str(err)
         observed = obs.snapshot() if obs is not None else None  # type: ignore[assignment]

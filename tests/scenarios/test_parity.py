@@ -1,0 +1,86 @@
+"""Sim-to-real parity: a tour of maps/ through the PIC bridge, a real pty pair
+(socat) and the emulated PIC with the line faults on (5 % of the bytes
+corrupted and 2 % dropped, both ways), against the same tour in plain
+simulation (deploy/sim, the simulator's direct keys). Both must complete
+with no collision and end every goal the same way.
+
+No visitors: whole tours with visitors still collide now and then in plain
+simulation (issue 6), which would make the comparison say nothing about the
+serial line. The tour is mapaEjemplo's (the shortest in maps/, about 40 s of
+sim time); the emulated PIC runs on its sim clock at SPEEDUP (the line keeps
+115200 baud in sim seconds). The museum tour was run by hand (the PIC
+bridge's README gives the figures and the command).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from guia_scenario.manifest import Overrides
+from guia_scenario.report import passed
+from guia_scenario.runner import ScenarioOptions, ScenarioResult, run_scenario
+
+REPO = Path(__file__).resolve().parents[2]
+TOUR = REPO / "maps" / "mapaEjemplo"
+# Low: the bridge's and the PIC's own latencies are wall time, so they grow
+# with the speedup in sim terms; 2 keeps them near a real host's on a busy machine.
+SPEEDUP = 2.0
+FAULTS = (0.05, 0.02)
+
+
+def run(base: str, log_dir: Path) -> ScenarioResult:
+    overrides = Overrides(
+        map=str(TOUR / "map.xml"),
+        tour=str(TOUR / "tour.xml"),
+        sounds=str(TOUR / "sounds.xml"),
+        seed=1,
+        visitors=0,
+        speedup=SPEEDUP,
+    )
+    result = run_scenario(
+        ScenarioOptions(
+            overrides=overrides,
+            timeout_s=300.0,
+            keep_logs=log_dir,
+            base=base,
+            line_faults=FAULTS,
+        )
+    )
+    print(base, json.dumps({k: v for k, v in result.report.items() if k != "incidents"}))
+    return result
+
+
+def statuses(report: dict) -> list[tuple[str, str]]:
+    return [(g["id"], g["status"]) for g in report["goals"]]
+
+
+@pytest.mark.scenario
+def test_a_tour_through_the_faulty_serial_line_ends_as_in_simulation(tmp_path):
+    sim = run("simulator", tmp_path / "sim")
+    pic = run("emulated-pic", tmp_path / "pic")
+    for result in (sim, pic):
+        r = result.report
+        assert not result.error, result.error
+        assert r["completed"] and passed(r), statuses(r)
+        assert r["collisions"] == 0
+        assert r["min_clearance_m"] is not None and r["min_clearance_m"] > 0
+    assert statuses(pic.report) == statuses(sim.report)
+    assert all(s in ("reached", "skipped") for _, s in statuses(sim.report))
+    assert sum(s == "reached" for _, s in statuses(sim.report)) >= 2
+    # The same way round the room, give or take the odd pause on the line.
+    assert pic.report["distance_m"] == pytest.approx(sim.report["distance_m"], rel=0.15)
+    # It really went over the damaged line, through the bridge: the emulated
+    # PIC's own counts (written when it stops) show the faults at their rates
+    # both ways, frames refused at its end, and commands acted on.
+    stats = json.loads((tmp_path / "pic" / "pic-stats.json").read_text())
+    for way in ("rx_faults", "tx_faults"):
+        f = stats[way]
+        assert f["bytes_in"] > 2000, stats
+        assert f["corrupted"] / f["bytes_in"] == pytest.approx(FAULTS[0], abs=0.01), stats
+        assert f["dropped"] / f["bytes_in"] == pytest.approx(FAULTS[1], abs=0.006), stats
+    assert stats["decoder"]["corrupt"] > 0 and stats["receiver"]["acted"] > 10, stats
+    assert stats["collisions"] == 0
+    manifest = (tmp_path / "pic" / "manifest.toml").read_text()
+    assert 'impl = "pic_bridge"' in manifest and 'impl = "simulator"' not in manifest
