@@ -338,7 +338,9 @@ def write_manifest(tmp: Path, secrets: Path) -> Path:
         charger_x_m = 1.0
         charger_y_m = 1.0
         teleop_timeout_s = {TELEOP_TIMEOUT_S}
-        visitors = 0
+        # One visitor walking about keeps the world moving, so pose and scans stream at
+        # their 10 Hz (a still world sends them on change and once a second).
+        visitors = 1
         seed = 1
     """)
     )

@@ -77,6 +77,8 @@ class Command:
     move: str = ""
     speed_fraction: float = 1.0
     reason: str = ""
+    #: When the console sent it: a resend carries the same stamp, a new command another.
+    stamp_s: float = 0.0
 
 
 class Brain(RecoveryActions, PresentationActions):
@@ -96,9 +98,10 @@ class Brain(RecoveryActions, PresentationActions):
         self.charging_now = False
         self.detail = ""
         self._pending_command: Command | None = None
-        # The last answer to each console: a command resent with the same seq (its
-        # ack was slow, or lost) gets that answer again and is not carried out twice.
-        self._answered: dict[str, tuple[int, tuple[bool, str, int]]] = {}
+        # The last command of each console and its answer: the same command resent
+        # (same seq and stamp: its ack was slow, or lost) gets that answer again and
+        # is not carried out twice.
+        self._answered: dict[str, tuple[Command, tuple[bool, str, int]]] = {}
         self._last_teleop: tuple[str, float] | None = None
         self._bumped = False
         self._presentation: list[Step] = []
@@ -173,11 +176,11 @@ class Brain(RecoveryActions, PresentationActions):
 
     def on_command(self, cmd: Command) -> None:
         last = self._answered.get(cmd.console_id)
-        if cmd.seq and last is not None and last[0] == cmd.seq:
+        if cmd.seq and last is not None and last[0] == cmd:
             answer = last[1]
         else:
             answer = self._command(cmd)
-            self._answered[cmd.console_id] = (cmd.seq, answer)
+            self._answered[cmd.console_id] = (cmd, answer)
         self.ports.ack(cmd.console_id, cmd.seq, *answer)
 
     def _command(self, cmd: Command) -> tuple[bool, str, int]:

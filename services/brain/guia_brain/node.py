@@ -62,7 +62,7 @@ def move_name(move: int) -> str:
 
 def command_from_proto(msg: brain_pb2.Command) -> Command:
     kind = msg.WhichOneof("command") or ""
-    cmd = Command(msg.console_id, msg.seq, kind)
+    cmd = Command(msg.console_id, msg.seq, kind, stamp_s=msg.stamp_s)
     if kind == "set_mode":
         if msg.set_mode.mode == brain_pb2.MODE_UNSPECIFIED:
             cmd.kind = "bad_mode"

@@ -52,6 +52,9 @@ def test_a_resent_command_gets_its_first_answer_and_is_not_carried_out_twice(wor
     assert world.named("ack")[-1][:3] == ("ack", 2, False)
     brain.on_command(Command("other", 1, "start_guide"))  # seq is per console
     assert world.named("ack")[-1][:3] == ("ack", 1, False)
+    # A console restarted under the same id counts from 1 again: another stamp, another command.
+    brain.on_command(Command("c", 1, "start_guide", stamp_s=5.0))
+    assert world.named("ack")[-1][:3] == ("ack", 1, False)
 
 
 def test_tour_is_reread_at_each_start(world, make_brain):
