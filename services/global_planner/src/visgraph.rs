@@ -392,15 +392,23 @@ impl Shadow {
             -floor_i(-(s.start + ANGLE_EPS) / BW),
             floor_i((s.start + s.width - ANGLE_EPS) / BW) - 1,
         );
+        let lower = |cells: &mut [f64]| {
+            for cell in cells {
+                if s.max_dist < *cell {
+                    *cell = s.max_dist;
+                }
+            }
+        };
         for cone in 0..self.cones.len() {
             for run in clip(strict, self.cones[cone]).into_iter().flatten() {
-                for b in indices(run) {
-                    let b = b % BUCKETS;
-                    for cell in [b, b + BUCKETS] {
-                        if s.max_dist < self.dist[cell] {
-                            self.dist[cell] = s.max_dist;
-                        }
-                    }
+                let (lo, hi) = (*indices(run).start(), *indices(run).end());
+                lower(&mut self.dist[lo..=hi]);
+                // And the other copy.
+                if lo < BUCKETS {
+                    lower(&mut self.dist[lo + BUCKETS..=hi.min(BUCKETS - 1) + BUCKETS]);
+                }
+                if hi >= BUCKETS {
+                    lower(&mut self.dist[lo.max(BUCKETS) - BUCKETS..=hi - BUCKETS]);
                 }
             }
         }
@@ -583,7 +591,7 @@ impl VisGraph {
     /// Pushes onto `out` the nodes that `src` sees along edges tangent at
     /// both ends; from a vertex only nodes with a higher index (each pair once).
     ///
-    /// Polygons are discovered in squares of doubling size about `src`;
+    /// Polygons are discovered in squares growing fourfold about `src`;
     /// those wholly outside the cones or in nearer shadow are skipped (whole
     /// BVH subtrees at once). Every polygon that could block a segment to a
     /// node inside the square is then among the discovered ones (one that
@@ -602,7 +610,6 @@ impl VisGraph {
         };
         let extent = (self.space.hi - self.space.lo).norm().max(1.0) + self.r0;
         let mut r = self.r0;
-        let mut fresh: Vec<(f64, usize)> = Vec::new();
         // Discovered polygons that may block (sector `None`: seen too close to judge).
         let mut seen: Vec<(usize, Option<Sector>)> = Vec::new();
         // Tangent nodes outside the square searched so far.
@@ -613,8 +620,8 @@ impl VisGraph {
         loop {
             let half = Point::new(r, r);
             let q = to_f32_box(&(src - half.coords), &(src + half.coords));
-            fresh.clear();
-            let (stamp, shadow) = (&mut scratch.stamp, &scratch.shadow);
+            let first_new = seen.len();
+            let (stamp, shadow) = (&mut scratch.stamp, &mut scratch.shadow);
             self.space.bvh.traverse(|node| {
                 let node_box = node.aabb();
                 if !q.intersects(&node_box)
@@ -629,26 +636,22 @@ impl VisGraph {
                     let k = k as usize;
                     if stamp[k] != epoch {
                         stamp[k] = epoch;
-                        fresh.push(((self.space.circles[k].0 - src).norm_squared(), k));
+                        // Its shadow is cast at once: the rest of the traversal
+                        // prunes behind it.
+                        if Some(k) == own_poly {
+                            seen.push((k, None));
+                        } else if !self.circle_culled(src, k, shadow) {
+                            let sector = sector_of(src, self.space.polygon(k));
+                            if let Some(s) = &sector {
+                                shadow.cast(s);
+                            }
+                            seen.push((k, sector));
+                        }
                     }
                 }
                 TraversalAction::Continue
             });
             inner = Some(q);
-            // Nearest first, so near polygons shadow far ones before those are looked at.
-            fresh.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
-            let first_new = seen.len();
-            for &(_, k) in &fresh {
-                if Some(k) == own_poly {
-                    seen.push((k, None));
-                } else if !self.circle_culled(src, k, &scratch.shadow) {
-                    let sector = sector_of(src, self.space.polygon(k));
-                    if let Some(s) = &sector {
-                        scratch.shadow.cast(s);
-                    }
-                    seen.push((k, sector));
-                }
-            }
             for &(k, sector) in &seen[first_new..] {
                 if sector.is_some_and(|s| scratch.shadow.culled(s.start, s.width, s.min_dist)) {
                     continue;
@@ -686,7 +689,7 @@ impl VisGraph {
             if done {
                 break;
             }
-            r *= 2.0;
+            r *= 4.0;
         }
     }
 
@@ -816,19 +819,41 @@ fn cones_of(src: &Point, source: &Source) -> Vec<(f64, f64)> {
 /// The pseudo-angle span and distances of a convex polygon seen from `src`
 /// (outside it); `None` when src is on it or too close to judge.
 fn sector_of(src: &Point, poly: &[Point]) -> Option<Sector> {
-    let (start, width) = span_of(src, poly)?;
-    if width <= 2.0 * ANGLE_EPS {
-        return None;
+    let n = poly.len();
+    // The edges src sees the outside of form one chain; its ends are the
+    // silhouette vertices (ccw polygon: the chain's last vertex is the
+    // span's start, its first the span's end).
+    let facing = |i: usize| cross(&poly[i], &poly[(i + 1) % n], src) < 0.0;
+    let (mut chain_first, mut chain_last, mut changes) = (0, 0, 0);
+    let mut before = facing(n - 1);
+    for i in 0..n {
+        let now = facing(i);
+        if now != before {
+            changes += 1;
+            if now {
+                chain_first = i;
+            } else {
+                chain_last = i;
+            }
+        }
+        before = now;
     }
-    let (min_dist, max_dist) = poly.iter().fold((f64::INFINITY, 0.0_f64), |(lo, hi), p| {
-        let n = (p - src).norm();
-        (lo.min(n), hi.max(n))
+    let (start, width) = if changes == 2 {
+        let (a, b) = (poly[chain_last] - src, poly[chain_first] - src);
+        let start = pseudo(a.x, a.y);
+        (start, wrap(pseudo(b.x, b.y) - start))
+    } else {
+        span_of(src, poly)? // rounding on a nearly straight edge: every vertex decides
+    };
+    let (near2, far2) = poly.iter().fold((f64::INFINITY, 0.0_f64), |(lo, hi), p| {
+        let n2 = (p - src).norm_squared();
+        (lo.min(n2), hi.max(n2))
     });
-    Some(Sector {
+    (near2 >= 1e-18 && width > 2.0 * ANGLE_EPS && width < 2.0 - 1e-6).then(|| Sector {
         start,
         width,
-        min_dist,
-        max_dist,
+        min_dist: near2.sqrt(),
+        max_dist: far2.sqrt(),
     })
 }
 
