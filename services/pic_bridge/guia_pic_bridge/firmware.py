@@ -163,12 +163,11 @@ class PicFirmware:
             robot.stop()
         if self._held and last is not None and now_s - last > self.params.host_hold_s:
             self._held = []  # silent too long: the plan is stale
-        if now_s >= self._next["odometry"]:
+        odometry_due = now_s >= self._next["odometry"]
+        if odometry_due:
             self._next["odometry"] = now_s + self.params.odometry_period_s
             odom = self.world.odometry_pose
             t_ms = int(self.world.time_s * 1000)
-            if self.receiver.synced:
-                frames.append(self.receiver.ack())
             frames.append(p.Odometry(odom.x_m, odom.y_m, odom.yaw_rad, t_ms))
             if self._held:  # paused, not done
                 head = self._held[0]
@@ -187,7 +186,11 @@ class PicFirmware:
                 frames.append(p.BatteryState(b.fraction, b.voltage_v, b.charging))
             self._bumpers = bumpers
             frames.append(p.BumperState(bumpers))
-        return [Frame(seq=0, type=p.TYPE_OF[type(f)], payload=f.pack()).encode() for f in frames]
+        out = [Frame(seq=0, type=p.TYPE_OF[type(f)], payload=f.pack()).encode() for f in frames]
+        if odometry_due and self.receiver.synced:  # the ACK state again: a lost ACK repaired
+            ack = self.receiver.ack().pack()
+            out.insert(0, Frame(seq=p.ACK_REPEAT, type=p.ACK, payload=ack).encode())
+        return out
 
     def _obstacles(self) -> list[p.Payload]:
         """This scan's sensed obstacles, in the odometry frame (what the PIC believes), in parts."""

@@ -160,7 +160,9 @@ class CommandSender:
             rtt = now - item.sent_s
             self.srtt_s = rtt if self.srtt_s is None else 0.875 * self.srtt_s + 0.125 * rtt
 
-    def on_ack(self, ack: p.Ack, now: float) -> None:
+    def on_ack(self, ack: p.Ack, now: float, *, timed: bool = True) -> None:
+        """An ACK read off the line; `timed` False for a repeat of the PIC's ACK state
+        (sent on its own period: no round-trip sample)."""
         if ack.unsynced:
             if self._sync_seq is None:  # the PIC rebooted under us
                 self.resync(now, "the PIC restarted", "restart")
@@ -175,7 +177,7 @@ class CommandSender:
             ahead = seq_distance(seq, ack.next_expected)
             if ahead >= 0x80:  # before next_expected: acted on
                 item = self._inflight.pop(seq)
-                if not item.held:
+                if not item.held and timed:
                     self._sample(item, now)
                 if seq == self._sync_seq:
                     self._sync_seq = None
@@ -185,7 +187,7 @@ class CommandSender:
                     self.stats.delivered += 1
             elif 1 <= ahead <= WINDOW and ack.held >> (ahead - 1) & 1:
                 item = self._inflight[seq]
-                if not item.held:
+                if not item.held and timed:
                     self._sample(item, now)
                 item.held = True
 

@@ -31,6 +31,9 @@ BUMPERS = 0x86
 HELLO = 0x87
 
 SEQUENCED = {SYNC, SETPOINTS, VELOCITY, TELEOP, STOP, SET_POSE}
+# The header `seq` of an ACK the PIC repeats on its own period (its ACK state, not
+# the answer to a frame just received: no round-trip sample). Other ACKs: 0.
+ACK_REPEAT = 1
 MAX_SETPOINTS_PER_FRAME = 20
 MAX_OBSTACLES_PER_FRAME = 19  # 4 + 19 x 12 bytes <= 240
 MAX_OBSTACLES_PER_SCAN = 30

@@ -196,6 +196,7 @@ class PicLink:
                         self._down(f"cannot open {cfg.port}", kind="serial_unplugged")
                         was_open = False
                     self._stop.wait(cfg.reconnect_s)
+                    loop_start = time.monotonic()  # waiting for the port is not a slow loop
                     continue
             data = self._buffer.read_available(cfg.tick_s)
             wall = time.monotonic()
@@ -268,7 +269,7 @@ class PicLink:
                 self.down = False
                 self.cb.link("serial_back", "frames from the PIC again", True)
             if isinstance(msg, p.Ack):
-                self.sender.on_ack(msg, now)
+                self.sender.on_ack(msg, now, timed=frame.seq != p.ACK_REPEAT)
             elif isinstance(msg, p.Hello):
                 if self.sender.synced:
                     self.sender.resync(now, "the PIC restarted", "restart")

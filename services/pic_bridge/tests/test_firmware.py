@@ -41,6 +41,7 @@ class Host:
         self.seq = 0
         self.decoder = FrameDecoder()
         self.progress: p.Progress | None = None
+        self.ack_seqs: list[int] = []  # header seq of the ACKs in the telemetry
 
     def send(self, payload: p.Payload, now: float) -> None:
         frame = Frame(seq=self.seq, type=p.TYPE_OF[type(payload)], payload=payload.pack())
@@ -61,6 +62,8 @@ class Host:
                 msg = p.decode_payload(frame.type, frame.payload)
                 if isinstance(msg, p.Progress):
                     self.progress = msg
+                if isinstance(msg, p.Ack):
+                    self.ack_seqs.append(frame.seq)
                 frames.append(msg)
         return frames
 
@@ -78,7 +81,12 @@ def start(fw: PicFirmware) -> Host:
 def test_a_short_silence_of_the_host_pauses_the_queue_and_it_goes_on(tmp_path):
     fw = firmware(tmp_path)
     host = start(fw)
-    host.run(0.0, 2.0, heartbeat=True)
+    frames = host.run(0.0, 2.0, heartbeat=True)
+    # With every odometry the ACK state again (the host's ACKs of the three commands
+    # went out at once, at receive).
+    repeats = [f for f in frames if isinstance(f, p.Ack)]
+    assert len(repeats) >= 30 and repeats[-1] == fw.receiver.ack()
+    assert set(host.ack_seqs) == {p.ACK_REPEAT}  # marked: no round-trip sample
     x_moving = fw.world.true_pose.x_m
     assert x_moving > 2.3 and fw.world.robot.moving
     host.run(2.0, 3.5, heartbeat=False)  # 1.5 s without a frame from the host

@@ -136,3 +136,18 @@ def test_unanswered_commands_are_reported_after_give_up():
     assert [t for t, _ in failed] == list(range(WINDOW))
     assert "no acknowledgement" in failed[0][1]
     assert sender.outstanding == 5  # the SYNC and the four never sent, which go after it
+
+
+def test_a_repeated_ack_delivers_but_is_no_round_trip_sample():
+    sender = CommandSender(rng=random.Random(3))
+    receiver = CommandReceiver()
+    sender.submit(p.Stop(), "stop", 0.0)
+    for frame in FrameDecoder().feed(b"".join(sender.poll(0.0))):
+        receiver.on_frame(frame)
+    sender.on_ack(receiver.ack(), 0.5, timed=False)  # the SYNC, from the PIC's repeat
+    assert sender.synced and sender.srtt_s is None
+    for frame in FrameDecoder().feed(b"".join(sender.poll(1.0))):
+        _acted, ack = receiver.on_frame(frame)
+    assert ack is not None
+    sender.on_ack(ack, 1.004)
+    assert sender.take_delivered() == ["stop"] and sender.srtt_s == pytest.approx(0.004)

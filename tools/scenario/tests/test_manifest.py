@@ -153,3 +153,38 @@ def test_takeover_measure():
     assert t.react_s == pytest.approx(0.1) and t.stop_s == pytest.approx(0.2)
     moving = measure_takeover([(9.9, 10.0, 0.5), (10.0, 10.1, 0.5), (10.1, 10.2, 0.5)], 10.0)
     assert moving.react_s is None and moving.stop_s is None
+
+
+def test_emulated_pic_base_puts_the_robots_bridge_on_a_pty_with_the_line_faults(tmp_path):
+    from guia_scenario.manifest import ROBOT_MANIFEST
+    from guia_scenario.runner import ScenarioOptions, prepare
+
+    options = ScenarioOptions(
+        overrides=Overrides(speedup=3.0, visitors=0), base="emulated-pic", line_faults=(0.1, 0.03)
+    )
+    m = prepare(options, tmp_path)
+    base, pic = m["services"]["base"], m["services"]["pic"]
+    robot = load_manifest(ROBOT_MANIFEST)["services"]["base"]["params"]
+    assert base["impl"] == "pic_bridge" and base["params"]["port"] == str(tmp_path / "pic-host")
+    assert base["params"]["heartbeat_s"] == robot["heartbeat_s"]
+    assert pic["impl"] == "emulated_pic" and pic["params"]["port"] == str(tmp_path / "pic-dev")
+    assert (pic["params"]["corrupt"], pic["params"]["drop"]) == (0.1, 0.03)
+    assert pic["params"]["speedup"] == 3.0 and pic["params"]["truth"] is True
+    with pytest.raises(ScenarioError, match="--base: 'pic'"):
+        prepare(ScenarioOptions(base="pic"), tmp_path)
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--line-faults", "0.05"], "expected CORRUPT,DROP"),
+        (["--base", "emulated-pic", "--line-faults", "0.05,2"], "DROP must be a fraction"),
+        (["--line-faults", "0.05,0.02"], "--line-faults needs --base emulated-pic"),
+    ],
+)
+def test_bad_line_faults_are_a_clear_error(argv, message, capsys):
+    from guia_scenario.main import main
+
+    with pytest.raises(SystemExit) as exit_:
+        main(argv)
+    assert exit_.value.code == 2 and message in capsys.readouterr().err
