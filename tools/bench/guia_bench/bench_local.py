@@ -146,6 +146,8 @@ def _reaction(trials: int, seed: int) -> dict[str, Any]:
         obst_pub = node.publisher("sensors/obstacles", base_pb2.SensedObstacles, STREAM)
         # Clearing goes as an event, so it cannot be dropped or overtaken by the goal.
         clear_pub = node.publisher("sensors/obstacles", base_pb2.SensedObstacles, EVENT)
+        # So is the move to a trial's lane: it must be in before the goal.
+        lane_pub = node.publisher("base/pose", common_pb2.Pose2D, EVENT)
         goal_pub = node.publisher("local_planner/goal", nav_pb2.NavGoal, EVENT)
         deadline = time.monotonic() + 30
         while not goal_pub.matching or not obst_pub.matching:
@@ -157,19 +159,31 @@ def _reaction(trials: int, seed: int) -> dict[str, Any]:
         rng = random.Random(seed)
         reactions: list[float] = []
         for trial in range(trials):
-            # A fresh straight path each trial, no obstacle: wait for its batch.
+            # A fresh straight path each trial, no obstacle: wait for its batch. The
+            # planner holds a vanished obstacle for 0.5 s (a sensor dropout must not
+            # open the way), so each trial has a lane of its own, 5 m from the last:
+            # the earlier trials' obstacles are out of its sensor range.
+            lane = 1.0 + 5.0 * trial
+            lane_pub.put(common_pb2.Pose2D(x_m=1.0, y_m=lane, frame="map"))
             clear_pub.put(_obstacles())
             batches.arm(
-                lambda b: b.replace and all(abs(sp.point.y_m - 1.0) < 1e-9 for sp in b.setpoints)
+                lambda b, lane=lane: (
+                    b.replace and all(abs(sp.point.y_m - lane) < 1e-9 for sp in b.setpoints)
+                )
             )
             goal = nav_pb2.NavGoal(goal_id=trial + 1, use_sensors=True)
             for x in (1.0, 8.0):
-                goal.path.waypoints.add(x_m=x, y_m=1.0)
-            goal.goal.x_m, goal.goal.y_m = 8.0, 1.0
+                goal.path.waypoints.add(x_m=x, y_m=lane)
+            goal.goal.x_m, goal.goal.y_m = 8.0, lane
             goal_pub.put(goal)
-            batches.wait(5.0)
+            try:
+                batches.wait(5.0)
+            except RuntimeError as exc:
+                raise RuntimeError(
+                    f"trial {trial}: no straight batch on y = {lane}: {exc}; log: {log}"
+                ) from None
             # Then an obstacle on it, somewhere 0.8-1.6 m ahead.
-            x, y = 1.8 + 0.8 * rng.random(), 1.0 + 0.2 * (rng.random() - 0.5)
+            x, y = 1.8 + 0.8 * rng.random(), lane + 0.2 * (rng.random() - 0.5)
             batches.arm(lambda b: b.replace)
             sent = time.perf_counter()
             obst_pub.put(_obstacles((x, y, 0.1 + 0.1 * rng.random())))
