@@ -48,6 +48,15 @@ pub struct Params {
     pub slow_clearance_m: f64,
     /// How long a global replan may take before the planner reports blocked.
     pub plan_timeout_s: f64,
+    /// Sensed obstacles (people) keep at least this safety distance however
+    /// far the local safety is reduced: reductions open doors in the map,
+    /// never a squeeze past a visitor.
+    pub person_gap_m: f64,
+    /// A sensed obstacle closer than this plus the braking distance to what
+    /// the base drives next (its queued setpoints) stops the robot at once.
+    pub stop_gap_m: f64,
+    /// Deceleration the base brakes with (for the braking distance).
+    pub brake_decel_m_s2: f64,
 }
 
 impl Default for Params {
@@ -72,6 +81,9 @@ impl Default for Params {
             min_speed_m_s: 0.1,
             slow_clearance_m: 0.5,
             plan_timeout_s: 5.0,
+            person_gap_m: 0.15,
+            stop_gap_m: 0.10,
+            brake_decel_m_s2: 0.5,
         }
     }
 }
@@ -91,6 +103,7 @@ impl Params {
             ("min-speed-m-s", self.min_speed_m_s),
             ("slow-clearance-m", self.slow_clearance_m),
             ("plan-timeout-s", self.plan_timeout_s),
+            ("brake-decel-m-s2", self.brake_decel_m_s2),
         ];
         let non_negative = [
             ("overlap-diff-m", self.overlap_diff_m),
@@ -98,6 +111,8 @@ impl Params {
             ("min-goal-distance-m", self.min_goal_distance_m),
             ("safety-m", self.safety_m),
             ("min-safety-m", self.min_safety_m),
+            ("person-gap-m", self.person_gap_m),
+            ("stop-gap-m", self.stop_gap_m),
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {

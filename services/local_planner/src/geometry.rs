@@ -81,6 +81,24 @@ pub fn polyline_length(line: &[Point]) -> f64 {
     line.windows(2).map(|w| w[0].distance(w[1])).sum()
 }
 
+/// The first `length_m` of a polyline (all of it when shorter).
+pub fn polyline_prefix(line: &[Point], length_m: f64) -> Vec<Point> {
+    let mut out: Vec<Point> = line.iter().take(1).copied().collect();
+    let mut left = length_m;
+    for w in line.windows(2) {
+        let d = w[0].distance(w[1]);
+        if d >= left {
+            if d > 0.0 {
+                out.push(w[0].lerp(w[1], left / d));
+            }
+            return out;
+        }
+        left -= d;
+        out.push(w[1]);
+    }
+    out
+}
+
 /// The point at distance `radius_m` from `from` towards `to`, or `to` when it
 /// is nearer (the seed's "punto de corte" of the robot-to-goal line with the
 /// search circle).
@@ -96,6 +114,21 @@ pub fn toward(from: Point, to: Point, radius_m: f64) -> Point {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_prefix_is_cut_at_its_length() {
+        let line = [
+            Point::new(0.0, 0.0),
+            Point::new(1.0, 0.0),
+            Point::new(1.0, 2.0),
+        ];
+        let cut = polyline_prefix(&line, 1.5);
+        assert_eq!(cut.len(), 3);
+        assert!(cut[2].distance(Point::new(1.0, 0.5)) < 1e-12);
+        assert!((polyline_length(&cut) - 1.5).abs() < 1e-12);
+        assert_eq!(polyline_prefix(&line, 10.0).len(), 3);
+        assert_eq!(polyline_prefix(&line[..1], 1.0).len(), 1);
+    }
 
     #[test]
     fn split_keeps_spacing_and_ends_on_the_waypoint() {

@@ -350,12 +350,16 @@ impl LocalGrid {
             return false;
         }
         let r = disc.radius_m.max(0.0);
+        // At contact range the noise puts a wall's echo at the rim or inside
+        // it (a 50 cm gap leaves 5 cm a side): its cone is then taken as 45
+        // degrees a side, as far as the tolerance.
         let rho = to_center - robot_radius_m - r;
-        if rho <= 0.0 {
-            return false;
-        }
+        let (rho, half) = if rho > 0.0 {
+            (rho, r.atan2(rho))
+        } else {
+            (0.0, std::f64::consts::FRAC_PI_4)
+        };
         let axis = (disc.center.y - robot.y).atan2(disc.center.x - robot.x);
-        let half = r.atan2(rho);
         let limit = rho + 0.5 * r + 2.0 * self.cell_m;
         const RAYS: usize = 5;
         (0..RAYS).any(|k| {
@@ -656,6 +660,24 @@ mod echo_tests {
         // No map window: nothing is explained.
         let bare = LocalGrid::build(robot, 3.0, 0.02, 0.8, None, &[], 0.5);
         assert!(!bare.explained_by_static(robot, 0.2, &wall_echo));
+    }
+
+    #[test]
+    fn an_echo_at_the_rim_is_the_wall_beside_it_or_a_visitor_in_the_open() {
+        // The robot 5 cm under the case (y 4..): noise puts the echo inside the rim.
+        let robot = Point::new(6.0, 3.75);
+        let grid = LocalGrid::build(robot, 3.0, 0.02, 0.8, Some(&case_window()), &[], 0.5);
+        let at_rim = |bearing: f64| Disc {
+            center: Point::new(
+                robot.x + 0.25 * bearing.cos(),
+                robot.y + 0.25 * bearing.sin(),
+            ),
+            radius_m: 0.1,
+            id: 1,
+        };
+        assert!(grid.explained_by_static(robot, 0.2, &at_rim(90f64.to_radians())));
+        // The same echo toward open floor is something touching the robot.
+        assert!(!grid.explained_by_static(robot, 0.2, &at_rim(-90f64.to_radians())));
     }
 
     #[test]

@@ -60,6 +60,15 @@ pub struct Args {
     pub slow_clearance_m: f64,
     #[arg(long, default_value_t = 5.0)]
     pub plan_timeout_s: f64,
+    /// Least safety distance kept from sensed obstacles (people), however far it is reduced.
+    #[arg(long, default_value_t = 0.15)]
+    pub person_gap_m: f64,
+    /// A sensed obstacle this close to the braking distance ahead stops the robot at once.
+    #[arg(long, default_value_t = 0.10)]
+    pub stop_gap_m: f64,
+    /// The base's braking deceleration.
+    #[arg(long, default_value_t = 0.5)]
+    pub brake_decel_m_s2: f64,
     /// Period of the planner's own cycle when no message arrives (retries,
     /// timeouts), while it has a goal; idle, it has no cycle.
     #[arg(long, default_value_t = 0.1)]
@@ -91,6 +100,9 @@ impl Args {
             min_speed_m_s: self.min_speed_m_s,
             slow_clearance_m: self.slow_clearance_m,
             plan_timeout_s: self.plan_timeout_s,
+            person_gap_m: self.person_gap_m,
+            stop_gap_m: self.stop_gap_m,
+            brake_decel_m_s2: self.brake_decel_m_s2,
         }
     }
 }

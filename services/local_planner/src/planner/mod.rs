@@ -5,7 +5,7 @@
 //! [`Output`]s the adapter turns into messages; nothing here knows Zenoh.
 
 use crate::config::Params;
-use crate::geometry::{distance_to_polyline, Point};
+use crate::geometry::{distance_to_polyline, polyline_prefix, Point};
 use crate::local_grid::{Disc, LocalGrid, StaticWindow};
 use crate::search::GridSearch;
 use std::collections::VecDeque;
@@ -22,6 +22,10 @@ const WINDOW_WAIT_S: f64 = 0.5;
 /// drive on at speed into it (seed 1 with 5 visitors did). Short, so that a
 /// moving visitor leaves only a short trail.
 const SENSED_HOLD_S: f64 = 0.5;
+
+/// From a sensed obstacle to a stop command: the sensors' period, about (the
+/// braking reach counts the way driven meanwhile).
+const REACTION_S: f64 = 0.1;
 
 /// Error codes of the local planner (300-399).
 pub mod code {
@@ -630,8 +634,10 @@ impl Planner {
             self.maybe_request_window(robot, now_s, out);
             self.expire_held(now_s);
             self.rebuild_grid(robot);
-            if let Some(d) = self
-                .discs
+            // Echoes of the map's own walls and cases do not count: in a gap the
+            // map leaves 5 cm a side, the wall's echo is within noise of the rim.
+            let sensed = self.kept_discs();
+            if let Some(d) = sensed
                 .iter()
                 .find(|d| d.center.distance(robot) < d.radius_m + self.params.robot_radius_m)
             {
@@ -655,6 +661,17 @@ impl Planner {
                     out,
                 );
                 return;
+            }
+            if let Some((d, ahead_m)) = self.within_braking_reach(robot, &sensed) {
+                // Stop now; the way round (below) is planned from where it stops.
+                out.push(Output::Stop {
+                    reason: format!(
+                        "obstacle at ({:.2}, {:.2}) {ahead_m:.2} m ahead, within braking reach",
+                        d.center.x, d.center.y
+                    ),
+                });
+                self.restart_from_robot(robot);
+                self.last_speed_m_s = 0.0;
             }
             if self.state == State::Stopped {
                 self.restart_from_robot(robot);
@@ -732,12 +749,14 @@ impl Planner {
     fn rebuild_grid(&mut self, robot: Point) {
         let p = &self.params;
         let inflation = p.robot_radius_m + self.local_safety_m;
+        // People keep `person_gap_m` however far the safety is reduced.
+        let pad = (p.person_gap_m - self.local_safety_m).max(0.0);
         let near = self.grid_center.is_some_and(|c| c.distance(robot) < 0.1);
         match self.grid.as_mut() {
             Some(grid) if near && !self.static_changed => {
                 if self.grid_inputs_changed || grid.inflation_m() != inflation {
                     self.kept = self.recent.iter().flat_map(|(_, d)| d).copied().collect();
-                    grid.update_local(&self.kept, inflation);
+                    grid.update_local(&padded(&self.kept, pad), inflation);
                 }
             }
             _ => {
@@ -753,7 +772,7 @@ impl Planner {
                     p.slow_clearance_m,
                 );
                 self.kept = self.recent.iter().flat_map(|(_, d)| d).copied().collect();
-                grid.update_local(&self.kept, inflation);
+                grid.update_local(&padded(&self.kept, pad), inflation);
                 self.grid = Some(grid);
             }
         }
@@ -778,6 +797,31 @@ impl Planner {
         }
     }
 
+    /// The first sensed disc (not a map echo) the robot would touch on what the
+    /// base drives next, within its braking reach: `stop_gap_m` plus the way
+    /// driven in a reaction time plus the braking distance at the speed it was
+    /// sent. With that many metres ahead of the disc's edge along the way.
+    fn within_braking_reach(&self, robot: Point, sensed: &[Disc]) -> Option<(Disc, f64)> {
+        let a = self.active.as_ref()?;
+        let v = a.pending.front()?.max_speed_m_s;
+        let p = &self.params;
+        let reach = p.stop_gap_m + v * REACTION_S + v * v / (2.0 * p.brake_decel_m_s2);
+        let way: Vec<Point> = std::iter::once(robot)
+            .chain(a.pending.iter().map(|q| q.point))
+            .collect();
+        let ahead = polyline_prefix(&way, reach);
+        sensed
+            .iter()
+            .filter(|d| {
+                // Only what the way comes nearer to: moving off a visitor is always allowed.
+                let on_way = distance_to_polyline(d.center, &ahead);
+                on_way < d.radius_m + p.robot_radius_m + p.stop_gap_m
+                    && on_way < d.center.distance(robot) - 1e-3
+            })
+            .map(|d| (*d, d.center.distance(robot) - d.radius_m - p.robot_radius_m))
+            .min_by(|x, y| x.1.total_cmp(&y.1))
+    }
+
     /// The sensed discs that are not echoes of the map's own obstacles
     /// (all of them before the first grid).
     fn kept_discs(&self) -> Vec<Disc> {
@@ -788,6 +832,17 @@ impl Planner {
             _ => self.discs.clone(),
         }
     }
+}
+
+/// `discs` grown by `pad_m` (a safety distance of their own on top of the grid's).
+fn padded(discs: &[Disc], pad_m: f64) -> Vec<Disc> {
+    discs
+        .iter()
+        .map(|d| Disc {
+            radius_m: d.radius_m + pad_m,
+            ..*d
+        })
+        .collect()
 }
 
 /// The discs of `discs` the map does not already explain

@@ -612,3 +612,68 @@ fn a_goal_is_planned_at_once_from_the_pose_and_obstacles_held() {
         "round the obstacle held: {batch:?}"
     );
 }
+
+fn braking_stops(outs: &[Output]) -> usize {
+    outs.iter()
+        .filter(|o| matches!(o, Output::Stop { reason } if reason.contains("braking reach")))
+        .count()
+}
+
+#[test]
+fn a_visitor_close_ahead_stops_the_robot_at_once() {
+    let mut sim = Sim::new(params(), Point::new(0.5, 2.0));
+    sim.goal(&[(0.5, 2.0), (8.0, 2.0)], true);
+    for _ in 0..10 {
+        sim.tick(0.05);
+    }
+    assert_eq!(braking_stops(&sim.outputs), 0, "nothing in the way yet");
+    // Steps in 0.15 m ahead of the rim: inside the reach at 0.5 m/s (0.1 + 0.05 + 0.25 m).
+    let at = sim.robot;
+    let outs = sim
+        .planner
+        .on_obstacles(&[disc(at.x + 0.2 + 0.15 + 0.1, 2.0, 0.1)], sim.now);
+    assert_eq!(braking_stops(&outs), 1, "{outs:?}");
+    // The stop comes before anything else the planner sends.
+    assert!(
+        matches!(outs.first(), Some(Output::Stop { .. })),
+        "{outs:?}"
+    );
+}
+
+#[test]
+fn a_visitor_the_robot_drives_away_from_does_not_stop_it() {
+    let mut sim = Sim::new(params(), Point::new(0.5, 2.0));
+    sim.goal(&[(0.5, 2.0), (8.0, 2.0)], true);
+    for _ in 0..10 {
+        sim.tick(0.05);
+    }
+    let at = sim.robot;
+    // Right behind it, as close as ahead in the test above.
+    let outs = sim
+        .planner
+        .on_obstacles(&[disc(at.x - 0.45, 2.0, 0.1)], sim.now);
+    assert_eq!(braking_stops(&outs), 0, "{outs:?}");
+}
+
+#[test]
+fn a_reduced_safety_distance_still_keeps_the_person_gap() {
+    let mut sim = Sim::new(params(), Point::new(0.5, 2.0));
+    sim.planner.on_safety(0.05, 0.04); // reduced all the way, as at a narrow door
+    sim.goal(&[(0.5, 2.0), (8.0, 2.0)], true);
+    sim.tick(0.05);
+    sim.obstacles = vec![disc(2.5, 2.0, 0.15)];
+    let mut closest = f64::INFINITY;
+    for _ in 0..400 {
+        sim.tick(0.05);
+        closest = closest.min(sim.robot.distance(Point::new(2.5, 2.0)));
+        if sim.planner.state() == State::Arrived {
+            break;
+        }
+    }
+    assert_eq!(sim.planner.state(), State::Arrived);
+    let gap = closest - 0.15 - 0.2;
+    assert!(
+        gap >= 0.15 - 0.05,
+        "passed the visitor {gap:.3} m from its edge"
+    );
+}
