@@ -10,9 +10,14 @@
 //! rectangle (convex), so a segment between two points inside stays inside.
 //!
 //! Work per vertex is local: polygons are discovered in growing squares
-//! around it (parry2d's BVH answers the square and segment queries), and the
-//! search stops once the angular sectors of discovered polygons cover every
+//! around it (parry2d's BVH answers the square queries), and the search
+//! stops once the angular sectors of discovered polygons cover every
 //! direction an edge may leave in; everything further is hidden behind them.
+//! Nodes are numbered in (x, y) order and each edge is found from its first
+//! node, so a vertex looks only ahead (half of its tangent cones). Whole BVH
+//! subtrees outside the cones or in shadow are skipped, and a segment is
+//! tested against the polygons the search discovered: any other polygon on
+//! it would lie in a shadow that already hides the far end.
 
 use parry2d::bounding_volume::{Aabb, BoundingVolume};
 use parry2d::na::Point2;
@@ -284,47 +289,26 @@ fn floor_i(x: f64) -> i64 {
     t - i64::from((t as f64) > x)
 }
 
-/// A run of buckets `first..=last`; the numbers may run past `BUCKETS` (they wrap).
-type Run = (i64, i64);
+/// A run of buckets: the first (in `0..BUCKETS`) and how many follow it
+/// (less than `BUCKETS`; the run wraps past the last bucket).
+type Run = (usize, usize);
 
 /// Slack on the angular spans looked at (pseudo-angle), against rounding.
 const SPAN_MARGIN: f64 = 1e-6;
 
+/// The run of buckets from number `first` to number `last` (unwrapped, `last >= first`).
+#[inline]
+fn run(first: i64, last: i64) -> Run {
+    (slot(first), (last - first) as usize)
+}
+
 /// The buckets a span `[start, start + width]` touches, with the slack.
 #[inline]
 fn touched(start: f64, width: f64) -> Run {
-    (
+    run(
         floor_i((start - SPAN_MARGIN) / BW),
         floor_i((start + width + SPAN_MARGIN) / BW),
     )
-}
-
-/// The pieces of `run` inside `cone`: none, one, or two when each wraps
-/// round the other's ends.
-#[inline]
-fn clip(run: Run, cone: Run) -> [Option<Run>; 2] {
-    let n = BUCKETS as i64;
-    let cone_len = cone.1 - cone.0;
-    if run.1 < run.0 {
-        return [None, None];
-    }
-    if cone_len + 1 >= n {
-        return [Some(run), None];
-    }
-    // The cone's first bucket at or after the run's first.
-    let c0 = run.0 + (cone.0 - run.0).rem_euclid(n);
-    let c1 = c0 + cone_len;
-    [
-        (c0 <= run.1).then(|| (c0, c1.min(run.1))),
-        (c1 - n >= run.0).then(|| (run.0, (c1 - n).min(run.1))),
-    ]
-}
-
-/// The indices of a run in the doubled bucket array (a run is at most `BUCKETS` long).
-#[inline]
-fn indices((first, last): Run) -> std::ops::RangeInclusive<usize> {
-    let lo = slot(first);
-    lo..=lo + (last - first) as usize
 }
 
 /// Reusable buffers of one visibility search.
@@ -336,7 +320,7 @@ struct Scratch {
 }
 
 impl Scratch {
-    fn reset(&mut self, polys: usize, cones: &[(f64, f64)]) {
+    fn reset(&mut self, polys: usize, cones: &[(f64, f64)], forward: bool) {
         if self.stamp.len() != polys {
             self.stamp = vec![0; polys];
             self.epoch = 0;
@@ -346,7 +330,7 @@ impl Scratch {
             self.stamp.iter_mut().for_each(|s| *s = 0);
             self.epoch = 1;
         }
-        self.shadow.reset(cones);
+        self.shadow.reset(cones, forward);
     }
 }
 
@@ -371,76 +355,121 @@ struct Sector {
     max_dist: f64,
 }
 
-impl Shadow {
-    fn reset(&mut self, cones: &[(f64, f64)]) {
-        self.dist.clear();
-        self.dist.resize(2 * BUCKETS, f64::INFINITY);
-        self.cones.clear();
-        self.cones.extend(cones.iter().map(|&(start, width)| {
-            let run = touched(start, width);
-            if run.1 - run.0 + 1 >= BUCKETS as i64 {
-                (0, BUCKETS as i64 - 1) // the full turn
-            } else {
-                run
-            }
-        }));
-    }
+/// The directions from a node to the nodes after it in the (x, y) order:
+/// from straight down (excluded) round to straight up, a half turn.
+const FORWARD: (f64, f64) = (3.0, 2.0);
 
-    /// Marks the buckets lying strictly inside the sector (within the cones).
-    fn cast(&mut self, s: &Sector) {
-        let strict = (
-            -floor_i(-(s.start + ANGLE_EPS) / BW),
-            floor_i((s.start + s.width - ANGLE_EPS) / BW) - 1,
-        );
-        let lower = |cells: &mut [f64]| {
-            for cell in cells {
-                if s.max_dist < *cell {
-                    *cell = s.max_dist;
-                }
+/// Calls `f(lo, hi)` with the index ranges (into the doubled bucket array)
+/// of the pieces of `run` inside `cone` (none, one, or two when each wraps
+/// round the other's ends), until it returns true; true when it did.
+#[inline]
+fn each_piece(run: Run, cone: Run, mut f: impl FnMut(usize, usize) -> bool) -> bool {
+    let ((first, len), (c0, cone_len)) = (run, cone);
+    // The cone starting inside the run, and the run starting inside the cone.
+    let shift = (c0 + BUCKETS - first) % BUCKETS;
+    if shift <= len && f(first + shift, (first + len).min(first + shift + cone_len)) {
+        return true;
+    }
+    let back = (first + BUCKETS - c0) % BUCKETS;
+    back <= cone_len && f(first, first + len.min(cone_len - back))
+}
+
+/// Calls `f` on both copies of the buckets at indices `lo..=hi` of the doubled array.
+#[inline]
+fn both_copies(dist: &mut [f64], lo: usize, hi: usize, mut f: impl FnMut(&mut [f64])) {
+    f(&mut dist[lo..=hi]);
+    // The other copy: the part before `BUCKETS` up, the part after down.
+    if lo < BUCKETS {
+        f(&mut dist[lo + BUCKETS..=hi.min(BUCKETS - 1) + BUCKETS]);
+    }
+    if hi >= BUCKETS {
+        f(&mut dist[lo.max(BUCKETS) - BUCKETS..=hi - BUCKETS]);
+    }
+}
+
+impl Shadow {
+    /// Clears the map and sets the cones (`forward`: only their forward parts).
+    fn reset(&mut self, cones: &[(f64, f64)], forward: bool) {
+        if self.dist.len() == 2 * BUCKETS {
+            // Only the previous cones were written.
+            for &(c0, len) in &self.cones {
+                both_copies(&mut self.dist, c0, c0 + len, |cells| {
+                    cells.fill(f64::INFINITY)
+                });
             }
-        };
-        for cone in 0..self.cones.len() {
-            for run in clip(strict, self.cones[cone]).into_iter().flatten() {
-                let (lo, hi) = (*indices(run).start(), *indices(run).end());
-                lower(&mut self.dist[lo..=hi]);
-                // And the other copy.
-                if lo < BUCKETS {
-                    lower(&mut self.dist[lo + BUCKETS..=hi.min(BUCKETS - 1) + BUCKETS]);
-                }
-                if hi >= BUCKETS {
-                    lower(&mut self.dist[lo.max(BUCKETS) - BUCKETS..=hi - BUCKETS]);
-                }
+        } else {
+            self.dist = vec![f64::INFINITY; 2 * BUCKETS];
+        }
+        self.cones.clear();
+        for &(start, width) in cones {
+            let cone = touched(start, width);
+            let cone = if cone.1 >= BUCKETS - 1 {
+                (0, BUCKETS - 1) // the full turn
+            } else {
+                cone
+            };
+            if forward {
+                let cones = &mut self.cones;
+                each_piece(cone, touched(FORWARD.0, FORWARD.1), |lo, hi| {
+                    cones.push((lo % BUCKETS, hi - lo));
+                    false
+                });
+            } else {
+                self.cones.push(cone);
             }
         }
     }
 
-    /// True when bucket `b` lies in a cone (where the shadow is kept).
+    /// Calls `f(lo, hi)` with the index ranges (into `dist`) of the pieces of
+    /// `run` inside the cones, until it returns true; true when it did.
+    #[inline]
+    fn in_cones_until(&self, run: Run, mut f: impl FnMut(usize, usize) -> bool) -> bool {
+        self.cones.iter().any(|&cone| each_piece(run, cone, &mut f))
+    }
+
+    /// Marks the buckets lying strictly inside the sector (within the cones).
+    fn cast(&mut self, s: &Sector) {
+        let first = -floor_i(-(s.start + ANGLE_EPS) / BW);
+        let last = floor_i((s.start + s.width - ANGLE_EPS) / BW) - 1;
+        if last < first {
+            return;
+        }
+        for &cone in &self.cones {
+            each_piece(run(first, last), cone, |lo, hi| {
+                both_copies(&mut self.dist, lo, hi, |cells| {
+                    for cell in cells {
+                        if s.max_dist < *cell {
+                            *cell = s.max_dist;
+                        }
+                    }
+                });
+                false
+            });
+        }
+    }
+
+    /// True when bucket number `b` lies in a cone (where the shadow is kept).
     fn in_cones(&self, b: i64) -> bool {
+        let b = slot(b);
         self.cones
             .iter()
-            .any(|&(c0, c1)| (b - c0).rem_euclid(BUCKETS as i64) <= c1 - c0)
+            .any(|&(c0, len)| (b + BUCKETS - c0) % BUCKETS <= len)
     }
 
     /// True when the span `[start, start + width]`, nearest at `near`, lies
     /// in shadow nearer than `near` wherever it meets a cone (or meets none):
     /// nothing in it can be an edge's other end.
     fn culled(&self, start: f64, width: f64, near: f64) -> bool {
-        let run = touched(start, width);
-        for &cone in &self.cones {
-            for piece in clip(run, cone).into_iter().flatten() {
-                if self.dist[indices(piece)].iter().any(|&d| d >= near) {
-                    return false;
-                }
-            }
-        }
-        true
+        !self.in_cones_until(touched(start, width), |lo, hi| {
+            self.dist[lo..=hi].iter().any(|&d| d >= near)
+        })
     }
 
     /// True when the cones are shadowed within `r` everywhere.
     fn covered(&self, r: f64) -> bool {
         self.cones
             .iter()
-            .all(|&run| self.dist[indices(run)].iter().all(|&d| d <= r))
+            .all(|&(c0, len)| self.dist[c0..=c0 + len].iter().all(|&d| d <= r))
     }
 }
 
@@ -497,6 +526,19 @@ impl VisGraph {
             }
             poly_off.push(poly_nodes.len());
         }
+        // Nodes numbered in (x, y) order: each pair is found from its first
+        // node, looking ahead only (see `FORWARD`).
+        let mut order: Vec<u32> = (0..nodes.len() as u32).collect();
+        order.sort_by(|&i, &j| {
+            let (a, b) = (nodes[i as usize].p, nodes[j as usize].p);
+            a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y))
+        });
+        let mut rank = vec![0; nodes.len()];
+        for (r, &i) in order.iter().enumerate() {
+            rank[i as usize] = r as u32;
+        }
+        let nodes: Vec<Node> = order.iter().map(|&i| nodes[i as usize]).collect();
+        poly_nodes.iter_mut().for_each(|i| *i = rank[*i as usize]);
         let r0 = initial_radius(&space);
         let mut graph = VisGraph {
             space,
@@ -599,8 +641,11 @@ impl VisGraph {
     /// the node), so the segment is tested against those alone; nodes outside
     /// the square wait for a later round.
     fn visible(&self, src: &Point, source: Source, scratch: &mut Scratch, out: &mut Vec<u32>) {
-        let cones = cones_of(src, &source);
-        scratch.reset(self.space.len(), &cones);
+        let (cones, count) = cones_of(src, &source);
+        // From a vertex only nodes after it in the (x, y) order are looked
+        // for: those lie ahead, in the forward half-turn.
+        let forward = matches!(source, Source::Vertex { .. });
+        scratch.reset(self.space.len(), &cones[..count], forward);
         let epoch = scratch.epoch;
         let (own_poly, min_index) = match source {
             Source::Vertex { index, .. } => {
@@ -801,9 +846,9 @@ fn span_of(src: &Point, pts: &[Point]) -> Option<(f64, f64)> {
 /// spans: for a vertex the two tangent cones (from the previous edge's
 /// direction round to the next edge's reversed, and the opposite), else the
 /// full turn.
-fn cones_of(src: &Point, source: &Source) -> Vec<(f64, f64)> {
+fn cones_of(src: &Point, source: &Source) -> ([(f64, f64); 2], usize) {
     match source {
-        Source::Point => vec![(0.0, PERIOD)],
+        Source::Point => ([(0.0, PERIOD); 2], 1),
         Source::Vertex { prev, next, .. } => {
             let to_prev = prev - src;
             let to_next = next - src;
@@ -811,7 +856,7 @@ fn cones_of(src: &Point, source: &Source) -> Vec<(f64, f64)> {
             let b = pseudo(-to_next.x, -to_next.y);
             let c = pseudo(-to_prev.x, -to_prev.y);
             let d = pseudo(to_next.x, to_next.y);
-            vec![(a, wrap(b - a)), (c, wrap(d - c))]
+            ([(a, wrap(b - a)), (c, wrap(d - c))], 2)
         }
     }
 }
@@ -819,15 +864,18 @@ fn cones_of(src: &Point, source: &Source) -> Vec<(f64, f64)> {
 /// The pseudo-angle span and distances of a convex polygon seen from `src`
 /// (outside it); `None` when src is on it or too close to judge.
 fn sector_of(src: &Point, poly: &[Point]) -> Option<Sector> {
-    let n = poly.len();
     // The edges src sees the outside of form one chain; its ends are the
     // silhouette vertices (ccw polygon: the chain's last vertex is the
     // span's start, its first the span's end).
-    let facing = |i: usize| cross(&poly[i], &poly[(i + 1) % n], src) < 0.0;
     let (mut chain_first, mut chain_last, mut changes) = (0, 0, 0);
-    let mut before = facing(n - 1);
-    for i in 0..n {
-        let now = facing(i);
+    let (mut near2, mut far2) = (f64::INFINITY, 0.0_f64);
+    let last = poly.len() - 1;
+    let mut before = cross(&poly[last], &poly[0], src) < 0.0;
+    for (i, p) in poly.iter().enumerate() {
+        let n2 = (p - src).norm_squared();
+        near2 = near2.min(n2);
+        far2 = far2.max(n2);
+        let now = cross(p, &poly[if i == last { 0 } else { i + 1 }], src) < 0.0;
         if now != before {
             changes += 1;
             if now {
@@ -845,10 +893,6 @@ fn sector_of(src: &Point, poly: &[Point]) -> Option<Sector> {
     } else {
         span_of(src, poly)? // rounding on a nearly straight edge: every vertex decides
     };
-    let (near2, far2) = poly.iter().fold((f64::INFINITY, 0.0_f64), |(lo, hi), p| {
-        let n2 = (p - src).norm_squared();
-        (lo.min(n2), hi.max(n2))
-    });
     (near2 >= 1e-18 && width > 2.0 * ANGLE_EPS && width < 2.0 - 1e-6).then(|| Sector {
         start,
         width,
