@@ -55,13 +55,32 @@ pub fn split_segment(a: Point, b: Point, spacing_m: f64) -> Vec<Point> {
 
 /// Distance from `p` to the segment `a -> b`.
 pub fn distance_to_segment(p: Point, a: Point, b: Point) -> f64 {
+    p.distance(closest_on_segment(p, a, b))
+}
+
+/// The point of the segment `a -> b` nearest `p`.
+pub fn closest_on_segment(p: Point, a: Point, b: Point) -> Point {
     let (dx, dy) = (b.x - a.x, b.y - a.y);
     let len2 = dx * dx + dy * dy;
     if len2 <= 1e-18 {
-        return p.distance(a);
+        return a;
     }
-    let t = (((p.x - a.x) * dx + (p.y - a.y) * dy) / len2).clamp(0.0, 1.0);
-    p.distance(a.lerp(b, t))
+    a.lerp(
+        b,
+        (((p.x - a.x) * dx + (p.y - a.y) * dy) / len2).clamp(0.0, 1.0),
+    )
+}
+
+/// The point of a polyline nearest `p` (None for an empty one).
+pub fn closest_on_polyline(p: Point, line: &[Point]) -> Option<Point> {
+    match line {
+        [] => None,
+        [only] => Some(*only),
+        _ => line
+            .windows(2)
+            .map(|w| closest_on_segment(p, w[0], w[1]))
+            .min_by(|a, b| p.distance(*a).total_cmp(&p.distance(*b))),
+    }
 }
 
 /// Distance from `p` to a polyline (a single point counts as one).

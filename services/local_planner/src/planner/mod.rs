@@ -5,7 +5,7 @@
 //! [`Output`]s the adapter turns into messages; nothing here knows Zenoh.
 
 use crate::config::Params;
-use crate::geometry::{distance_to_polyline, polyline_prefix, Point};
+use crate::geometry::{closest_on_polyline, distance_to_polyline, polyline_prefix, Point};
 use crate::local_grid::{Disc, LocalGrid, StaticWindow};
 use crate::search::GridSearch;
 use std::collections::VecDeque;
@@ -662,7 +662,7 @@ impl Planner {
                 );
                 return;
             }
-            if let Some((d, ahead_m)) = self.within_braking_reach(robot, &sensed) {
+            if let Some((d, ahead_m)) = self.within_braking_reach(robot) {
                 // Stop now; the way round (below) is planned from where it stops.
                 out.push(Output::Stop {
                     reason: format!(
@@ -797,11 +797,15 @@ impl Planner {
         }
     }
 
-    /// The first sensed disc (not a map echo) the robot would touch on what the
-    /// base drives next, within its braking reach: `stop_gap_m` plus the way
-    /// driven in a reaction time plus the braking distance at the speed it was
-    /// sent. With that many metres ahead of the disc's edge along the way.
-    fn within_braking_reach(&self, robot: Point, sensed: &[Disc]) -> Option<(Disc, f64)> {
+    /// The first sensed disc the robot would touch on what the base drives
+    /// next, within its braking reach: `stop_gap_m` plus the way driven in a
+    /// reaction time plus the braking distance at the speed it was sent. With
+    /// that many metres from the robot's rim to the disc's edge.
+    ///
+    /// Every disc counts, map echoes too (a visitor beside a case may pass for
+    /// the case's echo), unless the disc's edge toward the way lies on the
+    /// map's own wall or case: then it is the wall the way was planned along.
+    fn within_braking_reach(&self, robot: Point) -> Option<(Disc, f64)> {
         let a = self.active.as_ref()?;
         let v = a.pending.front()?.max_speed_m_s;
         let p = &self.params;
@@ -810,13 +814,27 @@ impl Planner {
             .chain(a.pending.iter().map(|q| q.point))
             .collect();
         let ahead = polyline_prefix(&way, reach);
-        sensed
+        let tolerance = self.grid.as_ref().map_or(0.0, |g| 2.0 * g.cell_m() + 0.03);
+        self.discs
             .iter()
             .filter(|d| {
-                // Only what the way comes nearer to: moving off a visitor is always allowed.
-                let on_way = distance_to_polyline(d.center, &ahead);
-                on_way < d.radius_m + p.robot_radius_m + p.stop_gap_m
-                    && on_way < d.center.distance(robot) - 1e-3
+                let Some(near) = closest_on_polyline(d.center, &ahead) else {
+                    return false;
+                };
+                let on_way = d.center.distance(near);
+                // Only what the way comes nearer to: moving off it is always allowed.
+                let intrudes = on_way < d.radius_m + p.robot_radius_m + p.stop_gap_m
+                    && on_way < d.center.distance(robot) - 1e-3;
+                let edge = if on_way > 1e-9 {
+                    d.center.lerp(near, (d.radius_m / on_way).min(1.0))
+                } else {
+                    near
+                };
+                let mapped = self
+                    .grid
+                    .as_ref()
+                    .is_some_and(|g| g.static_distance(edge) <= tolerance);
+                intrudes && !mapped
             })
             .map(|d| (*d, d.center.distance(robot) - d.radius_m - p.robot_radius_m))
             .min_by(|x, y| x.1.total_cmp(&y.1))

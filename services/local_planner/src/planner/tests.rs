@@ -459,6 +459,50 @@ mod window {
     use crate::local_grid::cell;
 
     #[test]
+    fn a_wall_echo_beside_the_way_does_not_stop_the_robot_a_visitor_on_it_does() {
+        // A wall from y 5.25 up; the way runs along y 5.0, 5 cm from the rim.
+        let (n, cell_m) = (200, 0.05);
+        let mut cells = vec![cell::FREE; n * n];
+        for row in 105..n {
+            for col in 0..n {
+                cells[row * n + col] = cell::OBSTACLE;
+            }
+        }
+        let window = StaticWindow {
+            origin: Point::new(0.0, 0.0),
+            cell_m,
+            width: n,
+            height: n,
+            cells,
+            map_width_m: 10.0,
+            map_height_m: 10.0,
+        };
+        let mut planner = Planner::new(params());
+        planner.on_safety(0.04, 0.04); // reduced, as for a narrow gap
+        let robot = Point::new(1.0, 5.0);
+        planner.on_window(window, 0.0);
+        planner.on_pose(robot, 0.0);
+        let goal = Goal {
+            id: 1,
+            waypoints: vec![robot, Point::new(8.0, 5.0)],
+            goal: Point::new(8.0, 5.0),
+            use_sensors: true,
+            goal_margin_m: None,
+        };
+        planner.set_goal(goal, 0.0);
+        assert!(planner
+            .active
+            .as_ref()
+            .is_some_and(|a| !a.pending.is_empty()));
+        // The wall's echo: near edge at the wall's face.
+        planner.discs = vec![disc(1.1, 5.35, 0.1)];
+        assert_eq!(planner.within_braking_reach(robot), None);
+        // A visitor by the wall, standing out of it toward the way: it stops the robot.
+        planner.discs = vec![disc(1.4, 5.1, 0.1)];
+        assert!(planner.within_braking_reach(robot).is_some());
+    }
+
+    #[test]
     fn goes_round_a_static_wall_of_the_map_window() {
         let mut cells = vec![cell::FREE; 100 * 100];
         for row in 0..55 {
