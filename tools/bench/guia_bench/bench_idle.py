@@ -81,9 +81,11 @@ def run(args: Any = None) -> dict[str, Any]:
         names = [c.spec.name for c in launcher.children]
         expected = {c.spec.impl for c in launcher.children}  # node names are implementation names
         deadline = time.monotonic() + 60
-        while not expected <= probe.alive() and time.monotonic() < deadline:
+        seen: set[str] = set()  # a liveliness query may come back short on a loaded machine
+        while not expected <= seen and time.monotonic() < deadline:
+            seen |= probe.alive()
             time.sleep(0.2)
-        missing = expected - probe.alive()
+        missing = expected - seen
         if missing:
             print(f"warning: not alive after 60 s: {sorted(missing)} (see {tmp / 'logs'})")
         # Zenoh's start-up threads (connecting to the peers) retire after 10 s idle:
