@@ -111,7 +111,11 @@ def run(args: Any = None) -> dict[str, Any]:
     finally:
         launcher.stop()
         baseline.terminate()
-        baseline.wait(10)
+        try:
+            baseline.wait(10)
+        except subprocess.TimeoutExpired:  # a loaded machine: do not let it outlive the bench
+            baseline.kill()
+            baseline.wait(10)
         probe.close()
         router.close()
     used = {n: used_s(before[n], after[n]) for n in names if n in before}
