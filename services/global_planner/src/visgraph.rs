@@ -38,6 +38,9 @@ pub struct Space {
     boxes: Vec<(Point, Point)>,
     /// Bounding circle (centre, radius) of each polygon, for cheap angular culling.
     circles: Vec<(Point, f64)>,
+    /// Polygon k's edges of positive length: `edges[edge_off[k]..edge_off[k + 1]]`.
+    edges: Vec<Edge>,
+    edge_off: Vec<usize>,
     bvh: Bvh,
     pub lo: Point,
     pub hi: Point,
@@ -75,6 +78,14 @@ impl Space {
                 (c, r)
             })
             .collect();
+        let mut edges = Vec::new();
+        let mut edge_off = vec![0];
+        for k in 0..boxes.len() {
+            let poly = &pts[offsets[k]..offsets[k + 1]];
+            let n = poly.len();
+            edges.extend((0..n).filter_map(|i| Edge::new(&poly[i], &poly[(i + 1) % n])));
+            edge_off.push(edges.len());
+        }
         let aabbs: Vec<Aabb> = boxes.iter().map(|(l, h)| to_f32_box(l, h)).collect();
         let bvh = Bvh::from_leaves(BvhBuildStrategy::Binned, &aabbs);
         Space {
@@ -82,6 +93,8 @@ impl Space {
             offsets,
             boxes,
             circles,
+            edges,
+            edge_off,
             bvh,
             lo,
             hi,
@@ -101,6 +114,31 @@ impl Space {
     /// Polygon k's vertices.
     pub fn polygon(&self, k: usize) -> &[Point] {
         &self.pts[self.offsets[k]..self.offsets[k + 1]]
+    }
+
+    /// True when a piece of segment ab of positive length lies inside
+    /// polygon k shrunk by the tolerance (Cyrus-Beck clip).
+    pub fn crosses_interior(&self, k: usize, a: &Point, b: &Point) -> bool {
+        let d = b - a;
+        let (mut t_in, mut t_out) = (0.0_f64, 1.0_f64);
+        for e in &self.edges[self.edge_off[k]..self.edge_off[k + 1]] {
+            // Inside the shrunk half-plane: n . p < c - tol.
+            let num = e.c - TOUCH_TOL_M - (e.nx * a.x + e.ny * a.y);
+            let den = e.nx * d.x + e.ny * d.y;
+            if den.abs() < 1e-15 {
+                if num <= 0.0 {
+                    return false;
+                }
+            } else if den > 0.0 {
+                t_out = t_out.min(num / den);
+            } else {
+                t_in = t_in.max(num / den);
+            }
+            if t_in >= t_out {
+                return false;
+            }
+        }
+        t_in < t_out
     }
 
     /// True when p lies in the free bounds (closed).
@@ -145,7 +183,7 @@ impl Space {
         };
         for k in self.bvh.leaves(check) {
             let k = k as usize;
-            if crosses_interior(a, b, self.polygon(k)) {
+            if self.crosses_interior(k, a, b) {
                 return false;
             }
         }
@@ -186,39 +224,28 @@ fn strictly_inside(p: &Point, poly: &[Point]) -> bool {
     })
 }
 
-/// Cyrus-Beck clip of segment ab against the convex ccw polygon shrunk by
-/// the tolerance: true when a piece of positive length lies inside.
-pub fn crosses_interior(a: &Point, b: &Point, poly: &[Point]) -> bool {
-    let d = b - a;
-    let (mut t_in, mut t_out) = (0.0_f64, 1.0_f64);
-    let n = poly.len();
-    for i in 0..n {
-        let (e0, e1) = (poly[i], poly[(i + 1) % n]);
+/// The line of a ccw polygon edge: outward unit normal n and n . p = c on it.
+#[derive(Debug, Clone, Copy)]
+struct Edge {
+    nx: f64,
+    ny: f64,
+    c: f64,
+}
+
+impl Edge {
+    /// The edge from e0 to e1; `None` when it has no length.
+    fn new(e0: &Point, e1: &Point) -> Option<Edge> {
         let edge = e1 - e0;
         let len = edge.norm();
-        if len == 0.0 {
-            continue;
-        }
-        // Outward unit normal of a ccw edge.
-        let nx = edge.y / len;
-        let ny = -edge.x / len;
-        // Inside the shrunk half-plane: n . (p - e0) < -tol.
-        let num = -(nx * (a.x - e0.x) + ny * (a.y - e0.y)) - TOUCH_TOL_M;
-        let den = nx * d.x + ny * d.y;
-        if den.abs() < 1e-15 {
-            if num <= 0.0 {
-                return false;
+        (len > 0.0).then(|| {
+            let (nx, ny) = (edge.y / len, -edge.x / len);
+            Edge {
+                nx,
+                ny,
+                c: nx * e0.x + ny * e0.y,
             }
-        } else if den > 0.0 {
-            t_out = t_out.min(num / den);
-        } else {
-            t_in = t_in.max(num / den);
-        }
-        if t_in >= t_out {
-            return false;
-        }
+        })
     }
-    t_in < t_out
 }
 
 /// A graph node: a polygon vertex and its neighbours on that polygon.
@@ -317,6 +344,10 @@ struct Scratch {
     stamp: Vec<u32>,
     epoch: u32,
     shadow: Shadow,
+    /// Discovered polygons that may block.
+    seen: Vec<Seen>,
+    /// Tangent nodes outside the square searched so far.
+    pending: Vec<u32>,
 }
 
 impl Scratch {
@@ -331,6 +362,8 @@ impl Scratch {
             self.epoch = 1;
         }
         self.shadow.reset(cones, forward);
+        self.seen.clear();
+        self.pending.clear();
     }
 }
 
@@ -344,6 +377,15 @@ impl Scratch {
 struct Shadow {
     dist: Vec<f64>,
     cones: Vec<Run>,
+}
+
+/// A polygon a search discovered: how near its bounding circle comes, and
+/// its sector (`None`: src's own polygon, or seen too close to judge).
+#[derive(Debug, Clone, Copy)]
+struct Seen {
+    k: usize,
+    near: f64,
+    sector: Option<Sector>,
 }
 
 /// A convex polygon as seen from a point: pseudo-angle span and distances.
@@ -655,10 +697,13 @@ impl VisGraph {
         };
         let extent = (self.space.hi - self.space.lo).norm().max(1.0) + self.r0;
         let mut r = self.r0;
-        // Discovered polygons that may block (sector `None`: seen too close to judge).
-        let mut seen: Vec<(usize, Option<Sector>)> = Vec::new();
-        // Tangent nodes outside the square searched so far.
-        let mut pending: Vec<u32> = Vec::new();
+        let Scratch {
+            stamp,
+            shadow,
+            seen,
+            pending,
+            ..
+        } = scratch;
         // The square searched in the previous round: every BVH node inside it
         // has been looked at already.
         let mut inner: Option<Aabb> = None;
@@ -666,7 +711,6 @@ impl VisGraph {
             let half = Point::new(r, r);
             let q = to_f32_box(&(src - half.coords), &(src + half.coords));
             let first_new = seen.len();
-            let (stamp, shadow) = (&mut scratch.stamp, &mut scratch.shadow);
             self.space.bvh.traverse(|node| {
                 let node_box = node.aabb();
                 if !q.intersects(&node_box)
@@ -683,22 +727,27 @@ impl VisGraph {
                         stamp[k] = epoch;
                         // Its shadow is cast at once: the rest of the traversal
                         // prunes behind it.
-                        if Some(k) == own_poly {
-                            seen.push((k, None));
-                        } else if !self.circle_culled(src, k, shadow) {
-                            let sector = sector_of(src, self.space.polygon(k));
+                        let near = if Some(k) == own_poly {
+                            Some(0.0)
+                        } else {
+                            self.circle_view(src, k, shadow)
+                        };
+                        if let Some(near) = near {
+                            let sector = (Some(k) != own_poly)
+                                .then(|| sector_of(src, self.space.polygon(k)))
+                                .flatten();
                             if let Some(s) = &sector {
                                 shadow.cast(s);
                             }
-                            seen.push((k, sector));
+                            seen.push(Seen { k, near, sector });
                         }
                     }
                 }
                 TraversalAction::Continue
             });
             inner = Some(q);
-            for &(k, sector) in &seen[first_new..] {
-                if sector.is_some_and(|s| scratch.shadow.culled(s.start, s.width, s.min_dist)) {
+            for &Seen { k, sector, .. } in &seen[first_new..] {
+                if sector.is_some_and(|s| shadow.culled(s.start, s.width, s.min_dist)) {
                     continue;
                 }
                 let nodes = &self.poly_nodes[self.poly_off[k]..self.poly_off[k + 1]];
@@ -717,7 +766,7 @@ impl VisGraph {
                     }
                 }));
             }
-            let done = r >= extent || scratch.shadow.covered(r);
+            let done = r >= extent || shadow.covered(r);
             // Nodes in the square are decided now, the rest wait.
             pending.retain(|&w| {
                 let p = self.nodes[w as usize].p;
@@ -726,7 +775,7 @@ impl VisGraph {
                 if !(inside || done) {
                     return true;
                 }
-                if self.sees(src, &p, &seen, &scratch.shadow, inside) {
+                if self.sees(src, &p, seen, shadow, inside) {
                     out.push(w);
                 }
                 false
@@ -741,14 +790,7 @@ impl VisGraph {
     /// True when `src` sees `p`: not in shadow, and no discovered polygon
     /// blocks the segment (`inside`: p lies in the square searched, so those
     /// are all that can); otherwise parry2d's BVH decides.
-    fn sees(
-        &self,
-        src: &Point,
-        p: &Point,
-        seen: &[(usize, Option<Sector>)],
-        shadow: &Shadow,
-        inside: bool,
-    ) -> bool {
+    fn sees(&self, src: &Point, p: &Point, seen: &[Seen], shadow: &Shadow, inside: bool) -> bool {
         let d = p - src;
         let rho = d.norm();
         let a = pseudo(d.x, d.y);
@@ -759,29 +801,32 @@ impl VisGraph {
         if !inside || !shadow.in_cones(b) {
             return self.space.segment_clear(src, p);
         }
-        seen.iter().all(|&(k, sector)| {
-            sector.is_some_and(|s| wrap(a - s.start) > s.width + SPAN_MARGIN)
-                || !crosses_interior(src, p, self.space.polygon(k))
+        seen.iter().all(|s| {
+            s.near > rho
+                || s.sector
+                    .is_some_and(|s| wrap(a - s.start) > s.width + SPAN_MARGIN)
+                || !self.space.crosses_interior(s.k, src, p)
         })
     }
 }
 
 impl VisGraph {
-    /// True when polygon k's bounding circle, seen from `src`, misses every
-    /// cone or lies wholly in nearer shadow.
-    fn circle_culled(&self, src: &Point, k: usize, shadow: &Shadow) -> bool {
+    /// How near polygon k's bounding circle comes to `src` (at most 0 when
+    /// it holds src); `None` when it misses every cone or lies wholly in
+    /// nearer shadow.
+    fn circle_view(&self, src: &Point, k: usize, shadow: &Shadow) -> Option<f64> {
         let (c, rad) = self.space.circles[k];
         let v = c - src;
         let d = v.norm();
         if d <= rad * 1.000001 + 1e-9 {
-            return false;
+            return Some(d - rad);
         }
         let (sin, cos) = (rad / d, (d * d - rad * rad).sqrt() / d);
         let (ux, uy) = (v.x / d, v.y / d);
         // Tangent directions of the circle: u rotated by -alpha and +alpha.
         let a = pseudo(ux * cos + uy * sin, uy * cos - ux * sin);
         let b = pseudo(ux * cos - uy * sin, uy * cos + ux * sin);
-        shadow.culled(a, wrap(b - a), d - rad)
+        (!shadow.culled(a, wrap(b - a), d - rad)).then_some(d - rad)
     }
 }
 
@@ -929,31 +974,19 @@ mod tests {
     #[test]
     fn touching_is_allowed_crossing_is_not() {
         let sq = square(0.0, 0.0, 1.0);
-        assert!(!crosses_interior(
-            &Point::new(-2.0, 1.0),
-            &Point::new(2.0, 1.0),
-            &sq
-        ));
-        assert!(!crosses_interior(
-            &Point::new(-1.0, -1.0),
-            &Point::new(1.0, 1.0 + 1e-3),
-            &[sq[0], sq[1], sq[2]]
-        ));
-        assert!(crosses_interior(
-            &Point::new(-2.0, 0.5),
-            &Point::new(2.0, 0.5),
-            &sq
-        ));
-        assert!(crosses_interior(
-            &Point::new(-1.0, -1.0),
-            &Point::new(1.0, 1.0),
-            &sq
-        ));
-        assert!(!crosses_interior(
-            &Point::new(2.0, 2.0),
-            &Point::new(3.0, 3.0),
-            &sq
-        ));
+        let tri = vec![sq[0], sq[1], sq[2]];
+        let space = Space::new(&[sq, tri], Point::new(-5.0, -5.0), Point::new(5.0, 5.0));
+        let crosses = |k: usize, a: (f64, f64), b: (f64, f64)| {
+            space.crosses_interior(k, &Point::new(a.0, a.1), &Point::new(b.0, b.1))
+        };
+        assert!(!crosses(0, (-2.0, 1.0), (2.0, 1.0)), "along an edge");
+        assert!(
+            !crosses(1, (-1.0, -1.0), (1.0, 1.0 + 1e-3)),
+            "past a corner"
+        );
+        assert!(crosses(0, (-2.0, 0.5), (2.0, 0.5)));
+        assert!(crosses(0, (-1.0, -1.0), (1.0, 1.0)), "corner to corner");
+        assert!(!crosses(0, (2.0, 2.0), (3.0, 3.0)));
     }
 
     #[test]
@@ -1044,16 +1077,16 @@ mod tests {
     /// The full visibility graph of every free polygon vertex in the bounds
     /// `[0, hi]`: all pairs, every polygon tested (a bounding-box check
     /// first), no BVH, no tangent or shadow pruning.
-    struct BruteForce<'a> {
-        polys: &'a [Vec<Point>],
+    struct BruteForce {
+        space: Space,
         boxes: Vec<(Point, Point)>,
         pts: Vec<Point>,
         /// `seen[i * n + j]`: node i sees node j.
         seen: Vec<bool>,
     }
 
-    impl<'a> BruteForce<'a> {
-        fn new(polys: &'a [Vec<Point>], hi: Point) -> Self {
+    impl BruteForce {
+        fn new(polys: &[Vec<Point>], hi: Point) -> Self {
             let boxes = polys.iter().map(|q| guia_map::geom::bounds(q)).collect();
             let mut pts = Vec::new();
             for (k, q) in polys.iter().enumerate() {
@@ -1067,7 +1100,7 @@ mod tests {
                 }));
             }
             let mut brute = BruteForce {
-                polys,
+                space: Space::new(polys, Point::new(0.0, 0.0), hi),
                 boxes,
                 pts,
                 seen: Vec::new(),
@@ -1085,12 +1118,12 @@ mod tests {
         }
 
         fn clear(&self, a: &Point, b: &Point) -> bool {
-            self.polys.iter().zip(&self.boxes).all(|(q, (lo, hi))| {
+            self.boxes.iter().enumerate().all(|(k, (lo, hi))| {
                 a.x.max(b.x) < lo.x
                     || a.x.min(b.x) > hi.x
                     || a.y.max(b.y) < lo.y
                     || a.y.min(b.y) > hi.y
-                    || !crosses_interior(a, b, q)
+                    || !self.space.crosses_interior(k, a, b)
             })
         }
 
