@@ -320,32 +320,50 @@ class ScanAssembler:
     came, at the first frame that is not one of its parts (the PIC writes a
     scan's parts back to back, so anything after them means the rest was
     lost). Parts of a scan already given out (line duplicates) are ignored.
+
+    A part that did not come is filled with the last one of that index, if
+    it is no older than `hold_s` (and the scan has that many parts): on a
+    line that loses most frames a scan is rarely whole, and a consumer that
+    takes each scan as what is there (the brain choosing which way to
+    escape) must not find the table ahead missing from it. The obstacles are
+    in the odometry frame, so a held one stays where it was; only a moving
+    one lags, by at most `hold_s`.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, hold_s: float = 1.0) -> None:
+        self.hold_s = hold_s
         self._scan: int | None = None
         self._parts: dict[int, tuple[Obstacle, ...]] = {}
+        self._count = 0
         self._done: int | None = None
+        self._last: dict[int, tuple[float, tuple[Obstacle, ...]]] = {}  # index -> (t, part)
 
-    def feed(self, msg: Payload) -> list[tuple[Obstacle, ...]]:
+    def feed(self, msg: Payload, now_s: float) -> list[tuple[Obstacle, ...]]:
         """Every telemetry frame, in order; returns the scans completed by it."""
         out = []
         if not isinstance(msg, Obstacles):
             if self._scan is not None:
-                out.append(self._take())
+                out.append(self._take(now_s))
             return out
         if msg.scan == self._done:
             return out
         if self._scan is not None and msg.scan != self._scan:
-            out.append(self._take())
-        self._scan = msg.scan
+            out.append(self._take(now_s))
+        self._scan, self._count = msg.scan, msg.parts
         self._parts[msg.part] = msg.obstacles
         if len(self._parts) >= msg.parts:
-            out.append(self._take())
+            out.append(self._take(now_s))
         return out
 
-    def _take(self) -> tuple[Obstacle, ...]:
-        found = tuple(o for part in sorted(self._parts) for o in self._parts[part])
+    def _take(self, now_s: float) -> tuple[Obstacle, ...]:
+        for index, part in self._parts.items():
+            self._last[index] = (now_s, part)
+        self._last = {
+            i: (t, part)
+            for i, (t, part) in self._last.items()
+            if i < self._count and now_s - t <= self.hold_s
+        }
+        found = tuple(o for i in sorted(self._last) for o in self._last[i][1])
         self._done, self._scan, self._parts = self._scan, None, {}
         return found
 

@@ -280,7 +280,7 @@ class BridgeService:
 
     def _on_telemetry(self, msg: p.Payload, _wall_s: float) -> None:
         now = self.node.clock.now()
-        for scan in self._scans.feed(msg):  # first: a scan ends before what follows it
+        for scan in self._scans.feed(msg, now):  # first: a scan ends before what follows it
             self._obstacles.put(self._sensed(scan, now))
         if isinstance(msg, p.Odometry):
             self._last_odometry = msg

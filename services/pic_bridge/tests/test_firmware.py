@@ -139,7 +139,7 @@ def test_a_scan_goes_in_one_obstacle_frames_placed_on_the_odometry(tmp_path):
     assert {part.parts for part in parts} == {len(expected)} and len({x.scan for x in parts}) == 1
     # Back together, in the odometry frame, as the simulator sends them.
     scans = p.ScanAssembler()
-    got = [scan for part in parts for scan in scans.feed(part)]
+    got = [scan for part in parts for scan in scans.feed(part, 0.0)]
     assert len(got) == 1
     assert [(o.x_m, o.y_m, o.radius_m) for o in got[0]] == [
         pytest.approx(e, abs=1e-3) for e in expected
@@ -147,15 +147,23 @@ def test_a_scan_goes_in_one_obstacle_frames_placed_on_the_odometry(tmp_path):
     assert all(math.hypot(o.x_m - 5.5, o.y_m - 5.0) < 2.5 for o in got[0])
 
 
-def test_scan_assembler_gives_out_what_came_of_a_scan():
-    a, b = p.Obstacle(1, 2, 0.1), p.Obstacle(3, 4, 0.2)
-    scans = p.ScanAssembler()
-    assert scans.feed(p.Obstacles(1, 0, 3, (a,))) == []
+def test_scan_assembler_gives_out_what_came_of_a_scan_and_holds_lost_parts():
+    a, b, c = p.Obstacle(1, 2, 0.1), p.Obstacle(3, 4, 0.2), p.Obstacle(5, 6, 0.3)
+    scans = p.ScanAssembler(hold_s=0.5)
+    assert scans.feed(p.Obstacles(1, 0, 3, (a,)), 0.0) == []
     # Part 1 lost; part 2 arrives, then the next tick's odometry ends the scan.
-    assert scans.feed(p.Obstacles(1, 2, 3, (b,))) == []
-    assert scans.feed(p.Odometry(0, 0, 0, 0)) == [(a, b)]
-    assert scans.feed(p.Obstacles(1, 1, 3, (a,))) == []  # a late duplicate of that scan
-    assert scans.feed(p.Progress(0, 0, 0, True)) == []
-    # A scan whose tail is lost, ended by the next scan; an empty scan in one frame.
-    assert scans.feed(p.Obstacles(2, 0, 2, (b,))) == []
-    assert scans.feed(p.Obstacles(3, 0, 1, ())) == [(b,), ()]
+    assert scans.feed(p.Obstacles(1, 2, 3, (b,)), 0.0) == []
+    assert scans.feed(p.Odometry(0, 0, 0, 0), 0.05) == [(a, b)]
+    assert scans.feed(p.Obstacles(1, 1, 3, (a,)), 0.05) == []  # a late duplicate of that scan
+    assert scans.feed(p.Progress(0, 0, 0, True), 0.05) == []
+    # Next scan: only part 1 comes; parts 0 and 2 are held from the last one.
+    assert scans.feed(p.Obstacles(2, 1, 3, (c,)), 0.1) == []
+    assert scans.feed(p.Odometry(0, 0, 0, 0), 0.1) == [(a, c, b)]
+    # Too old to hold: after 0.5 s only what came.
+    assert scans.feed(p.Obstacles(3, 1, 3, (c,)), 0.7) == [] and scans.feed(
+        p.Odometry(0, 0, 0, 0), 0.7
+    ) == [(c,)]
+    # Fewer parts (the scene changed): the indices past them are not held.
+    assert scans.feed(p.Obstacles(4, 0, 1, ()), 0.8) == [()]
+    assert scans.feed(p.Obstacles(5, 1, 2, (a,)), 0.9) == []
+    assert scans.feed(p.Obstacles(6, 0, 1, (b,)), 0.9) == [(a,), (b,)]
