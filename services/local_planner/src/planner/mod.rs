@@ -616,6 +616,24 @@ impl Planner {
         if a.reference.is_empty() {
             return;
         }
+        if a.use_sensors {
+            // First of all, even within the goal margin (the base still drives
+            // its last setpoints there): nothing is driven into.
+            if let Some((d, ahead_m)) = self.within_braking_reach(robot) {
+                // Stop now; the way round (below) is planned from where it stops.
+                out.push(Output::Stop {
+                    reason: format!(
+                        "obstacle at ({:.2}, {:.2}) {ahead_m:.2} m ahead, within braking reach",
+                        d.center.x, d.center.y
+                    ),
+                });
+                self.restart_from_robot(robot);
+                self.last_speed_m_s = 0.0;
+            }
+        }
+        let Some(a) = self.active.as_ref() else {
+            return;
+        };
         if robot.distance(a.goal) <= a.margin_m {
             let detail = format!("arrived at ({:.2}, {:.2})", a.goal.x, a.goal.y);
             self.active = None;
@@ -661,17 +679,6 @@ impl Planner {
                     out,
                 );
                 return;
-            }
-            if let Some((d, ahead_m)) = self.within_braking_reach(robot) {
-                // Stop now; the way round (below) is planned from where it stops.
-                out.push(Output::Stop {
-                    reason: format!(
-                        "obstacle at ({:.2}, {:.2}) {ahead_m:.2} m ahead, within braking reach",
-                        d.center.x, d.center.y
-                    ),
-                });
-                self.restart_from_robot(robot);
-                self.last_speed_m_s = 0.0;
             }
             if self.state == State::Stopped {
                 self.restart_from_robot(robot);

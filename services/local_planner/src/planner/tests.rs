@@ -721,3 +721,18 @@ fn a_reduced_safety_distance_still_keeps_the_person_gap() {
         "passed the visitor {gap:.3} m from its edge"
     );
 }
+
+#[test]
+fn a_visitor_at_the_goal_stops_the_robot_even_within_the_goal_margin() {
+    let mut sim = Sim::new(params(), Point::new(0.5, 2.0));
+    sim.goal(&[(0.5, 2.0), (3.0, 2.0)], true);
+    while sim.robot.distance(Point::new(3.0, 2.0)) > 0.3 {
+        sim.tick(0.05);
+    }
+    // Someone stands on the goal; the robot's next pose is within the goal
+    // margin, and the base would still drive its last setpoints there.
+    sim.planner.discs = vec![disc(3.0 + 0.05, 2.0, 0.1)];
+    let outs = sim.planner.on_pose(Point::new(2.85, 2.0), sim.now + 0.1);
+    assert_eq!(braking_stops(&outs), 1, "{outs:?}");
+    assert_eq!(sim.planner.state(), State::Arrived);
+}
