@@ -413,7 +413,7 @@ fn each_piece(run: Run, cone: Run, mut f: impl FnMut(usize, usize) -> bool) -> b
         return true;
     }
     let back = (first + BUCKETS - c0) % BUCKETS;
-    back <= cone_len && f(first, first + len.min(cone_len - back))
+    back != 0 && back <= cone_len && f(first, first + len.min(cone_len - back))
 }
 
 /// Calls `f` on both copies of the buckets at indices `lo..=hi` of the doubled array.
@@ -987,6 +987,32 @@ mod tests {
         assert!(crosses(0, (-2.0, 0.5), (2.0, 0.5)));
         assert!(crosses(0, (-1.0, -1.0), (1.0, 1.0)), "corner to corner");
         assert!(!crosses(0, (2.0, 2.0), (3.0, 3.0)));
+    }
+
+    #[test]
+    fn run_pieces_are_the_buckets_in_both() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let members = |(first, len): Run| (0..=len).map(move |i| (first + i) % BUCKETS);
+        for _ in 0..2000 {
+            let run = (rng.gen_range(0..BUCKETS), rng.gen_range(0..BUCKETS / 2 + 2));
+            let cone = if rng.gen_bool(0.1) {
+                (0, BUCKETS - 1)
+            } else {
+                (rng.gen_range(0..BUCKETS), rng.gen_range(0..BUCKETS / 2 + 2))
+            };
+            let mut got = vec![0; BUCKETS];
+            each_piece(run, cone, |lo, hi| {
+                assert!(lo <= hi && hi < 2 * BUCKETS);
+                (lo..=hi).for_each(|i| got[i % BUCKETS] += 1);
+                false
+            });
+            let mut want = vec![0; BUCKETS];
+            let in_cone: Vec<usize> = members(cone).collect();
+            members(run)
+                .filter(|b| in_cone.contains(b))
+                .for_each(|b| want[b] = 1);
+            assert_eq!(got, want, "run {run:?}, cone {cone:?}");
+        }
     }
 
     #[test]
