@@ -327,10 +327,13 @@ class ScanAssembler:
     takes each scan as what is there (the brain choosing which way to
     escape) must not find the table ahead missing from it. The obstacles are
     in the odometry frame, so a held one stays where it was; only a moving
-    one lags, by at most `hold_s`.
+    one lags, by at most `hold_s` (until a frame of its index gets through).
+    3 s: with 5 % of the bytes corrupted and 2 % dropped, one 23-byte frame
+    in five gets through, so a part goes 3 s (30 scans) unseen 0.2 % of the
+    time; at 1 s, 12 %, and a scan of eight was whole only a third of the time.
     """
 
-    def __init__(self, hold_s: float = 1.0) -> None:
+    def __init__(self, hold_s: float = 3.0) -> None:
         self.hold_s = hold_s
         self._scan: int | None = None
         self._parts: dict[int, tuple[Obstacle, ...]] = {}
