@@ -727,19 +727,24 @@ impl VisGraph {
                         stamp[k] = epoch;
                         // Its shadow is cast at once: the rest of the traversal
                         // prunes behind it.
-                        let near = if Some(k) == own_poly {
-                            Some(0.0)
+                        let found = if Some(k) == own_poly {
+                            Some(Seen {
+                                k,
+                                near: 0.0,
+                                sector: None,
+                            })
                         } else {
-                            self.circle_view(src, k, shadow)
+                            self.circle_view(src, k, shadow).map(|near| Seen {
+                                k,
+                                near,
+                                sector: sector_of(src, self.space.polygon(k)),
+                            })
                         };
-                        if let Some(near) = near {
-                            let sector = (Some(k) != own_poly)
-                                .then(|| sector_of(src, self.space.polygon(k)))
-                                .flatten();
-                            if let Some(s) = &sector {
+                        if let Some(found) = found {
+                            if let Some(s) = &found.sector {
                                 shadow.cast(s);
                             }
-                            seen.push(Seen { k, near, sector });
+                            seen.push(found);
                         }
                     }
                 }
