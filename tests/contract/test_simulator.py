@@ -5,11 +5,13 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
 from guia.base.v1 import base_pb2
 from guia.common.v1 import common_pb2
+from guia.map.v1 import map_pb2
 from guia.nav.v1 import nav_pb2
 from guia.sim.v1 import sim_pb2
 
@@ -406,3 +408,31 @@ def test_noisy_odometry_drifts_from_the_true_pose(service, probe, map_path):
     assert stats.collisions == 0
     assert math.hypot(believed.x_m - 5.0, believed.y_m - 1.0) < 0.06
     assert math.hypot(real.x_m - believed.x_m, real.y_m - believed.y_m) > 0.05
+
+
+def test_an_accelerated_world_waits_for_the_local_planners_answers(service, probe, map_path):
+    """At 20x a planner answering each sensor frame 0.1 s of wall time late would see
+    the world 2 s of sim time ahead; paced, it is never more than `pace_lead_s` ahead
+    of the last frame answered. A planner that stops answering does not stop the world."""
+    service("guia-sim", *sim_flags(map_path, "--speedup=20", "--pace-lead-s=0.3"))
+    frames = probe.collect("sensors/obstacles", base_pb2.SensedObstacles)
+    frames.wait(timeout_s=10)
+    # Slowly across the room (40 s of sim time): the world moves all along (a still
+    # world sends no frames, and jumps its clock: nothing in it to react to).
+    probe.publish("base/setpoints", batch([(5.5, 2.0)], speed=0.1))
+    answered, leads = None, []
+    for _ in range(30):
+        newest = max(f.stamp_s for f in frames.messages)
+        if answered is not None:
+            leads.append(newest - answered)
+        probe.publish("map/local_obstacles", map_pb2.LocalObstacles(stamp_s=newest))
+        answered = newest
+        time.sleep(0.1)  # the slow planner
+    assert answered is not None and answered > 1.0, "the world stood still"
+    # The lead, plus one sensor period (the frame in flight) and a step of slack.
+    assert max(leads) <= 0.3 + 0.1 + 0.05, leads
+    # Gone (no more answers): within a second or so the world runs at its speedup again.
+    time.sleep(2.0)
+    t0 = max(f.stamp_s for f in frames.messages)
+    time.sleep(1.0)
+    assert max(f.stamp_s for f in frames.messages) - t0 > 5.0

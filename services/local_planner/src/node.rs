@@ -242,7 +242,7 @@ fn event_loop(
             Err(flume::RecvTimeoutError::Timeout) => {
                 let now = clock.now_s();
                 for output in planner.tick(now) {
-                    execute(node, tx, ports, output, now);
+                    execute(node, tx, ports, output, now, None);
                 }
                 continue;
             }
@@ -250,8 +250,15 @@ fn event_loop(
         };
         for event in coalesce(first, rx) {
             let now = clock.now_s();
+            // The answer to a sensor frame carries the frame's stamp: a simulator
+            // paces itself on it (`sim/v1` "pace"), so a loaded machine slows the
+            // accelerated world rather than the planner's reactions in it.
+            let frame_s = match &event {
+                Event::Obstacles(msg) => Some(msg.stamp_s),
+                _ => None,
+            };
             for output in handle(&mut planner, event, now) {
-                execute(node, tx, ports, output, now);
+                execute(node, tx, ports, output, now, frame_s);
             }
         }
         let now = clock.now_s();
@@ -362,7 +369,15 @@ fn put<M: prost::Message + prost::Name>(publisher: &Publisher<M>, msg: &M) {
     }
 }
 
-fn execute(node: &Arc<Node>, tx: &flume::Sender<Event>, ports: &Ports, output: Output, now: f64) {
+/// `frame_s`: the stamp of the sensor frame the outputs answer, if they do.
+fn execute(
+    node: &Arc<Node>,
+    tx: &flume::Sender<Event>,
+    ports: &Ports,
+    output: Output,
+    now: f64,
+    frame_s: Option<f64>,
+) {
     match output {
         Output::Setpoints {
             batch_id,
@@ -396,7 +411,7 @@ fn execute(node: &Arc<Node>, tx: &flume::Sender<Event>, ports: &Ports, output: O
             &ports.local_obstacles,
             &LocalObstacles {
                 obstacles: discs.iter().map(convert::sensed).collect(),
-                stamp_s: now,
+                stamp_s: frame_s.unwrap_or(now),
             },
         ),
         Output::RequestPlan {

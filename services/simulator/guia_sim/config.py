@@ -93,6 +93,13 @@ PARAMS: tuple[Param, ...] = (
     Param("pose_period_s", float, 0.1, "base/pose and sim/true_pose period (sim s)"),
     Param("clock_period_s", float, 0.05, "clock message period (wall s)"),
     Param("idle_period_s", float, 1.0, "republish period of unchanged streams (wall s)"),
+    Param(
+        "pace_lead_s",
+        float,
+        0.3,
+        "never run more than this ahead of the last sensor frame the local planner answered "
+        "(sim s; 0 = off): a loaded machine slows the world, not the planner's reactions in it",
+    ),
     Param("visitors", int, 0, "visitors on seeded random walks"),
     Param("visitor_radius_m", float, 0.25, "visitor body radius"),
     Param("visitor_speed_m_s", float, 0.5, "visitor walking speed"),

@@ -34,6 +34,7 @@ def main(argv: list[str] | None = None) -> int:
         sensor_period_s=args.sensor_period_s,
         clock_period_s=args.clock_period_s,
         idle_period_s=args.idle_period_s,
+        pace_lead_s=args.pace_lead_s,
     )
     service.start()
     node.log.info(

@@ -19,6 +19,7 @@ from collections.abc import Callable
 
 from guia.base.v1 import base_pb2
 from guia.common.v1 import common_pb2
+from guia.map.v1 import map_pb2
 from guia.nav.v1 import nav_pb2
 from guia.sim.v1 import sim_pb2
 from guia_mesh import EVENT, STREAM, Node
@@ -35,6 +36,8 @@ ERR_BAD_SPEEDUP = 803
 ERR_REJECTED_COMMAND = 810
 ERR_COLLISION = 820
 MAX_STEP_S = 3600.0
+# Pacing on the local planner stops when it has not answered for this long (wall s).
+PACE_GIVE_UP_S = 1.0
 
 
 class SimService:
@@ -49,6 +52,7 @@ class SimService:
         sensor_period_s: float,
         clock_period_s: float,
         idle_period_s: float,
+        pace_lead_s: float = 0.0,
         monotonic: Callable[[], float] = time.monotonic,
     ) -> None:
         self.node = node
@@ -62,6 +66,12 @@ class SimService:
         self.sensor_period_s = sensor_period_s
         self.clock_period_s = clock_period_s
         self.idle_period_s = idle_period_s
+        self.pace_lead_s = pace_lead_s
+        # The newest sensor frame the local planner answered (its stamp), and when.
+        self._answered: tuple[float, float] | None = None
+        self._pace_off = False  # the planner went silent: not pacing until it answers
+        self._paced = False  # held for the planner since the last clock message
+        self._last_frame: tuple[float, float] | None = None  # (stamp, wall) of the last scan
         self._clock_seq = 0
         self._incident_seq = 0
         self._next_pose_s = 0.0
@@ -96,6 +106,8 @@ class SimService:
         sub("base/stop", base_pb2.StopCommand, self._on_stop)
         sub("base/set_pose", common_pb2.Pose2D, self._on_set_pose)
         sub("brain/preempt", nav_pb2.Preempt, self._on_preempt)
+        if pace_lead_s > 0:
+            sub("map/local_obstacles", map_pb2.LocalObstacles, self._on_answer)
         node.queryable("sim/control", sim_pb2.SimControl, sim_pb2.SimControlReply, self._on_control)
         self._thread = threading.Thread(target=self._loop, name="sim-loop", daemon=True)
 
@@ -131,7 +143,41 @@ class SimService:
             return wake  # nothing is due on the sim-time cadence until something moves
         due = min(self._next_pose_s, self._next_sensor_s)
         due = max(due, self.world.time_s + self.world.params.dt_s)
+        limit = self._pace_limit(self._now())
+        if limit is not None and due > limit:
+            # Held for the planner: its answer wakes the loop (`_on_answer`).
+            return min(wake, self._now() + PACE_GIVE_UP_S)
         return min(wake, self.pacer.wall_at(due))
+
+    # ----- pace ------------------------------------------------------------
+    def _on_answer(self, msg: map_pb2.LocalObstacles) -> None:
+        with self._cond:
+            if self._answered is None or msg.stamp_s >= self._answered[0]:
+                self._answered = (msg.stamp_s, self._now())
+            if self._pace_off:
+                self.log.info("the local planner answers again: pacing on it")
+                self._pace_off = False
+            self._cond.notify_all()
+
+    def _pace_limit(self, now: float) -> float | None:
+        """How far sim time may run: `pace_lead_s` past the last frame the local
+        planner answered, while a newer one waits for its answer. None when not
+        pacing: off, no planner yet, every frame answered, or one silent on a
+        frame for `PACE_GIVE_UP_S` of wall time (it is gone, not slow)."""
+        if self.pace_lead_s <= 0 or self._answered is None or self._last_frame is None:
+            return None
+        answered_s, _ = self._answered
+        frame_s, frame_wall = self._last_frame
+        if answered_s >= frame_s - 1e-9:
+            return None
+        if self._pace_off:
+            return None
+        if now - frame_wall > PACE_GIVE_UP_S:
+            # Until it answers again (`_on_answer`).
+            self.log.warning("the local planner stopped answering: not pacing on it")
+            self._pace_off = True
+            return None
+        return answered_s + self.pace_lead_s
 
     # ----- stepping -------------------------------------------------------
     def _catch_up(self, now: float) -> None:
@@ -139,6 +185,11 @@ class SimService:
         world = self.world
         dt = world.params.dt_s
         target = self.pacer.target(now)
+        paced = False
+        if not world.quiet:
+            limit = self._pace_limit(now)
+            if limit is not None and limit < target:
+                target, paced = limit, True
         if world.quiet:
             # Nothing moves: jump the clock, nothing to score or to publish on the way.
             count = int((target - world.time_s) / dt + 1e-9)
@@ -150,7 +201,13 @@ class SimService:
         count = 0
         while world.time_s + dt <= target + 1e-9:
             world.step()
+            frame = self._last_frame
             self._sim_outputs()
+            if self._last_frame is not frame:
+                # A new sensor frame went out: from here on it waits for its answer.
+                limit = self._pace_limit(self._now())
+                if limit is not None and limit < target:
+                    target, paced = limit, True
             count += 1
             if count % 32 == 0:
                 now = self._now()
@@ -161,6 +218,11 @@ class SimService:
             if world.quiet:
                 # It just came to rest: say so now, not at the next period.
                 self._flush_changed()
+        if paced:
+            # Held for the planner: go on from here at the speedup, owing nothing.
+            self._paced = True
+            self.pacer.rebase(self._now(), world.time_s)
+            return
         behind = target - world.time_s
         if behind > max(0.5, 0.5 * self.pacer.speedup):
             # Slower than the speedup asks: carry on from here rather than race to catch up.
@@ -260,8 +322,11 @@ class SimService:
         now, sim = self._now(), self.world.time_s
         rate = self.pacer.rate
         behind = self.pacer.target(now) - sim
-        if rate > 0 and behind > 2 * self.world.params.dt_s and now > self._last_clock[0]:
-            # Behind the speedup: followers extrapolate at `rate`, give them the pace kept.
+        lagging = behind > 2 * self.world.params.dt_s or self._paced
+        self._paced = False
+        if rate > 0 and lagging and now > self._last_clock[0]:
+            # Behind the speedup (or held for the planner): followers extrapolate at
+            # `rate`, give them the pace kept.
             kept = max(0.0, (sim - self._last_clock[1]) / (now - self._last_clock[0]))
             if kept < 0.9 * rate:
                 rate = kept
@@ -300,6 +365,7 @@ class SimService:
         scan.stamp_s = scan.pose.stamp_s = t
         sensed.stamp_s = sensed.robot_pose.stamp_s = t
         self._last_scan_version = world.scan_version
+        self._last_frame = (t, self._now())
         self.pub_range.put(scan)
         self.pub_obstacles.put(sensed)
 
