@@ -13,7 +13,7 @@
 //! around it (parry2d's BVH answers the square queries), and the search
 //! stops once the angular sectors of discovered polygons cover every
 //! direction an edge may leave in; everything further is hidden behind them.
-//! Nodes are numbered in (x, y) order and each edge is found from its first
+//! Nodes are ranked in (x, y) order and each edge is found from its first
 //! node, so a vertex looks only ahead (half of its tangent cones). Whole BVH
 //! subtrees outside the cones or in shadow are skipped, and a segment is
 //! tested against the polygons the search discovered: any other polygon on
@@ -248,22 +248,23 @@ impl Edge {
     }
 }
 
-/// A graph node: a polygon vertex and its neighbours on that polygon.
+/// A graph node: a polygon vertex, its neighbours on that polygon, and its
+/// place in the (x, y) order of all nodes.
 #[derive(Debug, Clone, Copy)]
 struct Node {
     p: Point,
     prev: Point,
     next: Point,
     poly: u32,
+    rank: u32,
 }
 
 /// The visibility graph for one configuration space, built once and queried many times.
 pub struct VisGraph {
     pub space: Space,
     nodes: Vec<Node>,
-    /// Nodes of polygon k: `poly_nodes[poly_off[k]..poly_off[k + 1]]`.
+    /// Nodes of polygon k: `poly_off[k]..poly_off[k + 1]`.
     poly_off: Vec<usize>,
-    poly_nodes: Vec<u32>,
     /// CSR adjacency.
     adj_off: Vec<usize>,
     adj: Vec<(u32, f64)>,
@@ -546,7 +547,6 @@ impl VisGraph {
     pub fn build_with_threads(space: Space, threads: usize) -> Self {
         let mut nodes = Vec::new();
         let mut poly_off = vec![0];
-        let mut poly_nodes = Vec::new();
         for k in 0..space.len() {
             let poly = space.polygon(k);
             let n = poly.len();
@@ -558,41 +558,37 @@ impl VisGraph {
                 if !space.in_bounds(&p) || space.containing(&p, Some(k)).is_some() {
                     continue;
                 }
-                poly_nodes.push(nodes.len() as u32);
                 nodes.push(Node {
                     p,
                     prev,
                     next,
                     poly: k as u32,
+                    rank: 0,
                 });
             }
-            poly_off.push(poly_nodes.len());
+            poly_off.push(nodes.len());
         }
-        // Nodes numbered in (x, y) order: each pair is found from its first
-        // node, looking ahead only (see `FORWARD`).
-        let mut order: Vec<u32> = (0..nodes.len() as u32).collect();
+        // Each pair is found from its first node in (x, y) order, looking
+        // ahead only (see `FORWARD`).
+        let mut order: Vec<usize> = (0..nodes.len()).collect();
         order.sort_by(|&i, &j| {
-            let (a, b) = (nodes[i as usize].p, nodes[j as usize].p);
+            let (a, b) = (nodes[i].p, nodes[j].p);
             a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y))
         });
-        let mut rank = vec![0; nodes.len()];
-        for (r, &i) in order.iter().enumerate() {
-            rank[i as usize] = r as u32;
+        for (rank, &i) in order.iter().enumerate() {
+            nodes[i].rank = rank as u32;
         }
-        let nodes: Vec<Node> = order.iter().map(|&i| nodes[i as usize]).collect();
-        poly_nodes.iter_mut().for_each(|i| *i = rank[*i as usize]);
         let r0 = initial_radius(&space);
         let mut graph = VisGraph {
             space,
             nodes,
             poly_off,
-            poly_nodes,
             adj_off: Vec::new(),
             adj: Vec::new(),
             r0,
         };
         // Each node's search is independent: split them over the cores
-        // (interleaved, since low indices look at more candidates).
+        // (interleaved, since nodes early in (x, y) order look at more).
         let n = graph.nodes.len();
         let threads = if n < 512 { 1 } else { threads.clamp(1, 8) };
         let found: Vec<Vec<(u32, u32)>> = std::thread::scope(|scope| {
@@ -673,7 +669,8 @@ impl VisGraph {
     }
 
     /// Pushes onto `out` the nodes that `src` sees along edges tangent at
-    /// both ends; from a vertex only nodes with a higher index (each pair once).
+    /// both ends; from a vertex only nodes after it in (x, y) order (each
+    /// pair once).
     ///
     /// Polygons are discovered in squares growing fourfold about `src`;
     /// those wholly outside the cones or in nearer shadow are skipped (whole
@@ -689,9 +686,10 @@ impl VisGraph {
         let forward = matches!(source, Source::Vertex { .. });
         scratch.reset(self.space.len(), &cones[..count], forward);
         let epoch = scratch.epoch;
-        let (own_poly, min_index) = match source {
+        let (own_poly, min_rank) = match source {
             Source::Vertex { index, .. } => {
-                (Some(self.nodes[index as usize].poly as usize), index + 1)
+                let node = &self.nodes[index as usize];
+                (Some(node.poly as usize), node.rank + 1)
             }
             Source::Point => (None, 0),
         };
@@ -755,20 +753,17 @@ impl VisGraph {
                 if sector.is_some_and(|s| shadow.culled(s.start, s.width, s.min_dist)) {
                     continue;
                 }
-                let nodes = &self.poly_nodes[self.poly_off[k]..self.poly_off[k + 1]];
-                pending.extend(nodes.iter().filter(|&&w| {
-                    w >= min_index && {
-                        let node = &self.nodes[w as usize];
-                        let tangent_here = match source {
-                            Source::Vertex { prev, next, .. } => {
-                                tangent(src, &prev, &next, &node.p)
-                            }
-                            Source::Point => true,
-                        };
-                        tangent_here
-                            && tangent(&node.p, &node.prev, &node.next, src)
-                            && node.p != *src
-                    }
+                pending.extend((self.poly_off[k]..self.poly_off[k + 1]).filter_map(|w| {
+                    let node = &self.nodes[w];
+                    let tangent_here = || match source {
+                        Source::Vertex { prev, next, .. } => tangent(src, &prev, &next, &node.p),
+                        Source::Point => true,
+                    };
+                    (node.rank >= min_rank
+                        && tangent_here()
+                        && tangent(&node.p, &node.prev, &node.next, src)
+                        && node.p != *src)
+                        .then_some(w as u32)
                 }));
             }
             let done = r >= extent || shadow.covered(r);
