@@ -19,6 +19,8 @@
 //! tested against the polygons the search discovered: any other polygon on
 //! it would lie in a shadow that already hides the far end.
 
+use std::sync::atomic::{AtomicUsize, Ordering};
+
 use parry2d::bounding_volume::{Aabb, BoundingVolume};
 use parry2d::na::Point2;
 use parry2d::partitioning::{Bvh, BvhBuildStrategy, BvhNode, TraversalAction};
@@ -258,6 +260,9 @@ struct Node {
     poly: u32,
     rank: u32,
 }
+
+/// Nodes a build thread takes at a time.
+const CHUNK: usize = 64;
 
 /// The visibility graph for one configuration space, built once and queried many times.
 pub struct VisGraph {
@@ -587,40 +592,51 @@ impl VisGraph {
             adj: Vec::new(),
             r0,
         };
-        // Each node's search is independent: split them over the cores
-        // (interleaved, since nodes early in (x, y) order look at more).
+        // Each node's search is independent. Threads take chunks of nodes
+        // as they go (a thread the machine holds back leaves its share to
+        // the others), and the chunks are put back in order: the same graph
+        // on any number of threads.
         let n = graph.nodes.len();
         let threads = if n < 512 { 1 } else { threads.clamp(1, 8) };
-        let found: Vec<Vec<(u32, u32)>> = std::thread::scope(|scope| {
-            let graph = &graph;
+        let chunks = n.div_ceil(CHUNK);
+        let next_chunk = AtomicUsize::new(0);
+        let mut found: Vec<Vec<(u32, u32)>> = vec![Vec::new(); chunks];
+        std::thread::scope(|scope| {
+            let (graph, next_chunk) = (&graph, &next_chunk);
             let workers: Vec<_> = (0..threads)
-                .map(|t| {
+                .map(|_| {
                     scope.spawn(move || {
                         let mut scratch = Scratch::default();
                         let mut seen = Vec::new();
-                        let mut pairs = Vec::new();
-                        for u in (t..n).step_by(threads) {
-                            let node = graph.nodes[u];
-                            seen.clear();
-                            let source = Source::Vertex {
-                                index: u as u32,
-                                prev: node.prev,
-                                next: node.next,
-                            };
-                            graph.visible(&node.p, source, &mut scratch, &mut seen);
-                            pairs.extend(seen.iter().map(|&w| (u as u32, w)));
+                        let mut done = Vec::new();
+                        loop {
+                            let c = next_chunk.fetch_add(1, Ordering::Relaxed);
+                            if c >= chunks {
+                                return done;
+                            }
+                            let mut pairs = Vec::new();
+                            for u in c * CHUNK..n.min((c + 1) * CHUNK) {
+                                let node = graph.nodes[u];
+                                seen.clear();
+                                let source = Source::Vertex {
+                                    index: u as u32,
+                                    prev: node.prev,
+                                    next: node.next,
+                                };
+                                graph.visible(&node.p, source, &mut scratch, &mut seen);
+                                pairs.extend(seen.iter().map(|&w| (u as u32, w)));
+                            }
+                            done.push((c, pairs));
                         }
-                        pairs
                     })
                 })
                 .collect();
-            workers
-                .into_iter()
-                .map(|w| match w.join() {
-                    Ok(pairs) => pairs,
+            for w in workers {
+                match w.join() {
+                    Ok(done) => done.into_iter().for_each(|(c, pairs)| found[c] = pairs),
                     Err(panic) => std::panic::resume_unwind(panic),
-                })
-                .collect()
+                }
+            }
         });
         let mut lists: Vec<Vec<(u32, f64)>> = vec![Vec::new(); n];
         for (u, w) in found.into_iter().flatten() {
@@ -1231,6 +1247,42 @@ mod tests {
         paths
     }
 
+    /// The bench's lattice floor: `cols` x `rows` exhibit cases, bounds `[0, hi]`.
+    fn lattice(rng: &mut ChaCha8Rng, cols: usize, rows: usize) -> (Vec<Vec<Point>>, Point) {
+        let hi = Point::new(1.9 * 2.0 + cols as f64 * 3.2, 1.9 * 2.0 + rows as f64 * 3.2);
+        let polys = (0..cols * rows)
+            .map(|k| {
+                let c = Point::new(
+                    1.9 + ((k % cols) as f64 + 0.5) * 3.2 + rng.gen_range(-0.05..0.05),
+                    1.9 + ((k / cols) as f64 + 0.5) * 3.2 + rng.gen_range(-0.05..0.05),
+                );
+                case(c, rng.gen_range(0.0..std::f64::consts::PI), 0.8)
+            })
+            .collect();
+        (polys, hi)
+    }
+
+    #[test]
+    fn same_graph_on_any_number_of_threads() {
+        let (polys, hi) = lattice(&mut ChaCha8Rng::seed_from_u64(9), 10, 8);
+        let build = |threads| {
+            VisGraph::build_with_threads(Space::new(&polys, Point::new(0.0, 0.0), hi), threads)
+        };
+        let one = build(1);
+        assert!(one.node_count() >= 512, "big enough to split");
+        for threads in [2, 3] {
+            let many = build(threads);
+            assert_eq!(many.node_count(), one.node_count());
+            for i in 0..one.node_count() {
+                assert_eq!(
+                    many.neighbours(i),
+                    one.neighbours(i),
+                    "node {i}, {threads} threads"
+                );
+            }
+        }
+    }
+
     #[test]
     fn pruned_graph_gives_brute_force_lengths_on_random_scenes() {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
@@ -1248,17 +1300,7 @@ mod tests {
         }
         // The bench's lattice floors: long open aisles, searches go far.
         for _ in 0..4 {
-            let (cols, rows) = (6, 5);
-            let hi = Point::new(1.9 * 2.0 + cols as f64 * 3.2, 1.9 * 2.0 + rows as f64 * 3.2);
-            let polys: Vec<Vec<Point>> = (0..cols * rows)
-                .map(|k| {
-                    let c = Point::new(
-                        1.9 + (f64::from(k % cols) + 0.5) * 3.2 + rng.gen_range(-0.05..0.05),
-                        1.9 + (f64::from(k / cols) + 0.5) * 3.2 + rng.gen_range(-0.05..0.05),
-                    );
-                    case(c, rng.gen_range(0.0..std::f64::consts::PI), 0.8)
-                })
-                .collect();
+            let (polys, hi) = lattice(&mut rng, 6, 5);
             paths += same_lengths_as_brute_force(&mut rng, &polys, hi, 10);
         }
         // Many small obstacles: searches stop early, behind near shadows.
