@@ -13,7 +13,7 @@ reports), as if nothing had happened. Pure: no port, no mesh.
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
+from collections.abc import Hashable, Sequence
 from dataclasses import dataclass
 
 from . import protocol as p
@@ -42,8 +42,11 @@ class Planned:
 
 
 class SetpointPlan:
-    def __init__(self) -> None:
+    def __init__(self, per_frame: int = 1) -> None:
+        self.per_frame = per_frame
         self._items: list[Planned] = []
+        self._restoring: set[Hashable] = set()  # tokens of a restore not yet acknowledged
+        self.restores = 0
 
     def __len__(self) -> int:
         return len(self._items)
@@ -54,8 +57,9 @@ class SetpointPlan:
             self._items = []
         self._items += [Planned(batch_id, i, pt) for i, pt in enumerate(points)]
 
-    def passed(self, batch_id: int, next_index: int) -> None:
-        """The PIC's progress: everything before (batch_id, next_index) is done."""
+    def progress(self, batch_id: int, next_index: int, idle: bool) -> bool:
+        """The PIC's progress: everything before (batch_id, next_index) is done.
+        Returns whether to pass it on (not the idle of a stop being undone)."""
         keep = 0
         for item in self._items:
             if item.batch_id < batch_id or (item.batch_id == batch_id and item.index < next_index):
@@ -63,17 +67,35 @@ class SetpointPlan:
             else:
                 break
         del self._items[:keep]
+        return not (idle and self._restoring)
 
     def clear(self) -> None:
-        """A stop, a velocity or teleop command, or a line that was really down."""
+        """A stop, a velocity or teleop command: the planner gave the plan up."""
         self._items = []
 
-    def frames(self, per_frame: int) -> list[p.Setpoints]:
-        """The rest of the plan, to give back to a PIC whose queue is empty."""
-        out: list[p.Setpoints] = []
+    def resynced(self, cause: str) -> list[tuple[p.Setpoints, Hashable]]:
+        """The link resynchronised (the PIC stopped, its queue dropped): the frames
+        (and their tokens) to send to give the rest of the plan back. Only after a
+        give-up on a live line: after a line down, a restart or a reopen it is stale."""
+        if cause != "gave_up":
+            self.clear()
+            return []
+        if self._restoring or not self._items:
+            return []  # nothing to give back, or already on its way
+        self.restores += 1
+        out: list[tuple[p.Setpoints, Hashable]] = []
         for batch_id, group in itertools.groupby(self._items, lambda item: item.batch_id):
             items = list(group)
-            out += setpoint_frames(
-                batch_id, items[0].index, [i.point for i in items], not out, per_frame
+            frames = setpoint_frames(
+                batch_id, items[0].index, [i.point for i in items], not out, self.per_frame
             )
+            out += [
+                (f, (f"restored setpoints {batch_id}", self.restores, len(out) + k))
+                for k, f in enumerate(frames)
+            ]
+        self._restoring = {token for _, token in out}
         return out
+
+    def done(self, token: Hashable) -> None:
+        """A command delivered or failed: a restore is over when all of its are."""
+        self._restoring.discard(token)

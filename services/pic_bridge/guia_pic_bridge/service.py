@@ -70,10 +70,8 @@ class BridgeService:
         self._lost_pending: list[str] = []
         # What the PIC should be following, given back after a resync it did not ask
         # for (plan.py); the lock keeps a batch's frames and a restore from interleaving.
-        self._plan = SetpointPlan()
+        self._plan = SetpointPlan(self.setpoints_per_frame)
         self._plan_lock = threading.Lock()
-        self._restoring: set[tuple[str, int]] = set()  # tokens of a restore in flight
-        self._restores = 0
         # The link thread only queues; publishing (which may block on congestion) is here.
         self._outbox: queue.Queue = queue.Queue(maxsize=10_000)
         self.link = PicLink(
@@ -124,7 +122,7 @@ class BridgeService:
             telemetry=link.telemetry,
             lost=link.lost,
             slowest_loop_ms=round(1000 * link.slowest_loop_s, 1),
-            plans_restored=self._restores,
+            plans_restored=self._plan.restores,
         )
 
     # ----- commands -------------------------------------------------------
@@ -231,32 +229,24 @@ class BridgeService:
 
     def _on_delivered(self, token) -> None:
         with self._plan_lock:
-            self._restoring.discard(token)
+            self._plan.done(token)
 
     def _on_resynced(self, cause: str) -> None:
-        """The PIC stopped and dropped its queue. After a give-up on a live line, the
-        plan goes back at once; after a line really down or a PIC restart it is stale."""
+        """The PIC stopped and dropped its queue: give it the plan back (plan.py)."""
         with self._plan_lock:
-            if cause != "gave_up":
-                self._plan.clear()
-                return
-            if self._restoring or not len(self._plan):
-                return  # nothing to give back, or already on its way
-            frames = self._plan.frames(self.setpoints_per_frame)
-            self._restores += 1
-            for k, frame in enumerate(frames):
-                token = (f"restored setpoints {frame.batch_id}", self._restores * 1000 + k)
-                self._restoring.add(token)
+            frames = self._plan.resynced(cause)
+            for frame, token in frames:
                 self.link.send(frame, token)
-        self.node.log.info(
-            "plan given back to the PIC after a resync",
-            setpoints=sum(len(f.points) for f in frames),
-            batch=frames[0].batch_id,
-        )
+        if frames:
+            self.node.log.info(
+                "plan given back to the PIC after a resync",
+                setpoints=sum(len(f.points) for f, _ in frames),
+                batch=frames[0][0].batch_id,
+            )
 
     def _on_failed(self, token, reason: str) -> None:
         with self._plan_lock:
-            self._restoring.discard(token)
+            self._plan.done(token)
         with self._lost_lock:
             self._lost_pending.append(f"{token} ({reason})")
 
@@ -289,9 +279,8 @@ class BridgeService:
             )
         elif isinstance(msg, p.Progress):
             with self._plan_lock:
-                self._plan.passed(msg.batch_id, msg.next_index)
-                if msg.idle and self._restoring:
-                    return  # the stop of the resync, not the end of the plan
+                if not self._plan.progress(msg.batch_id, msg.next_index, msg.idle):
+                    return  # the stop of a resync being undone, not the end of the plan
             self._progress.put(
                 SetpointProgress(
                     batch_id=msg.batch_id,

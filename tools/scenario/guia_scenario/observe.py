@@ -31,7 +31,8 @@ class Observer:
         self.acks: dict[int, brain_pb2.CommandAck] = {}
         self.stats: sim_pb2.SimStats | None = None
         self.true_poses: list[tuple[float, float, float]] = []
-        self.base_pose = False  # a base/pose seen (what the brain needs to start a guide)
+        # Stamp of the last base/pose seen (the brain needs one to start a guide).
+        self.base_pose_s: float | None = None
         self.observed = Observed()
         self._last_safety: float | None = None
         # Charges the simulator counted before the guide started (a robot starting
@@ -73,11 +74,10 @@ class Observer:
                 del self.true_poses[:10_000]
             self.lock.notify_all()
 
-    def _on_base_pose(self, _msg: common_pb2.Pose2D) -> None:
-        if not self.base_pose:
-            with self.lock:
-                self.base_pose = True
-                self.lock.notify_all()
+    def _on_base_pose(self, msg: common_pb2.Pose2D) -> None:
+        with self.lock:
+            self.base_pose_s = msg.stamp_s
+            self.lock.notify_all()
 
     def _on_incident(self, msg: common_pb2.Incident) -> None:
         with self.lock:

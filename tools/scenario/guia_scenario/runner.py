@@ -175,15 +175,23 @@ def run_scenario(options: ScenarioOptions) -> ScenarioResult:
         clock = obs.node.clock
         if not clock.wait_started(30.0):
             raise ScenarioError("no `clock` from the simulator within 30 s")
-        # The brain needs a pose before a guide can start (through the bridge, the
-        # base's comes over the line, after the simulator's own ground truth).
+        # The brain needs a pose before a guide can start: wait for a base/pose sent
+        # a while after every service was up, so the brain had surely subscribed to
+        # it (a still simulator sends its pose once, then once a wall second; through
+        # the bridge it comes over the line, after the ground truth).
+        up_s = clock.now() + 0.2
         with obs.lock:
             if not obs.lock.wait_for(
-                lambda: bool(obs.true_poses) and obs.stats is not None and obs.base_pose,
+                lambda: (
+                    bool(obs.true_poses)
+                    and obs.stats is not None
+                    and obs.base_pose_s is not None
+                    and obs.base_pose_s > up_s
+                ),
                 timeout=30.0,
             ):
                 raise ScenarioError(
-                    "no sim/true_pose, sim/stats or base/pose within 30 s of the clock"
+                    "no sim/true_pose, sim/stats or fresh base/pose within 30 s of the clock"
                 )
         time.sleep(0.3)
         ack = obs.start_guide()
