@@ -28,6 +28,8 @@ if TYPE_CHECKING:
     from .ports import Ports
 
 _RETRY_WITH_LESS_SAFETY = (PLAN_NO_PATH, PLAN_START_BLOCKED, PLAN_GOAL_BLOCKED)
+# A tour started before the base's first pose waits this long for it (mesh s).
+FIRST_POSE_WAIT_S = 5.0
 
 
 class NavigationActions:
@@ -57,6 +59,7 @@ class NavigationActions:
         self.leg_waypoints: list[tuple[float, float]] = []
         self.leg_arrived = False
         self.leave_scheduled = False
+        self.awaiting_pose = False
         self.generation = 0
         self.sound_request = 0
         self.goal_sound_request = 0
@@ -258,9 +261,11 @@ class NavigationActions:
             self.fire("tour_failed", detail=run.failed)
             return
         if self.pose is None:
-            run.failed = "no pose from the base yet"
-            run.finished = True
-            self.fire("tour_failed", detail=run.failed)
+            # A base that is still sends its pose on change and once a second: wait
+            # for it (bounded) rather than fail a tour started a moment too soon.
+            self.awaiting_pose = True
+            self.detail = "waiting for the base's first pose"
+            self.alarm("first_pose", FIRST_POSE_WAIT_S, 1)
             return
         run.skip_reached(self.pose[0], self.pose[1], self.cfg.goal_margin_m)
         goal = run.current
@@ -268,6 +273,22 @@ class NavigationActions:
             self.fire("tour_done")
             return
         self.fire("goal_ready" if run.use_map else "goal_free", detail=f"to {goal.id}")
+
+    def first_pose(self) -> None:
+        """The pose a tour start waited for came: on with the first goal."""
+        if self.awaiting_pose:
+            self.awaiting_pose = False
+            self.cancel("first_pose")
+            if self.state_name() == "guide":  # not stopped or taken over meanwhile
+                self._a_next_goal()
+
+    def alarm_first_pose(self) -> None:
+        if self.awaiting_pose and self.run is not None and self.state_name() == "guide":
+            self.awaiting_pose = False
+            self.run.failed = f"no pose from the base in {FIRST_POSE_WAIT_S:.0f} s"
+            self.run.finished = True
+            self.ports.incident("tour", self.run.failed, severity="error", where=None, code=E_TOUR)
+            self.fire("tour_failed", detail=self.run.failed)
 
     def _begin_goal(self) -> TourGoal | None:
         run = self.run

@@ -243,6 +243,7 @@ class Brain(RecoveryActions, PresentationActions):
                 self.speed_m_s = 0.7 * self.speed_m_s + 0.3 * (step / dt)
         self.pose = (x_m, y_m, yaw_rad)
         self._pose_stamp = stamp_s
+        self.first_pose()
         self.navigation_pose()
 
     def on_obstacles(self, obstacles: list[Obstacle]) -> None:

@@ -57,6 +57,26 @@ def test_a_resent_command_gets_its_first_answer_and_is_not_carried_out_twice(wor
     assert world.named("ack")[-1][:3] == ("ack", 1, False)
 
 
+def test_a_tour_started_before_the_first_pose_waits_for_it(world, make_brain):
+    brain = make_brain()
+    world.tour = Tour("t", [g("a", 2.0, 0.0)])
+    brain.on_command(Command("c", 1, "start_guide"))  # no pose yet (a still base is quiet)
+    assert brain.state == "guide" and not world.named("plan")
+    assert not world.states[-1].tour_finished
+    brain.on_pose(0.0, 0.0, 0.0, world.t)
+    assert brain.state == "navigate_with_map"
+    assert world.named("plan")[-1][2] == (2.0, 0.0)
+
+
+def test_a_tour_whose_base_never_sends_a_pose_fails_with_why(world, make_brain):
+    brain = make_brain()
+    world.tour = Tour("t", [g("a", 2.0, 0.0)])
+    brain.on_command(Command("c", 1, "start_guide"))
+    world.advance(6.0)
+    assert brain.state == "error"  # as any tour that cannot run
+    assert any("no pose from the base" in i[2] for i in world.named("incident")), world.calls
+
+
 def test_tour_is_reread_at_each_start(world, make_brain):
     brain = make_brain()
     start(world, brain, [g("a", 1.0, 0.0)])
