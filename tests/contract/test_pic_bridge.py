@@ -144,12 +144,21 @@ def test_bad_commands_are_refused_with_an_incident(service, probe, line):
     time.sleep(0.3)
     incidents = probe.collect("incidents", Incident)
     bridge(service, pair)
-    probe.publish("base/teleop", TeleopCommand(move=0))
+    # Resent until the first refusal comes back: the bridge's incidents reach this
+    # probe only once the mesh has routed its publisher here (a moment after start).
+    deadline = time.monotonic() + 5
+    while not [i for i in incidents.messages if "TeleopMove" in i.detail]:
+        assert time.monotonic() < deadline, "no incident for a teleop without a move"
+        probe.publish("base/teleop", TeleopCommand(move=0))
+        time.sleep(0.2)
     probe.publish("base/velocity", VelocityCommand(linear_m_s=float("nan")))
     incidents.wait(lambda i: "not finite" in i.detail, timeout_s=3)
     got = [i for i in incidents.messages if i.kind == "malformed_message"]
-    assert len(got) == 2 and all(i.error.code == 704 for i in got)
-    assert "TeleopMove" in got[0].detail and "not finite" in got[1].detail
+    assert {("TeleopMove" in i.detail, "not finite" in i.detail) for i in got} == {
+        (True, False),
+        (False, True),
+    }
+    assert all(i.error.code == 704 for i in got)
 
 
 def test_emulated_pic_gives_ground_truth_and_the_clock(service, probe, line, mesh):

@@ -338,9 +338,10 @@ def write_manifest(tmp: Path, secrets: Path) -> Path:
         charger_x_m = 1.0
         charger_y_m = 1.0
         teleop_timeout_s = {TELEOP_TIMEOUT_S}
-        # One visitor walking about keeps the world moving, so pose and scans stream at
-        # their 10 Hz (a still world sends them on change and once a second).
-        visitors = 1
+        visitors = 0
+        # A still world sends pose and scans on change and every idle_period_s: at
+        # 0.1 s they stream at 10 Hz whether the robot moves or not (the thinning needs it).
+        idle_period_s = 0.1
         seed = 1
     """)
     )
