@@ -44,6 +44,37 @@ pub struct StaticWindow {
     pub map_height_m: f64,
 }
 
+#[cfg(test)]
+impl StaticWindow {
+    /// A whole map of `width` x `height` cells of `cell_m` from the origin,
+    /// obstacle where `obstacle(col, row)` says (test maps).
+    pub(crate) fn whole_map(
+        width: usize,
+        height: usize,
+        cell_m: f64,
+        obstacle: impl Fn(usize, usize) -> bool,
+    ) -> Self {
+        let cells = (0..width * height)
+            .map(|i| {
+                if obstacle(i % width, i / width) {
+                    cell::OBSTACLE
+                } else {
+                    cell::FREE
+                }
+            })
+            .collect();
+        StaticWindow {
+            origin: Point::new(0.0, 0.0),
+            cell_m,
+            width,
+            height,
+            cells,
+            map_width_m: width as f64 * cell_m,
+            map_height_m: height as f64 * cell_m,
+        }
+    }
+}
+
 impl StaticWindow {
     /// True when `p` is a static obstacle: an OBSTACLE cell of the window or
     /// outside the map. Unknown (inside the map, outside the window) is free.
@@ -482,23 +513,7 @@ mod tests {
 
     #[test]
     fn inflation_blocks_and_values_name_the_kind() {
-        let window = StaticWindow {
-            origin: Point::new(0.0, 0.0),
-            cell_m: 0.1,
-            width: 40,
-            height: 40,
-            cells: (0..1600)
-                .map(|i| {
-                    if i % 40 < 5 {
-                        cell::OBSTACLE
-                    } else {
-                        cell::FREE
-                    }
-                })
-                .collect(),
-            map_width_m: 4.0,
-            map_height_m: 4.0,
-        };
+        let window = StaticWindow::whole_map(40, 40, 0.1, |col, _| col < 5);
         let grid = LocalGrid::build(
             Point::new(2.0, 2.0),
             1.9,
@@ -539,21 +554,9 @@ mod tests {
 
     #[test]
     fn static_transform_is_exact_euclidean() {
-        let mut cells = vec![cell::FREE; 30 * 30];
-        for (c, r) in [(5, 5), (20, 12), (21, 12), (8, 25)] {
-            cells[r * 30 + c] = cell::OBSTACLE;
-        }
-        let window = StaticWindow {
-            origin: Point::new(0.0, 0.0),
-            cell_m: 0.1,
-            width: 30,
-            height: 30,
-            cells,
-            map_width_m: 3.0,
-            map_height_m: 3.0,
-        };
-        let grid = LocalGrid::build(Point::new(1.5, 1.5), 1.5, 0.1, 0.3, Some(&window), &[], 0.5);
         let sources = [(5, 5), (20, 12), (21, 12), (8, 25)];
+        let window = StaticWindow::whole_map(30, 30, 0.1, |c, r| sources.contains(&(c, r)));
+        let grid = LocalGrid::build(Point::new(1.5, 1.5), 1.5, 0.1, 0.3, Some(&window), &[], 0.5);
         for row in 0..grid.size() {
             for col in 0..grid.size() {
                 let exact = sources
@@ -600,25 +603,11 @@ mod echo_tests {
     /// A 10 m x 10 m map at 2 cm with one case, x 5-7, y 4-5 (maps/museo's
     /// "maquina_diferencial").
     fn case_window() -> StaticWindow {
-        let (cell_m, n) = (0.02, 500);
-        let mut cells = vec![cell::FREE; n * n];
-        for row in 0..n {
-            for col in 0..n {
-                let (x, y) = (col as f64 * cell_m, row as f64 * cell_m);
-                if (5.0 - cell_m..7.0).contains(&x) && (4.0 - cell_m..5.0).contains(&y) {
-                    cells[row * n + col] = cell::OBSTACLE;
-                }
-            }
-        }
-        StaticWindow {
-            origin: Point::new(0.0, 0.0),
-            cell_m,
-            width: n,
-            height: n,
-            cells,
-            map_width_m: 10.0,
-            map_height_m: 10.0,
-        }
+        let cell_m = 0.02;
+        StaticWindow::whole_map(500, 500, cell_m, |col, row| {
+            let (x, y) = (col as f64 * cell_m, row as f64 * cell_m);
+            (5.0 - cell_m..7.0).contains(&x) && (4.0 - cell_m..5.0).contains(&y)
+        })
     }
 
     /// The echo as the simulator's low level reports it: on the beam axis,
@@ -685,24 +674,9 @@ mod echo_tests {
         // maps/museo's vestibule door: walls y 9.9-10.1, x < 4 and x > 6,
         // as the map service marks them at 10 cm (every cell they touch:
         // columns up to x 4.0-4.1 and from x 5.9-6.0, rows y 9.8-10.2).
-        let (cell_m, w, h) = (0.1, 100, 200);
-        let mut cells = vec![cell::FREE; w * h];
-        for row in 98..102 {
-            for col in 0..w {
-                if col <= 40 || col >= 59 {
-                    cells[row * w + col] = cell::OBSTACLE;
-                }
-            }
-        }
-        let window = StaticWindow {
-            origin: Point::new(0.0, 0.0),
-            cell_m,
-            width: w,
-            height: h,
-            cells,
-            map_width_m: 10.0,
-            map_height_m: 20.0,
-        };
+        let window = StaticWindow::whole_map(100, 200, 0.1, |col, row| {
+            (98..102).contains(&row) && (col <= 40 || col >= 59)
+        });
         let grid = LocalGrid::build(
             Point::new(5.0, 10.0),
             3.0,

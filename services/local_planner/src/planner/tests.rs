@@ -456,27 +456,11 @@ fn invalid_goal_is_rejected_with_a_reason() {
 
 mod window {
     use super::*;
-    use crate::local_grid::cell;
 
     #[test]
     fn a_wall_echo_beside_the_way_does_not_stop_the_robot_a_visitor_on_it_does() {
         // A wall from y 5.25 up; the way runs along y 5.0, 5 cm from the rim.
-        let (n, cell_m) = (200, 0.05);
-        let mut cells = vec![cell::FREE; n * n];
-        for row in 105..n {
-            for col in 0..n {
-                cells[row * n + col] = cell::OBSTACLE;
-            }
-        }
-        let window = StaticWindow {
-            origin: Point::new(0.0, 0.0),
-            cell_m,
-            width: n,
-            height: n,
-            cells,
-            map_width_m: 10.0,
-            map_height_m: 10.0,
-        };
+        let window = StaticWindow::whole_map(200, 200, 0.05, |_, row| row >= 105);
         let mut planner = Planner::new(params());
         planner.on_safety(0.04, 0.04); // reduced, as for a narrow gap
         let robot = Point::new(1.0, 5.0);
@@ -504,21 +488,9 @@ mod window {
 
     #[test]
     fn goes_round_a_static_wall_of_the_map_window() {
-        let mut cells = vec![cell::FREE; 100 * 100];
-        for row in 0..55 {
-            for col in [30, 31] {
-                cells[row * 100 + col] = cell::OBSTACLE;
-            }
-        }
-        let window = StaticWindow {
-            origin: Point::new(0.0, 0.0),
-            cell_m: 0.1,
-            width: 100,
-            height: 100,
-            cells,
-            map_width_m: 10.0,
-            map_height_m: 10.0,
-        };
+        let window = StaticWindow::whole_map(100, 100, 0.1, |col, row| {
+            row < 55 && (30..=31).contains(&col)
+        });
         let mut planner = Planner::new(Params::default());
         let mut robot = Point::new(1.5, 5.0);
         let mut queue: VecDeque<Point> = VecDeque::new();
