@@ -53,11 +53,6 @@ pub fn split_segment(a: Point, b: Point, spacing_m: f64) -> Vec<Point> {
         .collect()
 }
 
-/// Distance from `p` to the segment `a -> b`.
-pub fn distance_to_segment(p: Point, a: Point, b: Point) -> f64 {
-    p.distance(closest_on_segment(p, a, b))
-}
-
 /// The point of the segment `a -> b` nearest `p`.
 pub fn closest_on_segment(p: Point, a: Point, b: Point) -> Point {
     let (dx, dy) = (b.x - a.x, b.y - a.y);
@@ -71,7 +66,8 @@ pub fn closest_on_segment(p: Point, a: Point, b: Point) -> Point {
     )
 }
 
-/// The point of a polyline nearest `p` (None for an empty one).
+/// The point of a polyline nearest `p` (None for an empty one; a single
+/// point counts as one).
 pub fn closest_on_polyline(p: Point, line: &[Point]) -> Option<Point> {
     match line {
         [] => None,
@@ -79,20 +75,15 @@ pub fn closest_on_polyline(p: Point, line: &[Point]) -> Option<Point> {
         _ => line
             .windows(2)
             .map(|w| closest_on_segment(p, w[0], w[1]))
-            .min_by(|a, b| p.distance(*a).total_cmp(&p.distance(*b))),
+            .map(|q| (p.distance(q), q))
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .map(|(_, q)| q),
     }
 }
 
-/// Distance from `p` to a polyline (a single point counts as one).
+/// Distance from `p` to a polyline (infinite for an empty one).
 pub fn distance_to_polyline(p: Point, line: &[Point]) -> f64 {
-    match line {
-        [] => f64::INFINITY,
-        [only] => p.distance(*only),
-        _ => line
-            .windows(2)
-            .map(|w| distance_to_segment(p, w[0], w[1]))
-            .fold(f64::INFINITY, f64::min),
-    }
+    closest_on_polyline(p, line).map_or(f64::INFINITY, |q| p.distance(q))
 }
 
 /// Length of a polyline.
