@@ -67,8 +67,8 @@ class SimService:
         self.clock_period_s = clock_period_s
         self.idle_period_s = idle_period_s
         self.pace_lead_s = pace_lead_s
-        # The newest sensor frame the local planner answered (its stamp), and when.
-        self._answered: tuple[float, float] | None = None
+        # The stamp of the newest sensor frame the local planner answered.
+        self._answered_s: float | None = None
         self._pace_off = False  # the planner went silent: not pacing until it answers
         self._paced = False  # held for the planner since the last clock message
         self._last_frame: tuple[float, float] | None = None  # (stamp, wall) of the last scan
@@ -152,8 +152,8 @@ class SimService:
     # ----- pace ------------------------------------------------------------
     def _on_answer(self, msg: map_pb2.LocalObstacles) -> None:
         with self._cond:
-            if self._answered is None or msg.stamp_s >= self._answered[0]:
-                self._answered = (msg.stamp_s, self._now())
+            if self._answered_s is None or msg.stamp_s >= self._answered_s:
+                self._answered_s = msg.stamp_s
             if self._pace_off:
                 self.log.info("the local planner answers again: pacing on it")
                 self._pace_off = False
@@ -164,9 +164,9 @@ class SimService:
         planner answered, while a newer one waits for its answer. None when not
         pacing: off, no planner yet, every frame answered, or one silent on a
         frame for `PACE_GIVE_UP_S` of wall time (it is gone, not slow)."""
-        if self.pace_lead_s <= 0 or self._answered is None or self._last_frame is None:
+        answered_s = self._answered_s
+        if self.pace_lead_s <= 0 or answered_s is None or self._last_frame is None:
             return None
-        answered_s, _ = self._answered
         frame_s, frame_wall = self._last_frame
         if answered_s >= frame_s - 1e-9:
             return None
