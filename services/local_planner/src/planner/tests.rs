@@ -100,6 +100,20 @@ impl Sim {
             self.setpoints()
         );
     }
+    /// Ticks until ARRIVED (asserted within `ticks`); the robot's closest
+    /// approach to `p` on the way.
+    fn closest_on_the_way_to_arrival(&mut self, p: Point, ticks: usize) -> f64 {
+        let mut closest = f64::INFINITY;
+        for _ in 0..ticks {
+            self.tick(0.05);
+            closest = closest.min(self.robot.distance(p));
+            if self.planner.state() == State::Arrived {
+                break;
+            }
+        }
+        assert_eq!(self.planner.state(), State::Arrived);
+        closest
+    }
     fn statuses(&self) -> Vec<(State, String, u32)> {
         self.outputs
             .iter()
@@ -185,15 +199,7 @@ fn obstacle_on_the_path_is_dodged_without_touching_it() {
     assert!(dodge
         .iter()
         .all(|p| p.distance(Point::new(2.2, 2.0)) >= inflation - 0.03));
-    let mut closest = f64::INFINITY;
-    for _ in 0..400 {
-        sim.tick(0.05);
-        closest = closest.min(sim.robot.distance(Point::new(2.2, 2.0)));
-        if sim.planner.state() == State::Arrived {
-            break;
-        }
-    }
-    assert_eq!(sim.planner.state(), State::Arrived);
+    let closest = sim.closest_on_the_way_to_arrival(Point::new(2.2, 2.0), 400);
     assert!(
         closest >= inflation - 0.05,
         "passed {closest} m from the obstacle centre"
@@ -678,15 +684,7 @@ fn a_reduced_safety_distance_still_keeps_the_person_gap() {
     sim.goal(&[(0.5, 2.0), (8.0, 2.0)], true);
     sim.tick(0.05);
     sim.obstacles = vec![disc(2.5, 2.0, 0.15)];
-    let mut closest = f64::INFINITY;
-    for _ in 0..400 {
-        sim.tick(0.05);
-        closest = closest.min(sim.robot.distance(Point::new(2.5, 2.0)));
-        if sim.planner.state() == State::Arrived {
-            break;
-        }
-    }
-    assert_eq!(sim.planner.state(), State::Arrived);
+    let closest = sim.closest_on_the_way_to_arrival(Point::new(2.5, 2.0), 400);
     let gap = closest - 0.15 - 0.2;
     assert!(
         gap >= 0.15 - 0.05,
