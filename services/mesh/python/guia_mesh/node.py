@@ -160,6 +160,13 @@ class Node:
                 lambda c: self.clock.update(c.sim_time_s, c.rate, c.paused, c.seq),
                 qos=EVENT,
             )
+        from guia.common.v1.common_pb2 import Incident
+
+        # Declared now, not at the first incident: a publisher declared just before
+        # its first put can lose it while the router's subscriber list is on its way
+        # (Zenoh's writer-side filtering), and a first incident is often a last word.
+        self._incident_pub = self.publisher("incidents", Incident, EVENT)
+        self._incident_seq = 0
         self._token: Any = None
         self.log.info("on the mesh", robot_id=self.robot_id, clock=self.options.clock)
 
@@ -312,8 +319,6 @@ class Node:
         return names
 
     # -- incidents -------------------------------------------------------------
-    _incident_pub: Publisher | None = None
-    _incident_seq = 0
 
     def incident(
         self, kind: str, detail: str, *, severity: int = 2, where: Any = None, code: int = 0
@@ -321,8 +326,6 @@ class Node:
         """Publish an incident on `incidents` (severity: common.v1.Severity value)."""
         from guia.common.v1.common_pb2 import Incident
 
-        if self._incident_pub is None:
-            self._incident_pub = self.publisher("incidents", Incident, EVENT)
         self._incident_seq += 1
         msg = Incident(
             kind=kind,
