@@ -45,6 +45,12 @@ class TimerService:
             old = self._handles.pop(timer.key, None)
             if old is not None:
                 old.cancel()
+            # Declared now, not when the alarm is due: a publisher declared just
+            # before its first put can lose it to Zenoh's writer-side filtering.
+            if timer.reply_key not in self._publishers:
+                self._publishers[timer.reply_key] = self.node.publisher(
+                    timer.reply_key, TimerAlarm, EVENT
+                )
             self._schedule(timer)
 
     def on_cancel(self, req: TimerCancel) -> None:
@@ -67,10 +73,7 @@ class TimerService:
                 self._handles.pop(timer.key, None)
             else:
                 self._schedule(timer)
-            pub = self._publishers.get(alarm.reply_key)
-            if pub is None:
-                pub = self.node.publisher(alarm.reply_key, TimerAlarm, EVENT)
-                self._publishers[alarm.reply_key] = pub
+            pub = self._publishers[alarm.reply_key]
         pub.put(
             TimerAlarm(
                 timer_id=alarm.timer_id,
