@@ -14,6 +14,7 @@ from guia.common.v1 import common_pb2
 from guia.map.v1 import map_pb2
 from guia.nav.v1 import nav_pb2
 from guia.sim.v1 import sim_pb2
+from guia_mesh import EVENT
 
 # 8 m x 4 m room (1 unit = 1 cm), 10 cm walls, one exhibit case, and a wall
 # panel across the room at x = 6.0..6.2 m, y = 1.0..3.0 m.
@@ -431,8 +432,34 @@ def test_an_accelerated_world_waits_for_the_local_planners_answers(service, prob
     assert answered is not None and answered > 1.0, "the world stood still"
     # The lead, plus one sensor period (the frame in flight) and a step of slack.
     assert max(leads) <= 0.3 + 0.1 + 0.05, leads
-    # Gone (no more answers): within a second or so the world runs at its speedup again.
-    time.sleep(2.0)
+    # Gone (no more answers): after 5 s of wall time the world runs at its speedup again.
+    time.sleep(5.5)
     t0 = max(f.stamp_s for f in frames.messages)
     time.sleep(1.0)
     assert max(f.stamp_s for f in frames.messages) - t0 > 5.0
+
+
+def test_a_frame_held_for_its_answer_goes_out_again(service, probe, map_path):
+    """A stream sample may be dropped on a loaded machine, and a frame the planner
+    never got is never answered: held, the simulator sends it again (every 0.25 s
+    of wall time), so the world goes on at the planner's pace, not stuck until
+    the planner is given up for gone (5 s)."""
+    service("guia-sim", *sim_flags(map_path, "--speedup=20", "--pace-lead-s=0.3"))
+    answer = probe.node.publisher("map/local_obstacles", map_pb2.LocalObstacles, EVENT)
+    seen: dict[float, int] = {}
+    answered: list[float] = []
+
+    def planner(frame: base_pb2.SensedObstacles) -> None:
+        # Answers a frame only when it comes the second time: the first was "lost".
+        seen[frame.stamp_s] = seen.get(frame.stamp_s, 0) + 1
+        if seen[frame.stamp_s] == 2 or not answered:
+            answered.append(frame.stamp_s)
+            answer.put(map_pb2.LocalObstacles(stamp_s=frame.stamp_s))
+
+    probe.node.subscribe("sensors/obstacles", base_pb2.SensedObstacles, planner)
+    probe.expect("sensors/obstacles", base_pb2.SensedObstacles, timeout_s=10)
+    probe.publish("base/setpoints", batch([(5.5, 2.0)], speed=0.1))
+    time.sleep(3.0)
+    # Each frame answered a resend later (0.25 s): some 12 in 3 s, not 1 (the first).
+    assert len(answered) >= 5, answered
+    assert max(answered) - min(answered) > 1.0, answered

@@ -36,8 +36,12 @@ ERR_BAD_SPEEDUP = 803
 ERR_REJECTED_COMMAND = 810
 ERR_COLLISION = 820
 MAX_STEP_S = 3600.0
-# Pacing on the local planner stops when it has not answered for this long (wall s).
-PACE_GIVE_UP_S = 1.0
+# Held for an answer, the frame goes out again this often (wall s): a stream
+# sample may be dropped on a loaded machine, and an answer to a frame never
+# received never comes. Pacing on the local planner stops when it has not
+# answered for PACE_GIVE_UP_S (wall s): it is gone, not slow.
+PACE_RESEND_S = 0.25
+PACE_GIVE_UP_S = 5.0
 
 
 class SimService:
@@ -72,6 +76,7 @@ class SimService:
         self._pace_off = False  # the planner went silent: not pacing until it answers
         self._paced = False  # held for the planner since the last clock message
         self._last_frame: tuple[float, float] | None = None  # (stamp, wall) of the last scan
+        self._frame_sent_wall = 0.0  # when it last went out (sent again while held)
         self._clock_seq = 0
         self._incident_seq = 0
         self._next_pose_s = 0.0
@@ -144,9 +149,11 @@ class SimService:
         due = min(self._next_pose_s, self._next_sensor_s)
         due = max(due, self.world.time_s + self.world.params.dt_s)
         limit = self._pace_limit(self._now())
-        if limit is not None and due > limit:
-            # Held for the planner: its answer wakes the loop (`_on_answer`).
-            return min(wake, self._now() + PACE_GIVE_UP_S)
+        if limit is not None and due > limit and self._last_frame is not None:
+            # Held for the planner: its answer wakes the loop (`_on_answer`); else
+            # the frame goes out again, or the planner is given up.
+            give_up = self._last_frame[1] + PACE_GIVE_UP_S
+            return min(wake, self._frame_sent_wall + PACE_RESEND_S, give_up + 1e-3)
         return min(wake, self.pacer.wall_at(due))
 
     # ----- pace ------------------------------------------------------------
@@ -289,6 +296,15 @@ class SimService:
             self._publish_world()
 
     def _wall_outputs(self, now: float) -> None:
+        if (
+            self._sensor_msgs is not None
+            and self._pace_limit(now) is not None
+            and now - self._frame_sent_wall >= PACE_RESEND_S
+        ):
+            # Held for an answer that did not come: the same frame again.
+            self._frame_sent_wall = now
+            self.pub_range.put(self._sensor_msgs[0])
+            self.pub_obstacles.put(self._sensor_msgs[1])
         # Awake anyway for a pose and the clock nearly due: send it now, one wake-up less.
         if now >= self._clock_due() - self.clock_period_s / 2:
             self._publish_clock()
@@ -366,6 +382,7 @@ class SimService:
         sensed.stamp_s = sensed.robot_pose.stamp_s = t
         self._last_scan_version = world.scan_version
         self._last_frame = (t, self._now())
+        self._frame_sent_wall = self._last_frame[1]
         self.pub_range.put(scan)
         self.pub_obstacles.put(sensed)
 
