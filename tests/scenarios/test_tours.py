@@ -181,21 +181,19 @@ def test_low_battery_charges_and_the_tour_resumes(tmp_path):
 
 
 @pytest.mark.scenario
-@pytest.mark.xfail(
-    strict=False,
-    reason="known open (issue 6): passes on a quiet machine; under load the pose stream it "
-    "measures from arrives late",
-)
 def test_user_takeover_mid_leg_stops_the_robot_at_once(tmp_path):
     """The preempt reaches the base within 200 ms of sim time; the body then
     brakes at the base's deceleration limit (here 3 m/s^2, so about 0.2 s more
-    from 0.5 m/s)."""
+    from 0.5 m/s). At real time: a reaction time is wall time through the
+    console, the brain and the base, and a speedup of 10 would shrink its
+    budget to 20 ms (a loaded machine's scheduling delay alone)."""
     d = HERE / "maps" / "room"
     result = run(
         d / "map.xml",
         d / "tour.xml",
         d / "sounds.xml",
         takeover_after_s=6.0,
+        speedup=1.0,
         tmp_path=tmp_path,
         settings=["base.max_accel_m_s2=3.0", "base.pose_period_s=0.02"],
     )
