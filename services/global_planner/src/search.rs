@@ -60,57 +60,10 @@ fn blocked_reason(graph: &VisGraph, p: &Point) -> Option<String> {
     })
 }
 
-/// How deep inside the inflation a start may be and still be planned from:
-/// the robot stops a few cm from where it was sent, so a leg may begin just
-/// inside a band its planner kept it out of (a table corner's, squeezing
-/// through a door at a reduced safety distance). Deeper, it is blocked: the
-/// seed's trapped robot needs a reduced safety distance, not an escape.
-pub const START_ESCAPE_M: f64 = 0.05;
-
-/// The free point nearest `p` (in bounds and outside every inflated
-/// obstacle) within `max_m`, to 2.5 mm and 32 directions, 1 mm clear of the edge.
-pub fn nearest_free(graph: &VisGraph, p: &Point, max_m: f64) -> Option<Point> {
-    const STEP_M: f64 = 0.0025;
-    const DIRECTIONS: usize = 32;
-    let s = &graph.space;
-    let free = |q: &Point| s.in_bounds(q) && s.containing(q, None).is_none();
-    let rings = (max_m / STEP_M).ceil() as usize;
-    (1..=rings).find_map(|k| {
-        let r = (k as f64 * STEP_M).min(max_m);
-        (0..DIRECTIONS)
-            .map(|i| {
-                let a = std::f64::consts::TAU * i as f64 / DIRECTIONS as f64;
-                Point::new(p.x + r * a.cos(), p.y + r * a.sin())
-            })
-            .filter(|q| free(q))
-            .map(|q| {
-                // 1 mm farther out along the same way, off the edge itself.
-                let out = q + (q - p) * (0.001 / r);
-                if free(&out) {
-                    out
-                } else {
-                    q
-                }
-            })
-            .next()
-    })
-}
-
-/// Shortest path from `start` to `goal` on the graph. A start up to
-/// [`START_ESCAPE_M`] inside the inflation leaves it by the shortest way
-/// first (the path's first leg).
+/// Shortest path from `start` to `goal` on the graph.
 pub fn query(graph: &VisGraph, start: &Point, goal: &Point) -> Query {
     if let Some(why) = blocked_reason(graph, start) {
-        return match nearest_free(graph, start, START_ESCAPE_M) {
-            Some(exit) => match query(graph, &exit, goal) {
-                Query::Path(mut path, cost) => {
-                    path.insert(0, *start);
-                    Query::Path(path, cost + (exit - start).norm())
-                }
-                other => other,
-            },
-            None => Query::StartBlocked(format!("start {why}")),
-        };
+        return Query::StartBlocked(format!("start {why}"));
     }
     if let Some(why) = blocked_reason(graph, goal) {
         return Query::GoalBlocked(format!("goal {why}"));
@@ -188,60 +141,4 @@ pub fn query(graph: &VisGraph, start: &Point, goal: &Point) -> Query {
         }
     }
     Query::NoPath
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::visgraph::Space;
-
-    /// A 10 m x 4 m floor with one inflated case, [4, 6] x [1, 3].
-    fn floor() -> VisGraph {
-        let case = vec![
-            Point::new(4.0, 1.0),
-            Point::new(6.0, 1.0),
-            Point::new(6.0, 3.0),
-            Point::new(4.0, 3.0),
-        ];
-        VisGraph::build(Space::new(
-            &[case],
-            Point::new(0.0, 0.0),
-            Point::new(10.0, 4.0),
-        ))
-    }
-
-    #[test]
-    fn a_start_just_inside_the_inflation_leaves_it_by_the_shortest_way() {
-        let graph = floor();
-        let start = Point::new(4.02, 2.0); // 2 cm inside the case's band
-        let goal = Point::new(8.0, 2.0);
-        let Query::Path(path, cost) = query(&graph, &start, &goal) else {
-            panic!("no path");
-        };
-        assert_eq!(path[0], start);
-        let exit = path[1];
-        assert!(graph.space.containing(&exit, None).is_none(), "{exit:?}");
-        assert!((exit - start).norm() <= 0.0225 + 0.0011, "{exit:?}");
-        assert!(
-            exit.x < 4.0,
-            "out the near side, not through the case: {exit:?}"
-        );
-        let length: f64 = path.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
-        assert!((length - cost).abs() < 1e-9);
-    }
-
-    #[test]
-    fn a_start_deeper_than_the_escape_is_blocked() {
-        let graph = floor();
-        let deep = Point::new(4.0 + START_ESCAPE_M + 0.01, 2.0);
-        assert!(matches!(
-            query(&graph, &deep, &Point::new(8.0, 2.0)),
-            Query::StartBlocked(why) if why.contains("inside inflated obstacle")
-        ));
-        let outside = Point::new(-0.02, 2.0); // out of the free area, by 2 cm: escapes too
-        assert!(matches!(
-            query(&graph, &outside, &Point::new(1.0, 2.0)),
-            Query::Path(..)
-        ));
-    }
 }

@@ -9,7 +9,6 @@
 use std::sync::Arc;
 
 use guia_global_planner::planner::{self, PlanParams, Status};
-use guia_global_planner::search::START_ESCAPE_M;
 use guia_map::geom::{self, Point};
 use guia_map::{inflate, Map, Obstacle, ObstacleKind};
 use parry2d::na::{Isometry2, Point2};
@@ -140,26 +139,6 @@ fn sat_blocks(a: &Point, b: &Point, poly: &[Point], tol: f64) -> bool {
 }
 
 /// All-pairs visibility + Dijkstra on the inflated polygons: the reference length.
-/// In bounds and outside every inflated obstacle.
-fn free_in(inf: &guia_map::Inflation, p: &Point) -> bool {
-    inf.in_bounds(p)
-        && !inf
-            .polygons
-            .iter()
-            .any(|q| geom::strictly_inside_convex(p, &q.points, 1e-7))
-}
-
-/// Whether some free point lies within `r_m` of `p` (rings 0.5 mm apart, 90 directions).
-fn free_within(inf: &guia_map::Inflation, p: Point, r_m: f64) -> bool {
-    (1..=(r_m / 0.0005) as usize).any(|k| {
-        let r = k as f64 * 0.0005;
-        (0..90).any(|i| {
-            let a = std::f64::consts::TAU * i as f64 / 90.0;
-            free_in(inf, &Point::new(p.x + r * a.cos(), p.y + r * a.sin()))
-        })
-    })
-}
-
 fn reference(inf: &guia_map::Inflation, s: Point, g: Point) -> Option<f64> {
     let polys: Vec<&Vec<Point>> = inf.polygons.iter().map(|p| &p.points).collect();
     let boxes: Vec<(Point, Point)> = polys.iter().map(|q| geom::bounds(q)).collect();
@@ -172,7 +151,12 @@ fn reference(inf: &guia_map::Inflation, s: Point, g: Point) -> Option<f64> {
                 && sat_blocks(a, b, q, 1e-7)
         })
     };
-    let free = |p: &Point| free_in(inf, p);
+    let free = |p: &Point| {
+        inf.in_bounds(p)
+            && !polys
+                .iter()
+                .any(|q| geom::strictly_inside_convex(p, q, 1e-7))
+    };
     if !free(&s) || !free(&g) {
         return None;
     }
@@ -237,33 +221,11 @@ fn check_random_maps(
             let s = Point::new(rng.gen_range(0.0..size.0), rng.gen_range(0.0..size.1));
             let g = Point::new(rng.gen_range(0.0..size.0), rng.gen_range(0.0..size.1));
             let out = planner::plan(s, g, &params, |_| Ok(graph.clone()));
-            let mut want = reference(&inf, s, g);
-            let mut kept = &out.path[..];
-            if !free_in(&inf, &s) && free_in(&inf, &g) {
-                // A start just inside the inflation leaves it first, by its shortest way.
-                if out.status == Status::Ok {
-                    let exit = out.path[1];
-                    assert_eq!(out.path[0], s);
-                    assert!(free_in(&inf, &exit), "case {case}: exit {exit:?} not free");
-                    let escape = (exit - s).norm();
-                    assert!(
-                        escape <= START_ESCAPE_M + 0.0011,
-                        "case {case}: escape {escape}"
-                    );
-                    want = reference(&inf, exit, g).map(|b| b + escape);
-                    kept = &out.path[1..];
-                } else {
-                    assert!(
-                        !free_within(&inf, s, START_ESCAPE_M - 0.003),
-                        "case {case}: {s:?} blocked ({}) with free space in reach",
-                        out.reason
-                    );
-                }
-            }
+            let want = reference(&inf, s, g);
             match (out.status, want) {
                 (Status::Ok, Some(best)) => {
                     ok += 1;
-                    let c = clearance(&map, kept);
+                    let c = clearance(&map, &out.path);
                     assert!(
                         c >= radius + safety - 1e-4,
                         "case {case}: clearance {c} < {}",
