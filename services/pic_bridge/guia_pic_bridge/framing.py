@@ -1,12 +1,14 @@
-"""Serial frames: start byte, length, sequence, type, header check, payload, CRC-16.
+"""Serial frames: start byte, length, sequence, type, header check, payload, CRC-32.
 
-    0xA5 | len | seq | type | hcrc | payload (len bytes) | crc_hi crc_lo
+    0xA5 | len | seq | type | hcrc | payload (len bytes) | crc (4 bytes, big-endian)
 
 `hcrc` is a CRC-8 (poly 0x07) of len, seq and type: a corrupted length is
 refused at once, instead of making the decoder wait for up to 240 bytes that
 belong to the frames behind it (on a slow line, half a second of silence).
-The CRC is CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF) over everything
-after the start byte up to the payload's end. No byte stuffing: 0xA5 may
+The CRC is CRC-32 (ISO-HDLC, zlib's) over everything after the start byte up
+to the payload's end: at the 5 % byte corruption the fault tests run, some
+6,000 corrupted frames pass a 10,000-command run, and a CRC-16 let one through
+in about one run in ten (a garbage SetPose acted on). No byte stuffing: 0xA5 may
 appear inside a frame, so after a bad check the decoder resumes at the byte
 after the start byte it tried, never after the whole would-be frame (a dropped byte must not cost
 the frame behind it). See proto/SERIAL.md.
@@ -14,25 +16,14 @@ the frame behind it). See proto/SERIAL.md.
 
 from __future__ import annotations
 
+import zlib
 from dataclasses import dataclass
 
 START = 0xA5
 MAX_PAYLOAD = 240
 HEADER_LEN = 5  # start, len, seq, type, hcrc
-OVERHEAD = HEADER_LEN + 2
-
-
-def _crc_table() -> list[int]:
-    table = []
-    for byte in range(256):
-        crc = byte << 8
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x1021) if crc & 0x8000 else (crc << 1)
-        table.append(crc & 0xFFFF)
-    return table
-
-
-_TABLE = _crc_table()
+CRC_LEN = 4
+OVERHEAD = HEADER_LEN + CRC_LEN
 
 
 def _crc8_table() -> list[int]:
@@ -60,15 +51,13 @@ def crc8(data: bytes | bytearray | memoryview) -> int:
     return crc
 
 
-def crc16(data: bytes | bytearray | memoryview, crc: int = 0xFFFF) -> int:
-    """CRC-16/CCITT-FALSE.
+def crc32(data: bytes | bytearray | memoryview) -> int:
+    """CRC-32 (ISO-HDLC: poly 0x04C11DB7 reflected, init and xorout 0xFFFFFFFF).
 
-    >>> hex(crc16(b"123456789"))
-    '0x29b1'
+    >>> hex(crc32(b"123456789"))
+    '0xcbf43926'
     """
-    for byte in data:
-        crc = ((crc << 8) & 0xFFFF) ^ _TABLE[((crc >> 8) ^ byte) & 0xFF]
-    return crc
+    return zlib.crc32(data)
 
 
 @dataclass(frozen=True)
@@ -81,7 +70,7 @@ class Frame:
         """The bytes on the wire.
 
         >>> Frame(seq=1, type=0x06).encode().hex()
-        'a50001060769b1'
+        'a500010607e8b8870e'
         """
         if len(self.payload) > MAX_PAYLOAD:
             raise ValueError(f"payload of {len(self.payload)} bytes exceeds {MAX_PAYLOAD}")
@@ -89,8 +78,7 @@ class Frame:
             raise ValueError(f"seq {self.seq} or type {self.type} outside 0..255")
         header = bytes((len(self.payload), self.seq, self.type))
         body = header + bytes((crc8(header),)) + self.payload
-        crc = crc16(body)
-        return bytes((START,)) + body + bytes((crc >> 8, crc & 0xFF))
+        return bytes((START,)) + body + crc32(body).to_bytes(CRC_LEN, "big")
 
 
 @dataclass
@@ -145,12 +133,11 @@ class FrameDecoder:
             total = OVERHEAD + length
             if len(buf) < total:
                 break
-            if crc16(memoryview(buf)[1 : total - 2]) != (buf[total - 2] << 8 | buf[total - 1]):
+            end = total - CRC_LEN
+            if crc32(memoryview(buf)[1:end]) != int.from_bytes(buf[end:total], "big"):
                 self._reject(buf)
                 continue
-            frames.append(
-                Frame(seq=buf[2], type=buf[3], payload=bytes(buf[HEADER_LEN : total - 2]))
-            )
+            frames.append(Frame(seq=buf[2], type=buf[3], payload=bytes(buf[HEADER_LEN:end])))
             self.stats.frames += 1
             del buf[:total]
         return frames

@@ -135,7 +135,7 @@ def test_a_scan_goes_in_one_obstacle_frames_placed_on_the_odometry(tmp_path):
     frames = [f for f in FrameDecoder().feed(written) if f.type == p.OBSTACLES]
     parts = [p.Obstacles.unpack(f.payload) for f in frames]
     assert all(len(part.obstacles) == 1 for part in parts)
-    assert all(len(f.encode()) == 7 + 4 + 12 for f in frames)  # 23 bytes a frame
+    assert all(len(f.encode()) == 9 + 4 + 12 for f in frames)  # 25 bytes a frame
     assert {part.parts for part in parts} == {len(expected)} and len({x.scan for x in parts}) == 1
     # Back together, in the odometry frame, as the simulator sends them.
     scans = p.ScanAssembler()

@@ -6,7 +6,7 @@ import random
 import pytest
 from guia_pic_bridge import framing
 from guia_pic_bridge import protocol as p
-from guia_pic_bridge.framing import START, Frame, FrameDecoder, crc16
+from guia_pic_bridge.framing import START, Frame, FrameDecoder, crc32
 from guia_pic_bridge.safe_buffer import SafeBuffer
 
 
@@ -15,7 +15,7 @@ def test_doctests():
 
 
 def test_crc_check_value():
-    assert crc16(b"123456789") == 0x29B1
+    assert crc32(b"123456789") == 0xCBF43926
 
 
 def test_frames_survive_garbage_and_split_reads():
@@ -54,7 +54,7 @@ def test_fuzz_random_bytes_never_crash_and_never_yield_a_bad_frame():
             chunk[rng.randint(0, len(chunk)) :] = valid + chunk[rng.randint(0, len(chunk)) :]
         for frame in decoder.feed(bytes(chunk)):
             assert len(frame.payload) <= framing.MAX_PAYLOAD
-            assert Frame(frame.seq, frame.type, frame.payload).encode()[1:-2]  # re-encodes
+            assert Frame(frame.seq, frame.type, frame.payload).encode()[1:-4]  # re-encodes
             try:
                 p.decode_payload(frame.type, frame.payload)
             except p.PayloadError:
