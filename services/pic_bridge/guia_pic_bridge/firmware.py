@@ -70,6 +70,7 @@ class PicFirmware:
         self.host_lost = False
         self.watchdog_stops = 0
         self.resumed = 0  # held queues taken up again when the host came back
+        self.refused_poses = 0  # SET_POSE into an obstacle of the emulated world: ignored
         self._held: list[QueuedSetpoint] = []  # the queue paused while the host is silent
         self._next = {"odometry": 0.0, "sensors": 0.0, "battery": 0.0}
         self._bumpers: tuple[bool, ...] | None = None
@@ -121,7 +122,12 @@ class PicFirmware:
         elif isinstance(command, p.Teleop):
             robot.command_teleop(TELEOP_NAMES[command.move], command.speed_fraction)
         elif isinstance(command, p.SetPose):
-            self.world.set_pose(Pose(command.x_m, command.y_m, command.yaw_rad))
+            try:
+                self.world.set_pose(Pose(command.x_m, command.y_m, command.yaw_rad))
+            except ValueError:
+                # A PIC knows no map and would take any pose; the emulation, moving its
+                # body there, cannot put it inside an obstacle: it keeps the old pose.
+                self.refused_poses += 1
 
     def _enqueue(
         self,

@@ -167,3 +167,14 @@ def test_scan_assembler_gives_out_what_came_of_a_scan_and_holds_lost_parts():
     assert scans.feed(p.Obstacles(4, 0, 1, ()), 0.8) == [()]
     assert scans.feed(p.Obstacles(5, 1, 2, (a,)), 0.9) == []
     assert scans.feed(p.Obstacles(6, 0, 1, (b,)), 0.9) == [(a,), (b,)]
+
+
+def test_a_pose_inside_an_obstacle_is_refused_and_the_firmware_goes_on(tmp_path):
+    fw = firmware(tmp_path)
+    host = start(fw)
+    host.send(p.SetPose(6.75, 5.0, 0.0), 0.05)  # inside the box
+    host.send(p.SetPose(3.0, 3.0, 0.5), 0.06)
+    host.run(0.06, 0.5, heartbeat=True)
+    assert fw.refused_poses == 1
+    pose = fw.world.true_pose
+    assert (pose.x_m, pose.y_m) == pytest.approx((3.0, 3.0))
