@@ -14,6 +14,7 @@ from guia.common.v1 import common_pb2
 from guia.map.v1 import map_pb2
 from guia.nav.v1 import nav_pb2
 from guia.sim.v1 import sim_pb2
+from guia.sound.v1 import sound_pb2
 from guia_mesh import EVENT
 
 # 8 m x 4 m room (1 unit = 1 cm), 10 cm walls, one exhibit case, and a wall
@@ -463,3 +464,36 @@ def test_a_frame_held_for_its_answer_goes_out_again(service, probe, map_path):
     # Each frame answered a resend later (0.25 s): some 12 in 3 s, not 1 (the first).
     assert len(answered) >= 5, answered
     assert max(answered) - min(answered) > 1.0, answered
+
+
+def test_visitors_step_aside_when_the_robot_asks_to_pass(service, probe, map_path):
+    """The brain's yield sound starting (`sound/started`) is heard by the visitors
+    within `visitor_hear_m` of the robot: they walk off, away from it. Another
+    sound is not a request to pass."""
+    service(
+        "guia-sim",
+        *sim_flags(map_path, "--speedup=5", "--visitors=8", "--visitor-hear-m=2.5", "--seed=4"),
+    )
+    worlds = probe.collect("sim/world", sim_pb2.World)
+    worlds.wait(lambda w: len(w.visitors) == 8, timeout_s=10)
+
+    def gaps(w: sim_pb2.World) -> dict[int, float]:
+        return {
+            v.id: math.hypot(v.position.x_m - 1.0, v.position.y_m - 2.0) - v.radius_m - ROBOT_RADIUS
+            for v in w.visitors
+        }
+
+    def started(sound_id: str) -> None:
+        probe.publish(
+            "sound/started",
+            sound_pb2.SoundStarted(sound_id=sound_id, duration_s=1.0, stamp_s=0.0),
+        )
+
+    started("bienvenida")
+    before = worlds.messages[-1]
+    near = {i for i, g in gaps(before).items() if g <= 2.5}
+    assert len(near) >= 2, gaps(before)
+    started("paso_por_favor")
+    later = worlds.wait(lambda w: w.stamp_s >= before.stamp_s + 4.0, timeout_s=10)
+    grown = [gaps(later)[i] - gaps(before)[i] for i in near]
+    assert sum(grown) / len(grown) > 0.5, (gaps(before), gaps(later))

@@ -107,6 +107,14 @@ PARAMS: tuple[Param, ...] = (
     Param("visitor_yield_gap_m", float, 0.6, "a visitor this close to the robot makes room"),
     Param("visitor_patience_s", float, 2.0, "after this long next to the robot"),
     Param("visitor_personal_gap_m", float, 0.4, "visitors never step closer to the robot"),
+    Param("visitor_hear_m", float, 1.5, "visitors this near the robot's rim hear it ask to pass"),
+    Param(
+        "yield_sound",
+        str,
+        "paso_por_favor",
+        "the sound (id on sound/started) by which the robot asks to pass: the visitors "
+        "within visitor_hear_m step aside ('': they do not listen)",
+    ),
     Param("random_obstacle_probability", float, 0.0, "seed mode: chance per period (0: off)"),
     Param("random_obstacle_period_s", float, 1.0, "seed mode: period (seed tiempo 1 s)"),
     Param("random_obstacle_lifetime_s", float, 10.0, "seed mode: how long one stays"),
@@ -193,6 +201,7 @@ def world_params(args: argparse.Namespace) -> WorldParams:
             yield_gap_m=a.visitor_yield_gap_m,
             patience_s=a.visitor_patience_s,
             personal_gap_m=a.visitor_personal_gap_m,
+            hear_m=a.visitor_hear_m,
         ),
         random_mode=RandomMode(
             probability=a.random_obstacle_probability,

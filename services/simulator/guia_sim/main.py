@@ -35,6 +35,7 @@ def main(argv: list[str] | None = None) -> int:
         clock_period_s=args.clock_period_s,
         idle_period_s=args.idle_period_s,
         pace_lead_s=args.pace_lead_s,
+        yield_sound=args.yield_sound,
     )
     service.start()
     node.log.info(

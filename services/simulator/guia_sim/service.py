@@ -22,6 +22,7 @@ from guia.common.v1 import common_pb2
 from guia.map.v1 import map_pb2
 from guia.nav.v1 import nav_pb2
 from guia.sim.v1 import sim_pb2
+from guia.sound.v1 import sound_pb2
 from guia_mesh import EVENT, STREAM, Node
 
 from . import convert
@@ -57,6 +58,7 @@ class SimService:
         clock_period_s: float,
         idle_period_s: float,
         pace_lead_s: float = 0.0,
+        yield_sound: str = "",
         monotonic: Callable[[], float] = time.monotonic,
     ) -> None:
         self.node = node
@@ -113,6 +115,9 @@ class SimService:
         sub("brain/preempt", nav_pb2.Preempt, self._on_preempt)
         if pace_lead_s > 0:
             sub("map/local_obstacles", map_pb2.LocalObstacles, self._on_answer)
+        self.yield_sound = yield_sound
+        if yield_sound:
+            sub("sound/started", sound_pb2.SoundStarted, self._on_sound)
         node.queryable("sim/control", sim_pb2.SimControl, sim_pb2.SimControlReply, self._on_control)
         self._thread = threading.Thread(target=self._loop, name="sim-loop", daemon=True)
 
@@ -493,6 +498,18 @@ class SimService:
     def _on_stop(self, msg: base_pb2.StopCommand) -> None:
         self.log.debug("stop", reason=msg.reason)
         self._command("base/stop", self.world.robot.stop)
+
+    def _on_sound(self, msg: sound_pb2.SoundStarted) -> None:
+        if msg.sound_id != self.yield_sound:
+            return
+
+        def make_way() -> None:
+            pose = self.world.robot.true_pose
+            robot = (pose.x_m, pose.y_m, self.world.params.robot.radius_m)
+            count = self.world.crowd.make_way(self.world.time_s, robot)
+            self.log.info("the robot asks to pass", sound=msg.sound_id, stepping_aside=count)
+
+        self._command("sound/started", make_way)
 
     def _on_preempt(self, msg: nav_pb2.Preempt) -> None:
         self.log.debug("preempt", reason=msg.reason, detail=msg.detail)

@@ -1,7 +1,9 @@
 """Moving and appearing obstacles: visitors, carts, surprises, the seed's random mode.
 
 - walker: a visitor on a seeded random walk; most of its targets are spots in
-  front of exhibits, where it stops for a while, as museum visitors do.
+  front of exhibits, where it stops for a while, as museum visitors do. It
+  makes room for a robot that stays next to it, and steps aside at once when
+  the robot asks to pass (`make_way`: the simulator hears its yield sound).
 - cart: follows a scripted path (a cleaning cart), looping or once.
 - surprise: a static obstacle that appears at `appear_s` (and may vanish).
 - random: the seed's SimuEntorno mode: every period, with a probability, an
@@ -65,6 +67,8 @@ class WalkerParams:
     patience_s: float = 2.0
     # Nobody steps closer than this to the robot (a moving robot needs room to brake).
     personal_gap_m: float = 0.4
+    # Asked to let the robot pass (`Crowd.make_way`), those this near its rim step aside.
+    hear_m: float = 1.5
 
 
 class Crowd:
@@ -222,6 +226,41 @@ class Crowd:
             entity.near_robot_since_s = -1.0
             entity.dwell_until_s = now_s
             self._pick_target(entity, now_s, away_from=robot)
+
+    def make_way(self, now_s: float, robot: tuple[float, float, float]) -> int:
+        """The robot asked to pass: every visitor within `hear_m` of its rim stops what
+        it is doing (a dwell at a case too) and walks off, away from it. How many did."""
+        count = 0
+        for entity in self.entities:
+            if entity.kind != "visitor" or not entity.active:
+                continue
+            gap = math.hypot(entity.x_m - robot[0], entity.y_m - robot[1])
+            if gap - entity.radius_m - robot[2] > self.walker.hear_m:
+                continue
+            entity.near_robot_since_s = -1.0
+            entity.dwell_until_s = now_s
+            self._pick_target(entity, now_s, away_from=robot)
+            if not entity.path:
+                self._step_back(entity, now_s, robot)
+            count += 1
+        return count
+
+    def _step_back(self, entity: Entity, now_s: float, robot) -> None:
+        """A few steps straight away from the robot (or as near straight as is free)."""
+        dx, dy = entity.x_m - robot[0], entity.y_m - robot[1]
+        away = math.atan2(dy, dx)
+        start = (entity.x_m, entity.y_m)
+        for distance in (1.5, 1.0, 0.6):
+            for turn in (0.0, 0.5, -0.5, 1.0, -1.0):
+                a = away + turn
+                spot = (start[0] + distance * math.cos(a), start[1] + distance * math.sin(a))
+                if self.scene.clearance(*spot) >= entity.radius_m + 0.05 and self.scene.path_clear(
+                    start, spot, entity.radius_m
+                ):
+                    entity.path = [spot]
+                    entity.target_is_exhibit = False
+                    entity.dwell_until_s = now_s
+                    return
 
     def _drive(self, entity: Entity, dt_s: float, robot) -> bool:
         if entity.path_index >= len(entity.path):

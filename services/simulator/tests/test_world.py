@@ -229,3 +229,28 @@ def test_min_clearance_is_exact_passing_an_exhibit(room):
     assert world.true_pose.x_m == pytest.approx(9.0, abs=0.06)
     assert world.min_clearance_m == pytest.approx(0.7 - 0.19, abs=1e-6)
     assert world.collisions == 0
+
+
+def test_visitors_near_the_robot_step_aside_when_it_asks_to_pass(room):
+    world = make(room, seed=3, walkers=8, start=Pose(2.0, 2.0, 0.0))
+    x, y, r = world.robot.true_pose.x_m, world.robot.true_pose.y_m, world.params.robot.radius_m
+    hear = world.params.walker.hear_m
+
+    def gaps() -> dict[int, float]:
+        return {
+            e.id: math.hypot(e.x_m - x, e.y_m - y) - e.radius_m - r for e in world.crowd.entities
+        }
+
+    for _ in range(600):  # until some stand within earshot
+        world.advance(0.1)
+        if sum(g <= hear for g in gaps().values()) >= 2:
+            break
+    before = gaps()
+    near = {i for i, g in before.items() if g <= hear}
+    assert len(near) >= 2, before
+    assert world.crowd.make_way(world.time_s, (x, y, r)) == len(near)
+    world.advance(4.0)
+    after = gaps()
+    assert all(after[i] > before[i] for i in near), (before, after)
+    assert sum(after[i] - before[i] for i in near) / len(near) > 0.5, (before, after)
+    assert world.collisions == 0
