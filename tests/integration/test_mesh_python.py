@@ -2,8 +2,15 @@
 
 from __future__ import annotations
 
+import ctypes
+import os
+import platform
+import signal
+import subprocess
+import sys
 import threading
 
+import pytest
 from guia.common.v1.common_pb2 import Clock, Pose2D
 from guia.map.v1.map_pb2 import TourReply, TourRequest
 from guia_mesh import EVENT, MeshError, Node
@@ -80,3 +87,27 @@ def test_sim_clock_follows_clock_messages(mesh, probe):
         probe.publish("clock", Clock(sim_time_s=100.0, rate=50.0, seq=2))  # 50x: 5 s in 0.1 s
         assert woke.wait(3.0)
         assert b.clock.now() >= 105.0
+
+
+def _tgkill(pid: int, tid: int, sig: int) -> None:
+    """A signal to one thread of a process (Linux's tgkill: what the kernel may do itself
+    with a process-directed SIGTERM when the main thread is blocked)."""
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.syscall(234 if platform.machine() == "x86_64" else 131, pid, tid, sig) != 0:
+        raise OSError(ctypes.get_errno(), f"tgkill {pid}/{tid}")
+
+
+def test_sigterm_on_a_zenoh_thread_still_stops_a_python_service(service):
+    if sys.platform != "linux" or platform.machine() not in ("x86_64", "aarch64"):
+        pytest.skip("tgkill is called by number, known here for Linux on x86_64 and aarch64")
+    svc = service("guia-timer")
+    pid = svc.proc.pid
+    others = [int(t) for t in os.listdir(f"/proc/{pid}/task") if int(t) != pid]
+    assert others, "no thread but the main one"
+    _tgkill(pid, others[0], signal.SIGTERM)
+    try:
+        svc.proc.wait(3.0)
+    except subprocess.TimeoutExpired:
+        raise AssertionError("SIGTERM on a non-main thread: the service went on") from None
+    assert svc.proc.returncode == 0
+    assert "stopping" in svc.log_text()

@@ -132,7 +132,8 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"launcher: {len(specs)} services for host {args.host}; Ctrl-C stops them all", flush=True
     )
-    stop.wait()
+    while not stop.wait(0.5):  # timed: a signal on a Zenoh thread waits for our next check
+        pass
     print(f"launcher: stopping after {time.monotonic() - start:.1f} s", flush=True)
     launcher.stop()
     for r in routers:

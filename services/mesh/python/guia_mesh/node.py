@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import atexit
+import os
 import signal
 import threading
 from collections.abc import Callable
@@ -149,6 +150,7 @@ class Node:
         self.malformed = 0
         self._closers: list[Callable[[], None]] = []
         self._stop = threading.Event()
+        self._wake_fd: int | None = None  # written to by stop() while run() sleeps
         self.session = zenoh.open(self.options.zenoh_config())
         atexit.register(self.close)  # an unclosed session would hang the interpreter's exit
         if self.clock.sim:
@@ -345,18 +347,46 @@ class Node:
     # -- lifetime --------------------------------------------------------------
     def run(self, on_stop: Callable[[], None] | None = None) -> None:
         """Block until SIGINT or SIGTERM (or `stop()`), then close."""
-        if threading.current_thread() is threading.main_thread():
+        main = threading.current_thread() is threading.main_thread()
+        if main:
             for sig in (signal.SIGINT, signal.SIGTERM):
                 signal.signal(sig, lambda *_: self._stop.set())
         self.ready()
-        self._stop.wait()
+        if main:
+            self._sleep_until_stopped()
+        else:
+            self._stop.wait()
         self.log.info("stopping")
         if on_stop is not None:
             on_stop()
         self.close()
 
+    def _sleep_until_stopped(self) -> None:
+        """Sleep on a pipe that any signal and `stop()` write to: no polling.
+
+        The kernel may hand SIGTERM to one of Zenoh's threads, and Python runs the
+        handler only when the main thread next runs bytecode, which a main thread
+        in an untimed `Event.wait` never does (the service went on until the
+        launcher's SIGKILL). With the wakeup fd the signal writes a byte here
+        from whichever thread it lands on; the read returns and the handler runs.
+        """
+        r, w = os.pipe()  # left open: a late stop() must never write to a reused fd
+        os.set_blocking(w, False)
+        old = signal.set_wakeup_fd(w, warn_on_full_buffer=False)
+        self._wake_fd = w
+        try:
+            while not self._stop.is_set():
+                os.read(r, 64)
+        finally:
+            signal.set_wakeup_fd(old)
+
     def stop(self) -> None:
         self._stop.set()
+        if self._wake_fd is not None:
+            try:
+                os.write(self._wake_fd, b"\0")
+            except OSError:  # full: a wake-up is already waiting
+                pass
 
     @property
     def stopping(self) -> bool:
@@ -365,7 +395,7 @@ class Node:
     def close(self) -> None:
         if self.session.is_closed():
             return
-        self._stop.set()
+        self.stop()
         self.clock.close()
         for close in reversed(self._closers):
             try:
