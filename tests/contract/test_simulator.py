@@ -423,9 +423,11 @@ def test_an_accelerated_world_waits_for_the_local_planners_answers(service, prob
     # world sends no frames, and jumps its clock: nothing in it to react to).
     probe.publish("base/setpoints", batch([(5.5, 2.0)], speed=0.1))
     answered, leads = None, []
-    for _ in range(30):
+    for i in range(30):
         newest = max(f.stamp_s for f in frames.messages)
-        if answered is not None:
+        # From the second answer on: until the first one arrives the world is not
+        # paced yet, and at 20x a loaded machine's few ms of latency run it ahead.
+        if i >= 2:
             leads.append(newest - answered)
         probe.publish("map/local_obstacles", map_pb2.LocalObstacles(stamp_s=newest))
         answered = newest
