@@ -261,7 +261,7 @@ class NavigationActions:
             self.fire("tour_failed", detail=run.failed)
             return
         if self.pose is None:
-            # A base that is still sends its pose on change and once a second: wait
+            # A base that is still sends its pose on change and every idle_period_s: wait
             # for it (bounded) rather than fail a tour started a moment too soon.
             self.awaiting_pose = True
             self.detail = "waiting for the base's first pose"

@@ -177,7 +177,7 @@ def run_scenario(options: ScenarioOptions) -> ScenarioResult:
             raise ScenarioError("no `clock` from the simulator within 30 s")
         # The brain needs a pose before a guide can start: wait for a base/pose sent
         # a while after every service was up, so the brain had surely subscribed to
-        # it (a still simulator sends its pose once, then once a wall second; through
+        # it (a still simulator sends its pose once, then every idle_period_s; through
         # the bridge it comes over the line, after the ground truth).
         up_s = clock.now() + 0.2
         with obs.lock:
@@ -208,7 +208,7 @@ def run_scenario(options: ScenarioOptions) -> ScenarioResult:
                 state = obs.state
             if state is not None and state.tour_finished:
                 # The report's distance and clearance from a sim/stats sent after the
-                # end (the simulator republishes unchanged stats once a wall second).
+                # end (the simulator republishes unchanged stats every idle_period_s).
                 t_done = clock.now()
                 obs.wait_stats_after(t_done, timeout_s=3.0)
                 break
