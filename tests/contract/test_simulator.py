@@ -472,7 +472,7 @@ def test_visitors_step_aside_when_the_robot_asks_to_pass(service, probe, map_pat
     """The brain's yield sound starting (`sound/started`) is heard by the visitors
     within `visitor_hear_m` of the robot: they walk off, away from it. Another
     sound is not a request to pass."""
-    service(
+    sim = service(
         "guia-sim",
         *sim_flags(map_path, "--speedup=5", "--visitors=8", "--visitor-hear-m=2.5", "--seed=4"),
     )
@@ -499,3 +499,5 @@ def test_visitors_step_aside_when_the_robot_asks_to_pass(service, probe, map_pat
     later = worlds.wait(lambda w: w.stamp_s >= before.stamp_s + 4.0, timeout_s=10)
     grown = [gaps(later)[i] - gaps(before)[i] for i in near]
     assert sum(grown) / len(grown) > 0.5, (gaps(before), gaps(later))
+    # Heard once: for the yield sound, not for the welcome before it.
+    assert sim.log_text().count("the robot asks to pass") == 1, sim.log_text()

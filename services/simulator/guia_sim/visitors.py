@@ -241,11 +241,11 @@ class Crowd:
             entity.dwell_until_s = now_s
             self._pick_target(entity, now_s, away_from=robot)
             if not entity.path:
-                self._step_back(entity, now_s, robot)
+                self._step_back(entity, robot)
             count += 1
         return count
 
-    def _step_back(self, entity: Entity, now_s: float, robot) -> None:
+    def _step_back(self, entity: Entity, robot) -> None:
         """A few steps straight away from the robot (or as near straight as is free)."""
         dx, dy = entity.x_m - robot[0], entity.y_m - robot[1]
         away = math.atan2(dy, dx)
@@ -259,7 +259,6 @@ class Crowd:
                 ):
                     entity.path = [spot]
                     entity.target_is_exhibit = False
-                    entity.dwell_until_s = now_s
                     return
 
     def _drive(self, entity: Entity, dt_s: float, robot) -> bool:
