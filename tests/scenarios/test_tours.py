@@ -108,14 +108,6 @@ def test_there_are_museum_tours_to_run():
 
 
 @pytest.mark.scenario
-@pytest.mark.xfail(
-    strict=False,
-    reason="known open (issue 6): squeezing into a 50 cm gap the robot stops 1-2 cm inside the "
-    "table corner's reduced band, and the global planner refuses a start inside an inflated "
-    "obstacle (start_blocked). Planning out of it (tried, reverted: a572b85) is not enough: the "
-    "simulated base, reaching a corner setpoint within 5 cm, then cuts the table corner inside "
-    "the 4 cm band and bumps it",
-)
 def test_planta3_passes_by_reducing_the_safety_distance(tmp_path):
     """The seed's own demo (chapter 6): both 50 cm gaps look closed with the
     default inflation; the robot gets through only with a reduced safety distance.

@@ -696,4 +696,50 @@ mod echo_tests {
         let d = grid.static_distance(p);
         assert!(d > 0.8 - grid.static_error_m() && d < 0.8, "{d}");
     }
+
+    #[test]
+    fn the_seeds_50_cm_gap_is_open_on_a_window_at_the_local_cell_only() {
+        // maps/planta3: the table x 0.8-5.2, y 0.5-1.5, marked as the map
+        // service marks it (every cell its closed square touches), the map
+        // border 0.5 m below it. With 4 cm of safety (inflation 0.24 m) the
+        // robot's centre has y 0.24-0.26 through the gap.
+        let planta3 = |cell_cm: usize| {
+            let cells = |extent_cm: usize| extent_cm / cell_cm;
+            StaticWindow::whole_map(
+                cells(600),
+                cells(200),
+                cell_cm as f64 / 100.0,
+                |col, row| {
+                    let touches = |i: usize, lo: usize, hi: usize| {
+                        (i + 1) * cell_cm >= lo && i * cell_cm <= hi
+                    };
+                    touches(col, 80, 520) && touches(row, 50, 150)
+                },
+            )
+        };
+        // The gap's half width as the grid sees it, along its centre line.
+        let half_width = |window: &StaticWindow| {
+            let grid = LocalGrid::build(
+                Point::new(3.0, 0.25),
+                3.0,
+                0.02,
+                0.24,
+                Some(window),
+                &[],
+                0.5,
+            );
+            (0..=40)
+                .map(|k| grid.static_distance(Point::new(1.0 + 0.1 * k as f64, 0.25)))
+                .fold(f64::INFINITY, f64::min)
+        };
+        // At the local cell it is the true 0.25 m within a cell's half
+        // (distances run between cell centres): the 0.24 m inflation fits.
+        let fine = half_width(&planta3(2));
+        assert!((fine - 0.25).abs() <= 0.0101, "{fine}");
+        // A 10 cm window moves the table's edge 6 cm into the gap (to the
+        // centre of the cell that touches it, less the half cell the grid
+        // takes back): 4 cm short of the inflation, closed to any plan.
+        let coarse = half_width(&planta3(10));
+        assert!(coarse < 0.24 - 0.03, "{coarse}");
+    }
 }

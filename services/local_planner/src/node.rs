@@ -431,9 +431,10 @@ fn execute(
         Output::RequestWindow {
             center,
             half_size_m,
+            cell_m,
         } => {
             let request = GridRequest {
-                cell_m: 0.0,
+                cell_m,
                 whole: false,
                 center: Some(convert::point2(center)),
                 half_size_m,

@@ -7,9 +7,11 @@ cone). Ranges are measured from the rim; Gaussian noise is added to hits.
 
 `fuse_obstacles` turns hits into obstacles as the low-level layer gives
 them: a position and an extent (the cone's half width at that range, the
-disc's near edge at the measured range), hits close together merged into one (up to `max_merged_radius_m`, so a wall stays a
-row of small obstacles and never becomes one disc over free space), all
-within each sensor's range of the rim.
+disc's near edge at the measured range), hits close together merged into
+one (up to `max_merged_radius_m`, so a wall stays a row of small obstacles,
+and only when the union comes no nearer the robot than its nearest part
+does, by `max_merge_bulge_m`: a disc never spreads over space a beam saw
+free), all within each sensor's range of the rim.
 """
 
 from __future__ import annotations
@@ -142,6 +144,7 @@ def fuse_obstacles(
     min_radius_m: float = 0.05,
     merge_gap_m: float = 0.10,
     max_merged_radius_m: float = 0.50,
+    max_merge_bulge_m: float = 0.02,
 ) -> list[Obstacle]:
     """Hits as obstacles (on the beam axis, near edge at the range, radius the cone's half width)."""
     found: list[Obstacle] = []
@@ -155,15 +158,28 @@ def fuse_obstacles(
         # there, and it spreads behind, never over the free space in front.
         reach = robot_radius_m + reading.range_m + radius
         found.append(Obstacle(x_m + reach * math.cos(angle), y_m + reach * math.sin(angle), radius))
+
+    # A union must not come nearer the robot than its nearest part: the smallest
+    # circle holding two echoes side by side bulges towards the robot by about
+    # half their distance, over space the beams saw free (three echoes of a
+    # table 20 cm away merged into a disc 1 cm from the rim).
+    def near_edge(o: Obstacle) -> float:
+        return math.hypot(o.x_m - x_m, o.y_m - y_m) - o.radius_m
+
     merged: list[Obstacle] = []
     for obstacle in found:
         for k, other in enumerate(merged):
             gap = math.hypot(obstacle.x_m - other.x_m, obstacle.y_m - other.y_m)
-            if gap <= obstacle.radius_m + other.radius_m + merge_gap_m:
-                union = _enclosing(other, obstacle)
-                if union.radius_m <= max_merged_radius_m:
-                    merged[k] = union
-                    break
+            if gap > obstacle.radius_m + other.radius_m + merge_gap_m:
+                continue
+            union = _enclosing(other, obstacle)
+            nearest = min(near_edge(other), near_edge(obstacle))
+            if (
+                union.radius_m <= max_merged_radius_m
+                and near_edge(union) >= nearest - max_merge_bulge_m
+            ):
+                merged[k] = union
+                break
         else:
             merged.append(obstacle)
     return merged

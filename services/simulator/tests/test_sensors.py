@@ -56,30 +56,48 @@ def test_noise_spreads_readings_around_the_truth():
     assert 0.01 < np.std(values) < 0.03
 
 
-def test_fusion_places_hits_in_the_map_and_merges_neighbours():
+def test_fusion_places_hits_in_the_map_and_merges_an_echo_behind_another():
     spec = SensorSpec("ultrasonic", 0.0, 2.0, 0.3)
-    side = SensorSpec("ultrasonic", 0.2, 2.0, 0.3)
+    behind = SensorSpec("infrared", 0.02, 2.0, 0.3)
     far = SensorSpec("ultrasonic", math.pi / 2, 2.0, 0.3)
     readings = [
         Reading(0, spec, 1.0, True),
-        Reading(1, side, 1.0, True),
+        Reading(1, behind, 1.1, True),
         Reading(2, far, 1.5, True),
         Reading(3, far, 2.0, False),
     ]
     found = fuse_obstacles(readings, x_m=1.0, y_m=1.0, yaw_rad=0.0, robot_radius_m=0.2)
     assert len(found) == 2
     merged, left = found
-    # Each hit: near edge at rim + range (1.2 m from the centre), radius the half cone.
-    half = 1.0 * math.tan(0.15)
-    for bearing in (0.0, 0.2):
-        cx = 1.0 + (1.2 + half) * math.cos(bearing)
-        cy = 1.0 + (1.2 + half) * math.sin(bearing)
+    # Each hit: near edge at rim + range, radius the half cone.
+    for bearing, rng in ((0.0, 1.0), (0.02, 1.1)):
+        half = rng * math.tan(0.15)
+        cx = 1.0 + (1.2 + rng - 1.0 + half) * math.cos(bearing)
+        cy = 1.0 + (1.2 + rng - 1.0 + half) * math.sin(bearing)
         inside = math.hypot(cx - merged.x_m, cy - merged.y_m) + half
         assert inside <= merged.radius_m + 1e-9, "the merged disc lost a hit"
-    assert merged.radius_m < 0.5
+    near = math.hypot(merged.x_m - 1.0, merged.y_m - 1.0) - merged.radius_m
+    assert near >= 1.2 - 0.02, "the union spread over space the beam saw free"
     left_half = 1.5 * math.tan(0.15)
     assert (left.x_m, left.y_m) == pytest.approx((1.0, 1.0 + 0.2 + 1.5 + left_half))
     assert left.radius_m == pytest.approx(left_half)
+
+
+def test_echoes_side_by_side_stay_apart_rather_than_bulge_towards_the_robot():
+    """Two echoes 0.2 rad apart at 1 m: their enclosing circle would come 14 cm
+    nearer than either; they stay two discs, each with its near edge at the range."""
+    a = SensorSpec("ultrasonic", 0.0, 2.0, 0.3)
+    b = SensorSpec("ultrasonic", 0.2, 2.0, 0.3)
+    found = fuse_obstacles(
+        [Reading(0, a, 1.0, True), Reading(1, b, 1.0, True)],
+        x_m=1.0,
+        y_m=1.0,
+        yaw_rad=0.0,
+        robot_radius_m=0.2,
+    )
+    assert len(found) == 2
+    for o in found:
+        assert math.hypot(o.x_m - 1.0, o.y_m - 1.0) - o.radius_m == pytest.approx(1.2)
 
 
 def test_a_robot_without_sensors_senses_nothing():

@@ -1,9 +1,13 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
+import numpy as np
 import pytest
+from guia_sim.mapfile import load_map
 from guia_sim.robot import Pose
+from guia_sim.scene import StaticScene
 from guia_sim.visitors import RandomMode
 from guia_sim.world import World, WorldParams
 
@@ -254,3 +258,26 @@ def test_visitors_near_the_robot_step_aside_when_it_asks_to_pass(room):
     assert all(after[i] > before[i] for i in near), (before, after)
     assert sum(after[i] - before[i] for i in near) / len(near) > 0.5, (before, after)
     assert world.collisions == 0
+
+
+def test_no_sensed_disc_comes_nearer_the_robot_than_what_it_echoes():
+    """The seed's planta3 pocket and gaps: every disc the low level reports keeps
+    its near edge at least as far from the robot's centre as the nearest real
+    obstacle is (the merge's 2 cm aside). Merging echoes by their enclosing
+    circle once put a disc 1 cm from the rim with the table 20 cm away, and the
+    local planner took it for a visitor and found the pocket closed."""
+    repo = Path(__file__).resolve().parents[3]
+    scene = StaticScene(load_map(repo / "maps" / "planta3" / "map.xml"))
+    checked = 0
+    for x in np.arange(0.25, 5.8, 0.15):
+        for y in np.arange(0.22, 1.8, 0.06):
+            clearance = scene.clearance(x, y)
+            if clearance < 0.2:
+                continue
+            for yaw in (0.0, 0.4, 1.3):
+                world = World(scene, WorldParams(start=Pose(x, y, yaw)))
+                for o in world.sensed_obstacles():
+                    near = math.hypot(o.x_m - x, o.y_m - y) - o.radius_m
+                    assert near >= clearance - 0.02 - 1e-9, (x, y, yaw, o, clearance)
+                checked += 1
+    assert checked > 100

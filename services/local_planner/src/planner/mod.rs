@@ -124,6 +124,10 @@ pub enum Output {
     RequestWindow {
         center: Point,
         half_size_m: f64,
+        /// The local grid's own cell: the map service marks every cell an
+        /// obstacle touches, so a coarser window moves each edge out by up
+        /// to its cell (10 cm closed the seed's 50 cm gaps).
+        cell_m: f64,
     },
     Safety(SafetyChange),
 }
@@ -746,6 +750,7 @@ impl Planner {
             out.push(Output::RequestWindow {
                 center: robot,
                 half_size_m: half,
+                cell_m: self.params.cell_m,
             });
         }
     }

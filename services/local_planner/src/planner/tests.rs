@@ -185,6 +185,21 @@ fn follows_a_path_in_batches_with_overlap_and_arrives() {
 }
 
 #[test]
+fn the_map_window_is_asked_for_at_the_local_grids_cell() {
+    let mut sim = Sim::new(params(), Point::new(0.0, 1.0));
+    sim.goal(&[(0.0, 1.0), (5.0, 1.0)], true);
+    let cells: Vec<f64> = sim
+        .outputs
+        .iter()
+        .filter_map(|o| match o {
+            Output::RequestWindow { cell_m, .. } => Some(*cell_m),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(cells, vec![params().cell_m]);
+}
+
+#[test]
 fn obstacle_on_the_path_is_dodged_without_touching_it() {
     let mut sim = Sim::new(params(), Point::new(0.5, 2.0));
     sim.goal(&[(0.5, 2.0), (8.0, 2.0)], true);
