@@ -170,6 +170,15 @@ fn follows_a_path_in_batches_with_overlap_and_arrives() {
         "first batch reaches {far} m"
     );
     sim.run_until(State::Arrived, 400);
+    // Within the margin the base is stopped: it does not drive the rest of
+    // its queue with nobody watching the sensors.
+    let stopped = sim
+        .outputs
+        .iter()
+        .rev()
+        .take(3)
+        .any(|o| matches!(o, Output::Stop { reason } if reason.contains("arrived")));
+    assert!(stopped, "no stop on arrival: {:?}", sim.statuses());
     let batches = sim.setpoints();
     assert!(batches.len() > 5, "appended as the robot advances");
     assert!(batches[1..].iter().all(|(_, replace)| !replace));
