@@ -139,6 +139,8 @@ pub struct LocalGrid {
     local_cell: Vec<bool>,
     /// min(static_m, local_m).
     distance_m: Vec<f32>,
+    /// The sensed discs stamped in the grid.
+    discs: Vec<Disc>,
 }
 
 /// Squared distance transform of one line: `d[p] = min_q (p - q)^2 + f[q]`.
@@ -209,6 +211,7 @@ impl LocalGrid {
             local_m: vec![f32::INFINITY; n],
             local_cell: vec![false; n],
             distance_m: vec![f32::INFINITY; n],
+            discs: Vec::new(),
         };
         if let Some(window) = static_map {
             for row in 0..size {
@@ -270,6 +273,7 @@ impl LocalGrid {
         for disc in discs {
             self.stamp_disc(disc);
         }
+        self.discs = discs.to_vec();
         for i in 0..self.distance_m.len() {
             self.distance_m[i] = self.static_m[i].min(self.local_m[i]);
         }
@@ -355,6 +359,11 @@ impl LocalGrid {
         self.cell_of(p).map_or(f64::INFINITY, |(c, r)| {
             self.static_m[r * self.size + c] as f64
         })
+    }
+
+    /// The sensed discs in the grid (as given to `update_local`).
+    pub fn sensed_discs(&self) -> &[Disc] {
+        &self.discs
     }
 
     /// Distance from `p` to the nearest sensed disc kept in the grid

@@ -8,15 +8,13 @@ use crate::search::{GridSearch, Limits, Status as SearchStatus};
 
 impl Planner {
     /// A point is blocked when it is deeper than `slack_m` in the safety
-    /// band (a map obstacle's band: deeper than `slack_m` plus the window's
-    /// edge error) and nearer the obstacle than the robot is now (a robot already
-    /// inside the band may still move away).
-    pub(super) fn blocked_at(
-        grid: &LocalGrid,
-        p: Point,
-        robot_clearance: f64,
-        slack_m: f64,
-    ) -> bool {
+    /// band of an obstacle (a map obstacle's band: deeper than `slack_m` plus
+    /// the window's edge error) and nearer that same obstacle than the robot
+    /// is now: a robot already inside a band may still move away from it,
+    /// but never toward it. Per obstacle: judged against the robot's nearest
+    /// obstacle instead, a robot 5 cm from one visitor (or a wall) could
+    /// creep up to 5 cm of another, and touched a visitor at the door.
+    pub(super) fn blocked_at(grid: &LocalGrid, p: Point, robot: Point, slack_m: f64) -> bool {
         let band = grid.inflation_m() - slack_m;
         // The map window's edge may lie half a window cell off the true one:
         // a global path along the band's edge must not look blocked for it
@@ -26,9 +24,15 @@ impl Planner {
         } else {
             0.0
         };
-        let in_band =
-            grid.sensed_distance(p) < band || grid.static_distance(p) < band - static_error;
-        in_band && grid.obstacle_distance(p) < robot_clearance - 1e-3
+        let map = grid.static_distance(p);
+        if map < band - static_error && map < grid.static_distance(robot) - 1e-3 {
+            return true;
+        }
+        grid.sensed_distance(p) < band
+            && grid.sensed_discs().iter().any(|d| {
+                let here = p.distance(d.center) - d.radius_m;
+                here < band && here < robot.distance(d.center) - d.radius_m - 1e-3
+            })
     }
 
     /// Paths are planned with the whole band but only given up when an
@@ -42,13 +46,13 @@ impl Planner {
         grid: &LocalGrid,
         a: Point,
         b: Point,
-        robot_clearance: f64,
+        robot: Point,
         slack_m: f64,
     ) -> Option<Point> {
         let steps = (a.distance(b) / (grid.cell_m() * 0.5)).ceil().max(1.0) as usize;
         (0..=steps)
             .map(|k| a.lerp(b, k as f64 / steps as f64))
-            .find(|&p| Self::blocked_at(grid, p, robot_clearance, slack_m))
+            .find(|&p| Self::blocked_at(grid, p, robot, slack_m))
     }
 
     /// The first blocked point on what the robot will drive: the queued
@@ -56,12 +60,11 @@ impl Planner {
     /// overlap, so it reacts before it gets there).
     pub(super) fn first_blocked_ahead(&self, robot: Point) -> Option<Point> {
         let (grid, a) = (self.grid.as_ref()?, self.active.as_ref()?);
-        let clearance = grid.obstacle_distance(robot);
         let slack = Self::slack_m(grid);
         let mut from = robot;
         let ahead = self.preview(robot, a).into_iter().map(|(p, _, _)| p);
         for p in a.pending.iter().map(|p| p.point).chain(ahead) {
-            if let Some(hit) = Self::segment_blocked(grid, from, p, clearance, slack) {
+            if let Some(hit) = Self::segment_blocked(grid, from, p, robot, slack) {
                 return Some(hit);
             }
             from = p;
@@ -226,7 +229,6 @@ impl Planner {
         if let Some(last) = cells.last_mut() {
             *last = target;
         }
-        let clearance = grid.obstacle_distance(robot);
         let mut out = vec![robot];
         let mut anchor = robot;
         let mut i = 0;
@@ -234,7 +236,7 @@ impl Planner {
             // Go as far along the cells as the straight line stays free.
             let mut j = i;
             while j + 1 < cells.len()
-                && Self::segment_blocked(grid, anchor, cells[j + 1], clearance, 0.0).is_none()
+                && Self::segment_blocked(grid, anchor, cells[j + 1], robot, 0.0).is_none()
             {
                 j += 1;
             }

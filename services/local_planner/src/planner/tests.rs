@@ -730,3 +730,40 @@ fn a_visitor_at_the_goal_stops_the_robot_even_within_the_goal_margin() {
     assert_eq!(braking_stops(&outs), 1, "{outs:?}");
     assert_eq!(sim.planner.state(), State::Arrived);
 }
+
+#[test]
+fn inside_one_visitors_band_the_robot_still_keeps_its_band_from_another() {
+    // The robot 25 cm from visitor B's echo (inside its 35 cm band), visitor
+    // A ahead. It may move away from B, but not into A's band: judged against
+    // its nearest obstacle (B), it could creep up to 25 cm of A as well.
+    let b = disc(0.0, 0.3, 0.05);
+    let a = disc(1.0, 0.0, 0.05);
+    let robot = Point::new(0.0, 0.0);
+    let grid = LocalGrid::build(robot, 3.0, 0.02, 0.35, None, &[a, b], 0.5);
+    assert!(Planner::blocked_at(
+        &grid,
+        Point::new(0.65, 0.0),
+        robot,
+        0.0
+    ));
+    assert!(!Planner::blocked_at(
+        &grid,
+        Point::new(0.5, 0.0),
+        robot,
+        0.0
+    ));
+    // Away from B, still inside its band: free.
+    assert!(!Planner::blocked_at(
+        &grid,
+        Point::new(0.0, -0.05),
+        robot,
+        0.0
+    ));
+    // Toward B: blocked.
+    assert!(Planner::blocked_at(
+        &grid,
+        Point::new(0.0, 0.05),
+        robot,
+        0.0
+    ));
+}
