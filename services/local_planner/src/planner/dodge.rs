@@ -270,8 +270,8 @@ impl Planner {
             self.request_plan(robot, "no local way round", detail, now_s, out);
             return;
         }
-        a.pending.clear();
-        a.replace_next = true;
+        // The stop drops the base's queue: split again from the robot.
+        self.restart_from_robot(robot);
         if first {
             out.push(Output::Stop {
                 reason: "no local way round: retrying".into(),

@@ -592,8 +592,11 @@ impl Planner {
     }
 
     /// Restart splitting from the robot through what the base had queued
-    /// (after a stop, the base's queue is gone).
-    fn restart_from_robot(&mut self, robot: Point) {
+    /// (after a stop, the base's queue is gone). Every stop that drops the
+    /// queue goes through here: a reference left starting at the last point
+    /// sent, away from the robot, has its first stretch (robot to there)
+    /// neither checked nor sent.
+    pub(super) fn restart_from_robot(&mut self, robot: Point) {
         if let Some(a) = self.active.as_mut() {
             let mut reference = vec![RefPoint {
                 p: robot,
@@ -603,7 +606,13 @@ impl Planner {
                 p: p.point,
                 route_index: None,
             }));
-            reference.extend(a.reference.iter().skip(1).copied());
+            // The reference starts at the last point sent: the last one still
+            // queued, or, when nothing is (all passed, or dropped by a stop),
+            // the point the base was driving to, which must not be lost with
+            // the queue (it may be the goal itself).
+            let sent = a.pending.back().map(|p| p.point);
+            let skip = usize::from(a.reference.first().map(|r| r.p) == sent);
+            reference.extend(a.reference.iter().skip(skip).copied());
             a.reference = reference;
             a.pending.clear();
             a.replace_next = true;

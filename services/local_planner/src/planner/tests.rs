@@ -767,3 +767,31 @@ fn inside_one_visitors_band_the_robot_still_keeps_its_band_from_another() {
         0.0
     ));
 }
+
+#[test]
+fn a_visitor_standing_on_the_goal_is_not_cleared_by_a_retry() {
+    // mapaEjemplo's door: a visitor stands on the goal. The stop of the
+    // first safety retry dropped the base's queue while the reference still
+    // began at the last point sent (the goal): the stretch from the robot to
+    // it was no longer checked, "the way cleared", and the robot drove on
+    // into the visitor.
+    let mut sim = Sim::new(params(), Point::new(2.75, 3.03));
+    sim.goal(&[(2.75, 3.03), (1.3, 1.8)], true);
+    sim.tick(0.05);
+    let visitor = disc(1.2, 1.95, 0.05);
+    sim.obstacles = vec![visitor];
+    for _ in 0..40 {
+        sim.tick(0.01);
+        assert!(
+            sim.planner.first_blocked_ahead(sim.robot).is_some(),
+            "the way to the goal looks free: {:?}",
+            sim.statuses()
+        );
+    }
+    assert!(
+        !sim.statuses().iter().any(|s| s.1 == "the way cleared"),
+        "{:?}",
+        sim.statuses()
+    );
+    assert!(sim.robot.distance(visitor.center) > 1.0);
+}
