@@ -82,6 +82,26 @@ impl Planner {
         });
     }
 
+    /// How many points of `preview` may be sent: those before the first
+    /// blocked one. A dodge sends its way round and what follows it in
+    /// range; when the goal itself lies in a visitor's band, what follows
+    /// went into it, and each cycle's new dodge drove the robot a little
+    /// further in (it touched a visitor standing on mapaEjemplo's door goal).
+    fn free_prefix(&self, robot: Point, a: &Active, preview: &[(Point, usize, bool)]) -> usize {
+        let Some(grid) = self.grid.as_ref().filter(|_| a.use_sensors) else {
+            return preview.len();
+        };
+        let slack = Self::slack_m(grid);
+        let mut from = a.pending.back().map_or(robot, |p| p.point);
+        for (i, &(p, _, _)) in preview.iter().enumerate() {
+            if Self::segment_blocked(grid, from, p, robot, slack).is_some() {
+                return i;
+            }
+            from = p;
+        }
+        preview.len()
+    }
+
     pub(super) fn remaining_m(robot: Point, a: &Active) -> f64 {
         let mut from = robot;
         let mut total = 0.0;
@@ -127,7 +147,9 @@ impl Planner {
                 keep = 1; // never leave the base with nothing to do
             }
         }
-        keep = keep.min(self.params.setpoint_list_size);
+        keep = keep
+            .min(self.params.setpoint_list_size)
+            .min(self.free_prefix(robot, a, &preview));
         if keep == 0 {
             return;
         }

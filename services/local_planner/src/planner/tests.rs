@@ -795,3 +795,30 @@ fn a_visitor_standing_on_the_goal_is_not_cleared_by_a_retry() {
     );
     assert!(sim.robot.distance(visitor.center) > 1.0);
 }
+
+#[test]
+fn no_setpoint_is_sent_into_the_band_of_a_visitor_on_the_goal() {
+    // A dodge sends its way round and what follows in range: with the goal
+    // inside a visitor's band, what followed went into it.
+    let mut sim = Sim::new(params(), Point::new(0.0, 0.0));
+    sim.goal(&[(0.0, 0.0), (3.0, 0.0)], true);
+    sim.tick(0.05);
+    let visitor = disc(2.9, 0.1, 0.05);
+    sim.obstacles = vec![visitor];
+    for _ in 0..300 {
+        sim.tick(0.05);
+    }
+    let closest = sim
+        .setpoints()
+        .iter()
+        .skip(1)
+        .flat_map(|(points, _)| points.clone())
+        .map(|p| p.distance(visitor.center) - visitor.radius_m)
+        .fold(f64::INFINITY, f64::min);
+    // The band at the lowest safety: radius 0.2 + the person gap 0.15,
+    // less the 5 cm of slack and a cell.
+    assert!(
+        closest >= 0.35 - 0.05 - 0.04,
+        "a setpoint {closest} m from the visitor"
+    );
+}
