@@ -91,15 +91,10 @@ impl Planner {
         let Some(grid) = self.grid.as_ref().filter(|_| a.use_sensors) else {
             return preview.len();
         };
-        let slack = Self::slack_m(grid);
-        let mut from = a.pending.back().map_or(robot, |p| p.point);
-        for (i, &(p, _, _)) in preview.iter().enumerate() {
-            if Self::segment_blocked(grid, from, p, robot, slack).is_some() {
-                return i;
-            }
-            from = p;
-        }
-        preview.len()
+        let from = a.pending.back().map_or(robot, |p| p.point);
+        let points = preview.iter().map(|&(p, _, _)| p);
+        Self::first_blocked_on(grid, from, points, robot, Self::slack_m(grid))
+            .map_or(preview.len(), |(i, _)| i)
     }
 
     pub(super) fn remaining_m(robot: Point, a: &Active) -> f64 {

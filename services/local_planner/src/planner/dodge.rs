@@ -60,12 +60,24 @@ impl Planner {
     /// overlap, so it reacts before it gets there).
     pub(super) fn first_blocked_ahead(&self, robot: Point) -> Option<Point> {
         let (grid, a) = (self.grid.as_ref()?, self.active.as_ref()?);
-        let slack = Self::slack_m(grid);
-        let mut from = robot;
         let ahead = self.preview(robot, a).into_iter().map(|(p, _, _)| p);
-        for p in a.pending.iter().map(|p| p.point).chain(ahead) {
-            if let Some(hit) = Self::segment_blocked(grid, from, p, robot, slack) {
-                return Some(hit);
+        let way = a.pending.iter().map(|p| p.point).chain(ahead);
+        Self::first_blocked_on(grid, robot, way, robot, Self::slack_m(grid)).map(|(_, hit)| hit)
+    }
+
+    /// Along the polyline `from` -> `points`: the index of the first point
+    /// whose stretch is blocked (with slack `slack_m`), and where.
+    pub(super) fn first_blocked_on(
+        grid: &LocalGrid,
+        from: Point,
+        points: impl IntoIterator<Item = Point>,
+        robot: Point,
+        slack_m: f64,
+    ) -> Option<(usize, Point)> {
+        let mut from = from;
+        for (i, p) in points.into_iter().enumerate() {
+            if let Some(hit) = Self::segment_blocked(grid, from, p, robot, slack_m) {
+                return Some((i, hit));
             }
             from = p;
         }

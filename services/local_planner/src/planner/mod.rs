@@ -592,10 +592,11 @@ impl Planner {
     }
 
     /// Restart splitting from the robot through what the base had queued
-    /// (after a stop, the base's queue is gone). Every stop that drops the
-    /// queue goes through here: a reference left starting at the last point
-    /// sent, away from the robot, has its first stretch (robot to there)
-    /// neither checked nor sent.
+    /// (after a stop, the base's queue is gone). A stop that drops the queue
+    /// and goes on with the same reference must come through here (a replan
+    /// replaces the reference): one left starting at the last point sent,
+    /// away from the robot, has its first stretch (robot to there) neither
+    /// checked nor sent.
     pub(super) fn restart_from_robot(&mut self, robot: Point) {
         if let Some(a) = self.active.as_mut() {
             let mut reference = vec![RefPoint {

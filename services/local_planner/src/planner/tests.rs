@@ -740,32 +740,13 @@ fn inside_one_visitors_band_the_robot_still_keeps_its_band_from_another() {
     let a = disc(1.0, 0.0, 0.05);
     let robot = Point::new(0.0, 0.0);
     let grid = LocalGrid::build(robot, 3.0, 0.02, 0.35, None, &[a, b], 0.5);
-    assert!(Planner::blocked_at(
-        &grid,
-        Point::new(0.65, 0.0),
-        robot,
-        0.0
-    ));
-    assert!(!Planner::blocked_at(
-        &grid,
-        Point::new(0.5, 0.0),
-        robot,
-        0.0
-    ));
+    let blocked = |x: f64, y: f64| Planner::blocked_at(&grid, Point::new(x, y), robot, 0.0);
+    assert!(blocked(0.65, 0.0));
+    assert!(!blocked(0.5, 0.0));
     // Away from B, still inside its band: free.
-    assert!(!Planner::blocked_at(
-        &grid,
-        Point::new(0.0, -0.05),
-        robot,
-        0.0
-    ));
+    assert!(!blocked(0.0, -0.05));
     // Toward B: blocked.
-    assert!(Planner::blocked_at(
-        &grid,
-        Point::new(0.0, 0.05),
-        robot,
-        0.0
-    ));
+    assert!(blocked(0.0, 0.05));
 }
 
 #[test]
