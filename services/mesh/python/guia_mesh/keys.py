@@ -8,8 +8,8 @@ tests/contract/test_keys.py fails when this file and the table differ.
 ALIVE = "alive"
 #: `clock`: common.v1.Clock (stream).
 CLOCK = "clock"
-#: `base/pose`: common.v1.Pose2D (stream).
-BASE_POSE = "base/pose"
+#: `base/odom`: common.v1.Pose2D (stream).
+BASE_ODOM = "base/odom"
 #: `base/set_pose`: common.v1.Pose2D (event).
 BASE_SET_POSE = "base/set_pose"
 #: `base/setpoints`: base.v1.SetpointBatch (event).
@@ -28,8 +28,18 @@ BASE_BATTERY = "base/battery"
 BASE_BUMPERS = "base/bumpers"
 #: `sensors/range`: base.v1.RangeScan (stream).
 SENSORS_RANGE = "sensors/range"
+#: `sensors/beacons`: base.v1.BeaconRanges (stream).
+SENSORS_BEACONS = "sensors/beacons"
 #: `sensors/obstacles`: base.v1.SensedObstacles (stream).
 SENSORS_OBSTACLES = "sensors/obstacles"
+#: `localizer/pose`: localizer.v1.LocalizedPose (stream).
+LOCALIZER_POSE = "localizer/pose"
+#: `localizer/state`: localizer.v1.LocalizerState (event).
+LOCALIZER_STATE = "localizer/state"
+#: `localizer/particles`: localizer.v1.Particles (stream).
+LOCALIZER_PARTICLES = "localizer/particles"
+#: `localizer/initialize`: localizer.v1.Initialize (event).
+LOCALIZER_INITIALIZE = "localizer/initialize"
 #: `map/changed`: map.v1.MapChanged (event).
 MAP_CHANGED = "map/changed"
 #: `map/safety_state`: map.v1.SafetyState (event).
@@ -100,7 +110,7 @@ SIM_CONTROL = "sim/control"
 #: Every key of the table, in its order.
 ALL = (
     CLOCK,
-    BASE_POSE,
+    BASE_ODOM,
     BASE_SET_POSE,
     BASE_SETPOINTS,
     BASE_PROGRESS,
@@ -110,7 +120,12 @@ ALL = (
     BASE_BATTERY,
     BASE_BUMPERS,
     SENSORS_RANGE,
+    SENSORS_BEACONS,
     SENSORS_OBSTACLES,
+    LOCALIZER_POSE,
+    LOCALIZER_STATE,
+    LOCALIZER_PARTICLES,
+    LOCALIZER_INITIALIZE,
     MAP_CHANGED,
     MAP_SAFETY_STATE,
     MAP_LOCAL_OBSTACLES,

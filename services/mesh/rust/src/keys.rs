@@ -9,8 +9,8 @@ pub const ALIVE: &str = "alive";
 /// `clock`: common.v1.Clock (stream).
 pub const CLOCK: &str = "clock";
 
-/// `base/pose`: common.v1.Pose2D (stream).
-pub const BASE_POSE: &str = "base/pose";
+/// `base/odom`: common.v1.Pose2D (stream).
+pub const BASE_ODOM: &str = "base/odom";
 
 /// `base/set_pose`: common.v1.Pose2D (event).
 pub const BASE_SET_POSE: &str = "base/set_pose";
@@ -39,8 +39,23 @@ pub const BASE_BUMPERS: &str = "base/bumpers";
 /// `sensors/range`: base.v1.RangeScan (stream).
 pub const SENSORS_RANGE: &str = "sensors/range";
 
+/// `sensors/beacons`: base.v1.BeaconRanges (stream).
+pub const SENSORS_BEACONS: &str = "sensors/beacons";
+
 /// `sensors/obstacles`: base.v1.SensedObstacles (stream).
 pub const SENSORS_OBSTACLES: &str = "sensors/obstacles";
+
+/// `localizer/pose`: localizer.v1.LocalizedPose (stream).
+pub const LOCALIZER_POSE: &str = "localizer/pose";
+
+/// `localizer/state`: localizer.v1.LocalizerState (event).
+pub const LOCALIZER_STATE: &str = "localizer/state";
+
+/// `localizer/particles`: localizer.v1.Particles (stream).
+pub const LOCALIZER_PARTICLES: &str = "localizer/particles";
+
+/// `localizer/initialize`: localizer.v1.Initialize (event).
+pub const LOCALIZER_INITIALIZE: &str = "localizer/initialize";
 
 /// `map/changed`: map.v1.MapChanged (event).
 pub const MAP_CHANGED: &str = "map/changed";
@@ -144,7 +159,7 @@ pub const SIM_CONTROL: &str = "sim/control";
 /// Every key of the table, in its order.
 pub const ALL: &[&str] = &[
     CLOCK,
-    BASE_POSE,
+    BASE_ODOM,
     BASE_SET_POSE,
     BASE_SETPOINTS,
     BASE_PROGRESS,
@@ -154,7 +169,12 @@ pub const ALL: &[&str] = &[
     BASE_BATTERY,
     BASE_BUMPERS,
     SENSORS_RANGE,
+    SENSORS_BEACONS,
     SENSORS_OBSTACLES,
+    LOCALIZER_POSE,
+    LOCALIZER_STATE,
+    LOCALIZER_PARTICLES,
+    LOCALIZER_INITIALIZE,
     MAP_CHANGED,
     MAP_SAFETY_STATE,
     MAP_LOCAL_OBSTACLES,
