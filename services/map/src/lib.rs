@@ -18,5 +18,8 @@ pub mod xml;
 
 pub use geom::Point;
 pub use inflate::{inflate, Circle, InflatedPolygon, Inflation};
-pub use model::{load_map, load_tour, Map, Obstacle, ObstacleKind, Tour, TourGoal};
+pub use model::{
+    load_map, load_map_features, load_tour, Beacon, Features, Map, Obstacle, ObstacleKind, Tour,
+    TourGoal,
+};
 pub use xml::{FileError, Warning};

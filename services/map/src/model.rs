@@ -43,6 +43,33 @@ pub struct Map {
     pub obstacles: Vec<Obstacle>,
 }
 
+/// A range beacon at a known place (`<baliza id x y/>`), metres.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Beacon {
+    pub id: String,
+    pub position: Point,
+    /// Line of the element in the map file.
+    pub line: usize,
+}
+
+/// What the map file says beyond the seed's polygons, our additive
+/// extension: which obstacles are glass cases (`vidrio="true"`) and the
+/// range beacons (`<balizas>`). Kept beside [`Map`], which the planners use
+/// as it was: a glass case is an obstacle like any other to them.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Features {
+    /// One flag per [`Map::obstacles`], in the same order.
+    pub glass: Vec<bool>,
+    pub beacons: Vec<Beacon>,
+}
+
+impl Features {
+    /// Whether obstacle `index` of the map is a glass case.
+    pub fn is_glass(&self, index: usize) -> bool {
+        self.glass.get(index).copied().unwrap_or(false)
+    }
+}
+
 /// One goal of a tour.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TourGoal {
@@ -85,8 +112,23 @@ pub fn load_map(path: &Path) -> Result<Loaded<Map>, FileError> {
     parse_map(&text, &path.display().to_string())
 }
 
+/// Loads and validates a map file with its glass cases and beacons.
+pub fn load_map_features(path: &Path) -> Result<Loaded<(Map, Features)>, FileError> {
+    let text = read(path)?;
+    parse_map_features(&text, &path.display().to_string())
+}
+
 /// Parses and validates map XML; `file` names it in errors.
 pub fn parse_map(text: &str, file: &str) -> Result<Loaded<Map>, FileError> {
+    let loaded = parse_map_features(text, file)?;
+    Ok(Loaded {
+        value: loaded.value.0,
+        warnings: loaded.warnings,
+    })
+}
+
+/// Parses and validates map XML, its glass cases and beacons included.
+pub fn parse_map_features(text: &str, file: &str) -> Result<Loaded<(Map, Features)>, FileError> {
     let root = xml::parse(text, file)?;
     let mut warnings = Vec::new();
     if root.name != "mapa" {
@@ -123,10 +165,23 @@ pub fn parse_map(text: &str, file: &str) -> Result<Loaded<Map>, FileError> {
         source_path: file.to_string(),
         obstacles: Vec::new(),
     };
+    let mut features = Features::default();
+    let mut beacon_items = Vec::new();
     for section in &root.children {
         let (child_name, kind) = match section.name.as_str() {
             "objetivos" => ("objetivo", ObstacleKind::Exhibit),
             "obstaculos" => ("obstaculo", ObstacleKind::Static),
+            "balizas" => {
+                section.unknown_attrs(&[], file, &mut warnings);
+                for item in &section.children {
+                    if item.name == "baliza" {
+                        beacon_items.push(item);
+                    } else {
+                        warnings.push(item.unknown("balizas", file));
+                    }
+                }
+                continue;
+            }
             _ => {
                 warnings.push(section.unknown("mapa", file));
                 continue;
@@ -138,10 +193,26 @@ pub fn parse_map(text: &str, file: &str) -> Result<Loaded<Map>, FileError> {
                 warnings.push(item.unknown(&section.name, file));
                 continue;
             }
-            item.unknown_attrs(&["id"], file, &mut warnings);
+            item.unknown_attrs(&["id", "vidrio"], file, &mut warnings);
+            let glass = item.flag_or("vidrio", false, file)?;
             let obstacle = read_polygon(item, kind, &map, file, &mut warnings)?;
             map.obstacles.push(obstacle);
+            features.glass.push(glass);
         }
+    }
+    // After every polygon, wherever <balizas> stands in the file.
+    for item in beacon_items {
+        let beacon = read_beacon(item, &map, file, &mut warnings)?;
+        if let Some(first) = features.beacons.iter().find(|b| b.id == beacon.id) {
+            return Err(item.fail(
+                file,
+                format!(
+                    "duplicate beacon id \"{}\" (first at line {})",
+                    beacon.id, first.line
+                ),
+            ));
+        }
+        features.beacons.push(beacon);
     }
     let mut ids: Vec<(&str, usize)> = Vec::new();
     for o in map
@@ -160,9 +231,70 @@ pub fn parse_map(text: &str, file: &str) -> Result<Loaded<Map>, FileError> {
         ids.push((&o.id, o.line));
     }
     Ok(Loaded {
-        value: map,
+        value: (map, features),
         warnings,
     })
+}
+
+fn read_beacon(
+    item: &Element,
+    map: &Map,
+    file: &str,
+    warnings: &mut Vec<Warning>,
+) -> Result<Beacon, FileError> {
+    item.unknown_attrs(&["id", "x", "y"], file, warnings);
+    let id = item
+        .attr("id")
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+        .ok_or_else(|| item.fail(file, "a <baliza> needs an `id`"))?
+        .to_string();
+    let position = Point::new(
+        item.number("x", file)? / map.units_per_m,
+        item.number("y", file)? / map.units_per_m,
+    );
+    if position.x < 0.0 || position.y < 0.0 || position.x > map.width_m || position.y > map.height_m
+    {
+        return Err(item.fail(
+            file,
+            format!(
+                "beacon \"{id}\" at ({:.3}, {:.3}) m is outside the map (0..{:.3} x 0..{:.3} m)",
+                position.x, position.y, map.width_m, map.height_m
+            ),
+        ));
+    }
+    if let Some(o) = map
+        .obstacles
+        .iter()
+        .find(|o| geom::point_in_polygon(&position, &o.points))
+    {
+        return Err(item.fail(
+            file,
+            format!(
+                "beacon \"{id}\" at ({:.3}, {:.3}) m is inside {}",
+                position.x,
+                position.y,
+                obstacle_name(o, map)
+            ),
+        ));
+    }
+    Ok(Beacon {
+        id,
+        position,
+        line: item.line,
+    })
+}
+
+/// How an error names an obstacle: the exhibit's id, or its line.
+fn obstacle_name(o: &Obstacle, map: &Map) -> String {
+    if o.id.is_empty() {
+        format!("the obstacle at line {} of {}", o.line, map.source_path)
+    } else {
+        format!(
+            "exhibit \"{}\" (line {} of {})",
+            o.id, o.line, map.source_path
+        )
+    }
 }
 
 fn read_polygon(
@@ -299,14 +431,7 @@ pub fn parse_tour(text: &str, file: &str, map: &Map) -> Result<Loaded<Tour>, Fil
             .iter()
             .find(|o| geom::point_in_polygon(&position, &o.points))
         {
-            let what = if o.id.is_empty() {
-                format!("the obstacle at line {} of {}", o.line, map.source_path)
-            } else {
-                format!(
-                    "exhibit \"{}\" (line {} of {})",
-                    o.id, o.line, map.source_path
-                )
-            };
+            let what = obstacle_name(o, map);
             return Err(g.fail(
                 file,
                 format!(
@@ -409,5 +534,101 @@ pxcm="10" ruta="">
         let t = parse_tour(ok, "tour.xml", &m).unwrap().value;
         assert_eq!(t.goals[0].position, Point::new(0.1, 0.1));
         assert_eq!(t.goals[0].action_time_s, -2.0);
+    }
+
+    fn features_with(body: &str) -> Result<Loaded<(Map, Features)>, FileError> {
+        parse_map_features(
+            &format!("<mapa id=\"t\" ancho=\"1000\" alto=\"1000\" pxcm=\"1\" pared=\"0\">\n{body}</mapa>\n"),
+            "t.xml",
+        )
+    }
+
+    const CASES: &str = "<objetivos>\n<objetivo id=\"v1\" vidrio=\"Si\"><punto x=\"100\" y=\"100\"/><punto x=\"200\" y=\"100\"/><punto x=\"200\" y=\"200\"/></objetivo>\n<objetivo id=\"v2\"><punto x=\"300\" y=\"100\"/><punto x=\"400\" y=\"100\"/><punto x=\"400\" y=\"200\"/></objetivo>\n</objetivos>\n<obstaculos>\n<obstaculo vidrio=\"TRUE\"><punto x=\"500\" y=\"500\"/><punto x=\"600\" y=\"500\"/><punto x=\"600\" y=\"600\"/></obstaculo>\n<obstaculo vidrio=\"0\"><punto x=\"700\" y=\"700\"/><punto x=\"800\" y=\"700\"/><punto x=\"800\" y=\"800\"/></obstaculo>\n</obstaculos>\n";
+
+    #[test]
+    fn glass_cases_are_flagged_in_obstacle_order() {
+        let l = features_with(CASES).unwrap();
+        assert!(l.warnings.is_empty(), "{:?}", l.warnings);
+        let (map, features) = l.value;
+        assert_eq!(map.obstacles.len(), 4);
+        assert_eq!(features.glass, vec![true, false, true, false]);
+        assert!(features.is_glass(2) && !features.is_glass(3) && !features.is_glass(99));
+        // The planners' view is the same map, glass or not.
+        let plain = CASES
+            .replace(" vidrio=\"Si\"", "")
+            .replace(" vidrio=\"TRUE\"", "");
+        assert_eq!(
+            features_with(&plain).unwrap().value.0.obstacles,
+            map.obstacles
+        );
+        assert_eq!(map_with(CASES).unwrap().value, map);
+    }
+
+    #[test]
+    fn a_bad_glass_flag_names_line_and_element() {
+        let bad = "<obstaculos>\n<obstaculo vidrio=\"quizas\"><punto x=\"500\" y=\"500\"/><punto x=\"600\" y=\"500\"/><punto x=\"600\" y=\"600\"/></obstaculo>\n</obstaculos>\n";
+        let e = features_with(bad).unwrap_err();
+        assert_eq!((e.line, e.element.as_str()), (3, "obstaculo"));
+        assert!(e.message.contains("`vidrio`=\"quizas\""), "{e}");
+    }
+
+    #[test]
+    fn beacons_in_metres_wherever_the_section_stands() {
+        let body = format!(
+            "<balizas>\n<baliza id=\"b1\" x=\"0\" y=\"0\"/>\n<baliza id=\"b2\" x=\"1000\" y=\"250\" color=\"red\"/>\n<nota/>\n</balizas>\n{CASES}"
+        );
+        let l = features_with(&body).unwrap();
+        let beacons = &l.value.1.beacons;
+        assert_eq!(beacons.len(), 2);
+        assert_eq!(beacons[0].id, "b1");
+        assert_eq!(beacons[1].position, Point::new(10.0, 2.5));
+        assert_eq!(beacons[1].line, 4);
+        // Unknown attribute and element: warnings, as everywhere.
+        assert_eq!(l.warnings.len(), 2, "{:?}", l.warnings);
+        assert_eq!(l.warnings[0].element, "nota");
+        assert!(l.warnings[1].message.contains("`color`"));
+        // A map without <balizas> has none.
+        assert!(features_with(CASES).unwrap().value.1.beacons.is_empty());
+    }
+
+    #[test]
+    fn bad_beacons_name_line_and_element() {
+        let cases = [
+            ("<baliza id=\"b1\" x=\"1001\" y=\"10\"/>", "outside the map"),
+            ("<baliza id=\"b1\" x=\"10\" y=\"-1\"/>", "outside the map"),
+            (
+                "<baliza id=\"b1\" x=\"190\" y=\"120\"/>",
+                "inside exhibit \"v1\" (line 3 of t.xml)",
+            ),
+            (
+                "<baliza id=\"b1\" x=\"590\" y=\"520\"/>",
+                "inside the obstacle at line 7",
+            ),
+            (
+                "<baliza id=\"b1\" x=\"diez\" y=\"10\"/>",
+                "`x`=\"diez\" is not a number",
+            ),
+            ("<baliza id=\"b1\" x=\"10\"/>", "missing attribute `y`"),
+            ("<baliza x=\"10\" y=\"10\"/>", "needs an `id`"),
+            ("<baliza id=\" \" x=\"10\" y=\"10\"/>", "needs an `id`"),
+        ];
+        for (beacon, message) in cases {
+            let e =
+                features_with(&format!("{CASES}<balizas>\n{beacon}\n</balizas>\n")).unwrap_err();
+            assert_eq!(
+                (e.line, e.element.as_str()),
+                (11, "baliza"),
+                "{beacon}: {e}"
+            );
+            assert!(e.message.contains(message), "{beacon}: {e}");
+        }
+        let twice = "<balizas>\n<baliza id=\"b1\" x=\"10\" y=\"10\"/>\n<baliza id=\"b1\" x=\"20\" y=\"10\"/>\n</balizas>\n";
+        let e = features_with(twice).unwrap_err();
+        assert_eq!((e.line, e.element.as_str()), (4, "baliza"));
+        assert!(
+            e.message
+                .contains("duplicate beacon id \"b1\" (first at line 3)"),
+            "{e}"
+        );
     }
 }

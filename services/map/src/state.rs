@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use crate::grid::{self, Grid, GridParams};
 use crate::inflate::{self, Inflation};
 use crate::local::{LocalObstacles, Sighting};
-use crate::model::{self, Map, Tour};
+use crate::model::{self, Features, Map, Tour};
 use crate::safety::{Change, Safety, SafetyError, Scope};
 use crate::xml::{FileError, Warning};
 use crate::Point;
@@ -113,6 +113,8 @@ impl ChangeReason {
 pub struct MapState {
     pub config: Config,
     pub map: Map,
+    /// The map file's glass cases and beacons, replaced with `map` on a reload.
+    pub features: Features,
     pub safety: Safety,
     pub locals: LocalObstacles,
     pub version: u64,
@@ -122,10 +124,11 @@ pub struct MapState {
 impl MapState {
     /// Loads the map (and checks the tour, when configured). Refuses a broken map or tour.
     pub fn open(config: Config) -> Result<(Self, Vec<Warning>), FileError> {
-        let loaded = model::load_map(&config.map_path)?;
+        let loaded = model::load_map_features(&config.map_path)?;
         let mut warnings = loaded.warnings;
+        let (map, features) = loaded.value;
         if let Some(tour) = &config.tour_path {
-            warnings.extend(model::load_tour(tour, &loaded.value)?.warnings);
+            warnings.extend(model::load_tour(tour, &map)?.warnings);
         }
         let safety = Safety::new(
             config.safety_m,
@@ -137,7 +140,8 @@ impl MapState {
         Ok((
             MapState {
                 config,
-                map: loaded.value,
+                map,
+                features,
                 safety,
                 locals,
                 version: 1,
@@ -154,8 +158,8 @@ impl MapState {
 
     /// Rereads the map file; on error the old map stays and the error is returned.
     pub fn reload(&mut self) -> Result<Vec<Warning>, FileError> {
-        let loaded = model::load_map(&self.config.map_path)?;
-        self.map = loaded.value;
+        let loaded = model::load_map_features(&self.config.map_path)?;
+        (self.map, self.features) = loaded.value;
         self.bump();
         Ok(loaded.warnings)
     }
@@ -241,5 +245,54 @@ impl MapState {
             self.bump();
         }
         changed
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = "<mapa id=\"t\" ancho=\"1000\" alto=\"1000\" pxcm=\"1\" pared=\"0\">\n<obstaculos>\n<obstaculo vidrio=\"true\"><punto x=\"500\" y=\"500\"/><punto x=\"600\" y=\"500\"/><punto x=\"600\" y=\"600\"/></obstaculo>\n</obstaculos>\n<balizas><baliza id=\"b1\" x=\"10\" y=\"10\"/></balizas>\n</mapa>\n";
+
+    fn config(map_path: PathBuf) -> Config {
+        Config {
+            map_path,
+            tour_path: None,
+            robot_radius_m: 0.2,
+            safety_m: 0.6,
+            local_safety_m: 0.6,
+            min_safety_m: 0.04,
+            cell_m: 0.1,
+            forget_cycles: 3,
+        }
+    }
+
+    #[test]
+    fn a_bad_reload_keeps_the_old_map_and_its_features_whole() {
+        let dir = std::env::temp_dir().join(format!("guia-map-state-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("map.xml");
+        std::fs::write(&path, GOOD).unwrap();
+        let (mut state, _) = MapState::open(config(path.clone())).unwrap();
+        assert_eq!(state.features.glass, vec![true]);
+        assert_eq!(state.features.beacons.len(), 1);
+        let (map, features, version) = (state.map.clone(), state.features.clone(), state.version);
+        // Good polygons, a good glass flag, then a beacon inside the obstacle:
+        // nothing of it may be applied.
+        let bad = GOOD
+            .replace("vidrio=\"true\"", "vidrio=\"no\"")
+            .replace("x=\"10\" y=\"10\"", "x=\"590\" y=\"520\"");
+        std::fs::write(&path, bad).unwrap();
+        let e = state.reload().unwrap_err();
+        assert!(e.message.contains("inside the obstacle"), "{e}");
+        assert_eq!(
+            (&state.map, &state.features, state.version),
+            (&map, &features, version)
+        );
+        std::fs::write(&path, GOOD.replace("vidrio=\"true\"", "vidrio=\"0\"")).unwrap();
+        state.reload().unwrap();
+        assert_eq!(state.features.glass, vec![false]);
+        assert_eq!(state.version, version + 1);
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -213,6 +213,20 @@ impl Element {
         }
     }
 
+    /// An optional yes/no attribute with its default: `true`/`false`, `1`/`0`,
+    /// `si`/`no` (any case, `sí` too); anything else is an error, never false.
+    pub fn flag_or(&self, key: &str, default: bool, file: &str) -> Result<bool, FileError> {
+        let Some(raw) = self.attr(key) else {
+            return Ok(default);
+        };
+        parse_flag(raw).ok_or_else(|| {
+            self.error(
+                file,
+                format!("attribute `{key}`=\"{raw}\" is not true/false (1/0, si/no)"),
+            )
+        })
+    }
+
     /// An error about this element.
     pub fn fail(&self, file: &str, message: impl Into<String>) -> FileError {
         self.error(file, message.into())
@@ -245,6 +259,14 @@ impl Element {
 
 fn parse_number(raw: &str) -> Option<f64> {
     raw.trim().parse::<f64>().ok().filter(|v| v.is_finite())
+}
+
+fn parse_flag(raw: &str) -> Option<bool> {
+    match raw.trim().to_lowercase().as_str() {
+        "true" | "1" | "si" | "sí" => Some(true),
+        "false" | "0" | "no" => Some(false),
+        _ => None,
+    }
 }
 
 #[cfg(test)]
@@ -285,5 +307,24 @@ mod tests {
             .unwrap_err()
             .message
             .contains("missing"));
+    }
+
+    #[test]
+    fn flags_in_any_case_and_nothing_else() {
+        let root = parse(
+            "<a t=\"TRUE\" s=\"Si\" u=\"1\" f=\"False\" n=\" no \" z=\"0\" bad=\"yes\"/>",
+            "t.xml",
+        )
+        .unwrap();
+        for key in ["t", "s", "u"] {
+            assert!(root.flag_or(key, false, "t.xml").unwrap(), "{key}");
+        }
+        for key in ["f", "n", "z"] {
+            assert!(!root.flag_or(key, true, "t.xml").unwrap(), "{key}");
+        }
+        assert!(root.flag_or("absent", true, "t.xml").unwrap());
+        let e = root.flag_or("bad", false, "t.xml").unwrap_err();
+        assert_eq!((e.line, e.element.as_str()), (1, "a"));
+        assert!(e.message.contains("`bad`=\"yes\" is not true/false"), "{e}");
     }
 }
