@@ -49,6 +49,9 @@ class NavigationActions:
     def remaining_m(self) -> float:
         raise NotImplementedError
 
+    def lost_before_leg(self) -> bool:
+        raise NotImplementedError
+
     # --- state --------------------------------------------------------------
 
     def init_navigation(self) -> None:
@@ -345,6 +348,8 @@ class NavigationActions:
         return goal
 
     def _a_navigate_with_map(self) -> None:
+        if self.lost_before_leg():
+            return
         goal = self._begin_goal()
         if goal is None:
             self.fire("fault", detail="navigation without a goal or a pose")
@@ -360,6 +365,8 @@ class NavigationActions:
         self._start_leg((goal.x_m, goal.y_m), plan)
 
     def _a_navigate_free(self) -> None:
+        if self.lost_before_leg():
+            return
         goal = self._begin_goal()
         if goal is None:
             self.fire("fault", detail="navigation without a goal or a pose")

@@ -8,3 +8,4 @@ ERR_UNREACHABLE = 420
 ERR_BLOCKED = 421
 ERR_CHARGER = 430
 ERR_FAULT = 440
+ERR_LOST = 450  # the localizer lost the robot: stopped until found

@@ -32,6 +32,8 @@ class BrainConfig:
     # Sound ids the brain says its state with (maps/*/sounds.xml).
     blocked_sound: str = "paso_por_favor"
     battery_sound: str = "bateria_baja"
+    # Said when the localizer loses the robot (empty: none); the incident goes anyway.
+    lost_sound: str = ""
     blocked_wait_s: float = 5.0
     max_blocked_attempts: int = 3
     escape_s: float = 1.5

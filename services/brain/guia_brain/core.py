@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .codes import ERR_BUMPER, ERR_CHARGER, ERR_FAULT, ERR_REFUSED, ERR_UNSAFE
+from .codes import ERR_BUMPER, ERR_CHARGER, ERR_FAULT, ERR_LOST, ERR_REFUSED, ERR_UNSAFE
 from .config import BrainConfig
 from .machine import Machine, load_machine
 from .ports import Ports, StateReport
@@ -36,6 +36,7 @@ TRANSITIONS = {
     "stop",
     "teleop",
     "set_pose",
+    "relocalize",
     # guide and navigation
     "goal_ready",
     "goal_free",
@@ -55,10 +56,17 @@ TRANSITIONS = {
     # battery
     "battery_low",
     "charged",
+    # localization
+    "lost",
+    "found",
     # others
     "presentation_done",
     "fault",
 }
+
+
+# Localizer modes no one may drive on.
+LOST_MODES = {"lost", "relocalizing"}
 
 
 @dataclass
@@ -67,7 +75,8 @@ class Command:
 
     console_id: str
     seq: int
-    kind: str  # set_mode, set_pose, start_guide, start_presentation, navigate_to, stop, teleop
+    # set_mode, set_pose, relocalize, start_guide, start_presentation, navigate_to, stop, teleop
+    kind: str
     user_mode: bool = False
     pose: tuple[float, float, float] | None = None
     tour_path: str = ""
@@ -95,6 +104,9 @@ class Brain(RecoveryActions, PresentationActions):
         self.speed_m_s = 0.0
         self.obstacles: list[Obstacle] = []
         self.battery: float | None = None
+        # The localizer's mode ("tracking", "lost", "relocalizing", "odometry"; "" before
+        # it said): the brain drives only on a pose the localizer vouches for.
+        self.localization = ""
         self.charging_now = False
         self.detail = ""
         self._pending_command: Command | None = None
@@ -169,6 +181,7 @@ class Brain(RecoveryActions, PresentationActions):
                 records=list(run.records) if run else [],
                 tour_finished=bool(run and run.finished),
                 tour_completed=bool(run and run.finished and not run.failed),
+                localization=self.localization,
             )
         )
 
@@ -245,6 +258,32 @@ class Brain(RecoveryActions, PresentationActions):
         self._pose_stamp = stamp_s
         self.first_pose()
         self.navigation_pose()
+
+    @property
+    def localized(self) -> bool:
+        """The pose is good to drive on (or nobody said otherwise yet)."""
+        return self.localization not in LOST_MODES
+
+    def on_localization(self, mode: str, reason: str) -> None:
+        """The localizer's mode changed: a lost robot stops where it is until found."""
+        if mode == self.localization:
+            return
+        self.localization = mode
+        if mode in LOST_MODES:
+            # Not at a goal doing its action: that one ends first, and the next
+            # leg does not start while lost (`lost_before_leg`).
+            if not self.leg_arrived:
+                self.fire("lost", detail=f"localizer {mode}: {reason}")
+        else:
+            self.fire("found", detail=f"localizer {mode}: {reason}")
+        self.publish()
+
+    def lost_before_leg(self) -> bool:
+        """At the start of a leg: True (and into `lost`) when the localizer has lost the robot."""
+        if self.localized:
+            return False
+        self.fire("lost", detail=f"localizer {self.localization}: not starting the leg")
+        return True
 
     def on_obstacles(self, obstacles: list[Obstacle]) -> None:
         self.obstacles = obstacles
@@ -364,6 +403,25 @@ class Brain(RecoveryActions, PresentationActions):
         if cmd is not None and cmd.pose is not None:
             self.ports.set_pose(*cmd.pose)
             self.pose = cmd.pose
+
+    def _a_relocalize(self) -> None:
+        cmd = self._pending_command
+        self.ports.relocalize(f"console:{cmd.console_id}" if cmd else "brain")
+
+    def _a_lost(self) -> None:
+        """Stop and ask for help: the robot does not drive on a pose nobody trusts."""
+        self.end_navigation()
+        self.ports.preempt("stop", "localization lost")
+        self.ports.stop_base("localization lost")
+        if self.cfg.lost_sound:
+            self.ports.play_sound(self.next_sound_request(), self.cfg.lost_sound)
+        self.ports.incident(
+            "lost",
+            f"{self.detail}; stopped, waiting to be found (set pose or relocalize)",
+            severity="error",
+            where=self.pose[:2] if self.pose else None,
+            code=ERR_LOST,
+        )
 
     def _a_teleop(self) -> None:
         cmd = self._pending_command

@@ -15,11 +15,13 @@ from typing import Any
 from guia.base.v1 import base_pb2
 from guia.brain.v1 import brain_pb2
 from guia.common.v1 import common_pb2
+from guia.localizer.v1 import localizer_pb2
 from guia.map.v1 import map_pb2
 from guia.nav.v1 import nav_pb2
 from guia.sound.v1 import sound_pb2
 from guia.timer.v1 import timer_pb2
 from guia_mesh import EVENT, STREAM, MeshError, Node, keys
+from guia_mesh.frames import MapFromOdom
 
 from .config import BrainConfig
 from .core import Brain, Command
@@ -48,6 +50,16 @@ _LOCAL_STATES = {
     nav_pb2.LOCAL_STATE_BLOCKED: "blocked",
     nav_pb2.LOCAL_STATE_STOPPED: "stopped",
 }
+
+
+# localizer.v1.LocalizerMode <-> the core's plain names.
+_MODES = {
+    "tracking": localizer_pb2.LOCALIZER_MODE_TRACKING,
+    "lost": localizer_pb2.LOCALIZER_MODE_LOST,
+    "relocalizing": localizer_pb2.LOCALIZER_MODE_RELOCALIZING,
+    "odometry": localizer_pb2.LOCALIZER_MODE_ODOMETRY,
+}
+_MODE_NAMES = {v: k for k, v in _MODES.items()}
 
 
 def move_name(move: int) -> str:
@@ -129,6 +141,7 @@ def state_to_proto(r: StateReport, stamp_s: float) -> brain_pb2.BrainState:
         stamp_s=stamp_s,
         tour_finished=r.tour_finished,
         tour_completed=r.tour_completed,
+        localization=_MODES.get(r.localization, localizer_pb2.LOCALIZER_MODE_UNSPECIFIED),
     )
     for rec in r.records:
         msg.goals.add(
@@ -159,7 +172,7 @@ class MeshPorts:
         self.goal_pub = pub(keys.LOCAL_PLANNER_GOAL, nav_pb2.NavGoal, EVENT)
         self.teleop_pub = pub(keys.BASE_TELEOP, base_pb2.TeleopCommand, EVENT)
         self.stop_pub = pub(keys.BASE_STOP, base_pb2.StopCommand, EVENT)
-        self.set_pose_pub = pub(keys.BASE_SET_POSE, common_pb2.Pose2D, EVENT)
+        self.initialize_pub = pub(keys.LOCALIZER_INITIALIZE, localizer_pb2.Initialize, EVENT)
         self.play_pub = pub(keys.SOUND_PLAY, sound_pb2.SoundRequest, EVENT)
         self.sound_stop_pub = pub(keys.SOUND_STOP, sound_pb2.SoundStop, EVENT)
         self.timer_pub = pub(keys.TIMER_REQUEST, timer_pb2.TimerRequest, EVENT)
@@ -295,8 +308,18 @@ class MeshPorts:
         )
 
     def set_pose(self, x_m: float, y_m: float, yaw_rad: float) -> None:
-        self.set_pose_pub.put(
-            common_pb2.Pose2D(x_m=x_m, y_m=y_m, yaw_rad=yaw_rad, stamp_s=self.now(), frame="map")
+        """The operator's pose: the localizer starts again around it."""
+        now = self.now()
+        msg = localizer_pb2.Initialize(source="brain", stamp_s=now)
+        msg.pose.CopyFrom(
+            common_pb2.Pose2D(x_m=x_m, y_m=y_m, yaw_rad=yaw_rad, stamp_s=now, frame="map")
+        )
+        self.initialize_pub.put(msg)
+
+    def relocalize(self, source: str) -> None:
+        """Global localization: particles over the whole free space."""
+        self.initialize_pub.put(
+            localizer_pb2.Initialize(**{"global": True}, source=source, stamp_s=self.now())
         )
 
     def play_sound(self, request_id: int, sound_id: str) -> None:
@@ -341,7 +364,19 @@ class BrainNode:
         self._worker = threading.Thread(target=self._work, name="brain", daemon=True)
         sub = node.subscribe
         sub(keys.BRAIN_COMMAND, brain_pb2.Command, self._queue(self._command), qos=EVENT)
-        sub(keys.BASE_POSE, common_pb2.Pose2D, self._queue(self._pose), qos=STREAM)
+        self.frames = MapFromOdom()
+        sub(
+            keys.LOCALIZER_POSE,
+            localizer_pb2.LocalizedPose,
+            self._queue(self._pose),
+            qos=STREAM,
+        )
+        sub(
+            keys.LOCALIZER_STATE,
+            localizer_pb2.LocalizerState,
+            self._queue(self._localizer_state),
+            qos=EVENT,
+        )
         sub(
             keys.SENSORS_OBSTACLES,
             base_pb2.SensedObstacles,
@@ -371,13 +406,30 @@ class BrainNode:
     def _command(self, msg: brain_pb2.Command) -> None:
         self.brain.on_command(command_from_proto(msg))
 
-    def _pose(self, msg: common_pb2.Pose2D) -> None:
-        self.brain.on_pose(msg.x_m, msg.y_m, msg.yaw_rad, msg.stamp_s or self.ports.now())
+    def _pose(self, msg: localizer_pb2.LocalizedPose) -> None:
+        self.frames.update(msg)
+        p = msg.pose
+        self.brain.on_pose(p.x_m, p.y_m, p.yaw_rad, p.stamp_s or self.ports.now())
+        mode = _MODE_NAMES.get(msg.mode)
+        if mode is not None:
+            self.brain.on_localization(mode, "on localizer/pose")
+
+    def _localizer_state(self, msg: localizer_pb2.LocalizerState) -> None:
+        mode = _MODE_NAMES.get(msg.mode)
+        if mode is None:
+            self.node.log.warning("localizer/state without a mode: ignored", mode=msg.mode)
+            return
+        self.brain.on_localization(mode, msg.reason)
 
     def _obstacles(self, msg: base_pb2.SensedObstacles) -> None:
-        self.brain.on_obstacles(
-            [Obstacle(o.center.x_m, o.center.y_m, o.radius_m) for o in msg.obstacles]
-        )
+        """Sensed in the base's odometry frame: on the map with the localizer's transform."""
+        placed = []
+        for o in msg.obstacles:
+            at = self.frames.point(o.center.x_m, o.center.y_m)
+            if at is None:
+                return  # no localizer/pose yet: nowhere to put them
+            placed.append(Obstacle(at[0], at[1], o.radius_m))
+        self.brain.on_obstacles(placed)
 
     def _status(self, msg: nav_pb2.LocalStatus) -> None:
         self.brain.on_local_status(

@@ -81,6 +81,8 @@ class RecoveryActions(NavigationActions):
             self.ports.play_sound(self.next_sound_request(), self.cfg.battery_sound)
 
     def _a_go_charge(self) -> None:
+        if self.lost_before_leg():
+            return
         self.bump_generation()
         self.at_charger = False
         self.charge_attempts += 1

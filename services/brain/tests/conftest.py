@@ -75,6 +75,9 @@ class FakeWorld:
     def set_pose(self, x_m, y_m, yaw_rad) -> None:
         self.calls.append(("set_pose", x_m, y_m, yaw_rad))
 
+    def relocalize(self, source) -> None:
+        self.calls.append(("relocalize", source))
+
     def play_sound(self, request_id, sound_id) -> None:
         self.calls.append(("play_sound", request_id, sound_id))
 

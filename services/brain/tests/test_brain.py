@@ -234,10 +234,55 @@ def test_start_guide_in_user_mode_is_refused(world, make_brain):
     assert ack[2] is False and "state 'user' does not accept 'start_guide'" in ack[3]
 
 
-def test_set_pose_goes_to_the_base(world, make_brain):
+def test_set_pose_and_relocalize_go_to_the_localizer(world, make_brain):
     brain = make_brain()
     brain.on_command(Command("c", 1, "set_pose", pose=(1.0, 2.0, 0.5)))
     assert world.named("set_pose") == [("set_pose", 1.0, 2.0, 0.5)]
+    brain.on_command(Command("c", 2, "relocalize"))
+    assert world.named("relocalize") == [("relocalize", "console:c")]
+
+
+def test_a_lost_robot_stops_asks_for_help_and_goes_on_once_found(world, make_brain):
+    brain = make_brain()
+    start(world, brain, [g("a", 2.0, 0.0), g("b", 4.0, 0.0)])
+    brain.on_localization("tracking", "converged")
+    assert brain.state == "navigate_with_map"
+    goals = len(world.named("send_goal"))
+    brain.on_localization("lost", "readings do not match the map")
+    assert brain.state == "lost"
+    assert ("preempt", "stop") in world.calls and world.named("stop_base")[-1][1] == (
+        "localization lost"
+    )
+    assert world.named("incident")[-1][1] == "lost"
+    assert world.states[-1].localization == "lost"
+    brain.on_localization("relocalizing", "global localization")  # still not driving
+    assert brain.state == "lost" and len(world.named("send_goal")) == goals
+    brain.on_localization("tracking", "converged")
+    assert brain.state == "navigate_with_map"
+    assert world.named("send_goal")[-1][2] == (2.0, 0.0)  # the same goal again
+    arrive(world, brain, (2.0, 0.0))
+    arrive(world, brain, (4.0, 0.0))
+    assert brain.state == "idle" and brain.run.records[0].status == "reached"
+
+
+def test_no_leg_starts_while_lost(world, make_brain):
+    brain = make_brain()
+    brain.on_localization("relocalizing", "asked by console")
+    start(world, brain, [g("a", 2.0, 0.0)])
+    assert brain.state == "lost" and world.named("send_goal") == []
+    brain.on_localization("tracking", "converged")
+    assert brain.state == "navigate_with_map" and len(world.named("send_goal")) == 1
+
+
+def test_lost_at_a_goal_lets_its_action_end_and_stops_before_the_next_leg(world, make_brain):
+    brain = make_brain()
+    start(world, brain, [g("a", 2.0, 0.0, leave=3.0), g("b", 4.0, 0.0)])
+    arrive(world, brain, (2.0, 0.0))
+    brain.on_localization("lost", "kidnapped")
+    assert brain.state == "navigate_with_map"  # at the exhibit, waiting: not moving anyway
+    goals = len(world.named("send_goal"))
+    world.advance(5.0)
+    assert brain.state == "lost" and len(world.named("send_goal")) == goals
 
 
 def test_navigate_to_free_uses_the_local_planner_only(world, make_brain):

@@ -11,7 +11,7 @@ def parse(text: str):
     return parse_machine(text, actions=ACTIONS, transitions=TRANSITIONS, source="m.toml")
 
 
-def test_default_machine_has_the_seed_states_plus_blocked_charging_error():
+def test_default_machine_has_the_seed_states_plus_blocked_charging_lost_error():
     m = load_machine(DEFAULT_MACHINE, actions=ACTIONS, transitions=TRANSITIONS)
     assert set(m.states) == {
         "idle",
@@ -22,6 +22,7 @@ def test_default_machine_has_the_seed_states_plus_blocked_charging_error():
         "presentation",
         "blocked",
         "charging",
+        "lost",
         "error",
     }
     assert m.current == "idle"
