@@ -28,6 +28,7 @@ package!(brain, "guia.brain.v1.rs");
 package!(sound, "guia.sound.v1.rs");
 package!(timer, "guia.timer.v1.rs");
 package!(sim, "guia.sim.v1.rs");
+package!(localizer, "guia.localizer.v1.rs");
 
 /// Decode bytes as one message type and encode it again.
 pub type Reencode = fn(&[u8]) -> Result<Vec<u8>, prost::DecodeError>;
