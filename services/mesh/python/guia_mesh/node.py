@@ -34,7 +34,7 @@ class Declared:
     """One thing a node declared on the mesh (or asked): what `GUIA_DECLARED_KEYS` reports."""
 
     kind: str  # publisher | subscriber | queryable | query | liveliness
-    key: str  # relative: base/pose, alive/brain
+    key: str  # relative: base/odom, alive/brain
     type: str = ""  # the message's full name (a query's or queryable's request)
     reply: str = ""  # a query's or queryable's reply
 

@@ -63,7 +63,7 @@ impl<M: Message + Name> Publisher<M> {
 pub struct Declared {
     /// `publisher`, `subscriber`, `queryable`, `query` or `liveliness`.
     pub kind: &'static str,
-    /// The relative key (`base/pose`, `alive/map`).
+    /// The relative key (`base/odom`, `alive/map`).
     pub key: String,
     /// The message's full name (a query's or queryable's request); empty for a token.
     pub message: String,
@@ -413,7 +413,7 @@ mod tests {
         };
         let node = Node::open("declared_test", &args).unwrap();
         let _pose = node
-            .publisher::<Pose2D>(keys::BASE_POSE, Qos::Stream)
+            .publisher::<Pose2D>(keys::BASE_ODOM, Qos::Stream)
             .unwrap();
         node.subscribe_with::<Incident, _>(keys::INCIDENTS, |_| {})
             .unwrap();
@@ -426,7 +426,7 @@ mod tests {
         assert_eq!(
             node.declared(),
             vec![
-                entry("publisher", "base/pose", "guia.common.v1.Pose2D", ""),
+                entry("publisher", "base/odom", "guia.common.v1.Pose2D", ""),
                 entry("subscriber", "incidents", "guia.common.v1.Incident", ""),
                 entry(
                     "query",
