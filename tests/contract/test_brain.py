@@ -14,6 +14,7 @@ from guia.map.v1 import map_pb2
 from guia.nav.v1 import nav_pb2
 from guia.sound.v1 import sound_pb2
 from guia_mesh import STREAM
+from guia_testing.messages import localized
 
 
 class FakeNav:
@@ -59,7 +60,7 @@ class FakeNav:
 
 
 def pose(probe, x, y, yaw=0.0):
-    probe.publish("base/pose", common_pb2.Pose2D(x_m=x, y_m=y, yaw_rad=yaw), qos=STREAM)
+    probe.publish("localizer/pose", localized(x, y, yaw), qos=STREAM)
 
 
 def command(probe, seq, **kw):

@@ -10,10 +10,11 @@ import time
 
 import pytest
 from guia.base.v1 import base_pb2
-from guia.common.v1 import common_pb2
 from guia.map.v1 import map_pb2
 from guia.nav.v1 import nav_pb2
 from guia_mesh import STREAM
+from guia_mesh.frames import Rigid
+from guia_testing.messages import localized
 
 ROBOT_RADIUS = 0.20
 SAFETY = 0.60
@@ -21,12 +22,18 @@ S = nav_pb2  # states and messages
 
 
 class Base:
-    """A base on the probe: publishes `base/pose` and `base/progress` at 20 Hz and,
-    when `speed_m_s` > 0, drives through the setpoints it receives, in order."""
+    """A base and its localizer on the probe: drives in its odometry frame; publishes
+    `base/progress` and, as the localizer would, `localizer/pose` at 20 Hz (its map
+    pose is `map_from_odom` of the odometry pose, the identity by default); when
+    `speed_m_s` > 0, drives through the setpoints it receives, in order."""
 
-    def __init__(self, probe, x: float, y: float, *, speed_m_s: float = 0.0) -> None:
+    def __init__(
+        self, probe, x: float, y: float, *, speed_m_s: float = 0.0, map_from_odom=None
+    ) -> None:
         self.probe = probe
         self.x, self.y = x, y
+        self.map_from_odom = map_from_odom or Rigid()
+        self.mode = "tracking"
         self.speed = speed_m_s
         self.queue: list[tuple[int, int, float, float]] = []
         self.batches: list[base_pb2.SetpointBatch] = []
@@ -74,8 +81,11 @@ class Base:
                     progress.batch_id, progress.next_index = self.queue[0][0], self.queue[0][1]
                 else:  # as the simulator: idle on the last batch received
                     progress.batch_id = self.last_batch_id
-                pose = common_pb2.Pose2D(x_m=self.x, y_m=self.y, frame="map")
-            self.probe.publish("base/pose", pose, qos=STREAM, wait_matching_s=0.0)
+                mx, my = self.map_from_odom.apply(self.x, self.y)
+                pose = localized(
+                    mx, my, self.map_from_odom.yaw, odom=(self.x, self.y, 0.0), mode=self.mode
+                )
+            self.probe.publish("localizer/pose", pose, qos=STREAM, wait_matching_s=0.0)
             self.probe.publish("base/progress", progress, qos=STREAM, wait_matching_s=0.0)
             time.sleep(dt)
 
@@ -100,7 +110,7 @@ def goal(gid: int, waypoints, *, use_sensors: bool = True) -> S.NavGoal:
 
 
 def obstacles(*discs) -> base_pb2.SensedObstacles:
-    msg = base_pb2.SensedObstacles(sensor_range_m=2.0, frame="map")
+    msg = base_pb2.SensedObstacles(sensor_range_m=2.0, frame="odom")
     for x, y, r in discs:
         o = msg.obstacles.add(radius_m=r)
         o.center.x_m, o.center.y_m = x, y
@@ -120,7 +130,7 @@ def test_follows_a_path_in_spaced_batches_and_arrives(planner, probe):
         time.sleep(0.2)
         probe.publish("local_planner/goal", goal(1, [(1.0, 1.0), (4.0, 1.0), (4.0, 3.0)]))
         first = batches.wait(timeout_s=5.0)
-        assert first.replace and first.frame == "map"
+        assert first.replace and first.frame == "odom"
         assert all(abs(y - 1.0) < 1e-9 and 1.0 < x <= 2.5 + 1e-9 for x, y in points(first))
         arrived = status.wait(lambda s: s.state == S.LOCAL_STATE_ARRIVED, timeout_s=15.0)
         assert arrived.goal_id == 1
@@ -132,6 +142,42 @@ def test_follows_a_path_in_spaced_batches_and_arrives(planner, probe):
             prev = p
         assert all(sp.max_speed_m_s > 0 for b in batches.messages for sp in b.setpoints)
         assert followed.wait(lambda m: len(m.points) > 10, timeout_s=2.0)
+    finally:
+        base.close()
+
+
+def test_drives_the_map_way_in_the_odometry_frame_and_stops_when_lost(planner, probe):
+    """The base's odometry is off the map by (0.4, -0.3) m and 0.1 rad: setpoints go
+    down in its frame, sensed obstacles come up through the same transform, and
+    a robot the localizer lost is stopped."""
+    _, status = planner
+    t = Rigid(0.4, -0.3, 0.1)
+    odom_start = t.inverse().apply(1.0, 1.0)
+    base = Base(probe, *odom_start, speed_m_s=1.0, map_from_odom=t)
+    batches = probe.collect("base/setpoints", base_pb2.SetpointBatch)
+    try:
+        time.sleep(0.2)
+        # An obstacle seen in odom that is, on the map, on the line y = 1.
+        seen = base_pb2.SensedObstacles(sensor_range_m=2.0, frame="odom")
+        o = seen.obstacles.add(radius_m=0.15)
+        o.center.x_m, o.center.y_m = t.inverse().apply(2.4, 1.0)
+        probe.publish("sensors/obstacles", seen, qos=STREAM)
+        probe.publish("local_planner/goal", goal(5, [(1.0, 1.0), (6.0, 1.0)]))
+        first = batches.wait(timeout_s=5.0)
+        assert first.frame == "odom"
+        on_map = [t.apply(x, y) for x, y in points(first)]
+        assert math.dist(on_map[0], (1.0, 1.0)) <= 0.4 + 1e-6, on_map
+        assert any(abs(y - 1.0) > 0.3 for _, y in on_map), "round the obstacle, on the map"
+        assert all(math.dist(p, (2.4, 1.0)) >= ROBOT_RADIUS + 0.15 for p in on_map)
+        time.sleep(0.5)
+        with base.lock:
+            base.mode = "lost"
+        stopped = status.wait(lambda s: s.state == S.LOCAL_STATE_STOPPED, timeout_s=5.0)
+        assert "localization lost" in stopped.detail
+        assert any("localization lost" in s.reason for s in base.stops)
+        sent = len(batches.messages)
+        time.sleep(0.5)
+        assert len(batches.messages) == sent, "nothing more goes down while lost"
     finally:
         base.close()
 
@@ -315,7 +361,7 @@ def test_a_path_is_planned_from_the_pose_and_obstacles_it_holds(planner, probe):
     The batch comes at once, from that pose, round that obstacle."""
     _, status = planner
     batches = probe.collect("base/setpoints", base_pb2.SetpointBatch)
-    probe.publish("base/pose", common_pb2.Pose2D(x_m=1.0, y_m=1.0, frame="map"), qos=STREAM)
+    probe.publish("localizer/pose", localized(1.0, 1.0), qos=STREAM)
     probe.publish("sensors/obstacles", obstacles((2.3, 1.0, 0.15)), qos=STREAM)
     time.sleep(1.0)  # no pose, no scan, no progress from here on
     probe.publish("local_planner/goal", goal(13, [(1.0, 1.0), (6.0, 1.0)]))

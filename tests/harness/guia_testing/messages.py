@@ -9,7 +9,7 @@ from collections.abc import Iterator
 from google.protobuf.descriptor import Descriptor, FieldDescriptor
 from google.protobuf.message import Message
 
-PACKAGES = ["common", "base", "map", "nav", "brain", "sound", "timer", "sim"]
+PACKAGES = ["common", "base", "map", "nav", "brain", "sound", "timer", "sim", "localizer"]
 
 
 def all_message_types() -> list[type[Message]]:
@@ -88,3 +88,28 @@ def differences(a: Message, b: Message, prefix: str = "") -> list[str]:
         elif va != vb:
             out.append(f"{prefix}{field.name}: {va!r} != {vb!r}")
     return out
+
+
+def localized(
+    x_m: float,
+    y_m: float,
+    yaw_rad: float = 0.0,
+    *,
+    odom: tuple[float, float, float] | None = None,
+    mode: str = "tracking",
+    stamp_s: float = 0.0,
+) -> Message:
+    """A `localizer/pose` of a robot at (x, y, yaw) on the map; its odometry pose
+    is `odom` (by default the same: odom frame = map frame)."""
+    from guia.common.v1 import common_pb2
+    from guia.localizer.v1 import localizer_pb2
+
+    ox, oy, oyaw = odom if odom is not None else (x_m, y_m, yaw_rad)
+    mode_value = localizer_pb2.LocalizerMode.Value("LOCALIZER_MODE_" + mode.upper())
+    return localizer_pb2.LocalizedPose(
+        pose=common_pb2.Pose2D(x_m=x_m, y_m=y_m, yaw_rad=yaw_rad, stamp_s=stamp_s, frame="map"),
+        odom=common_pb2.Pose2D(x_m=ox, y_m=oy, yaw_rad=oyaw, stamp_s=stamp_s, frame="odom"),
+        covariance=[1e-4, 0, 0, 0, 1e-4, 0, 0, 0, 1e-4],
+        mode=mode_value,
+        stamp_s=stamp_s,
+    )

@@ -1,15 +1,19 @@
 //! Conversions between the protobuf messages and the planner's domain types,
 //! validated once at the boundary: errors name the message and the field.
 
+use crate::frames::Rigid;
 use guia_local_planner::geometry::Point;
 use guia_local_planner::local_grid::{Disc, LocalGrid, StaticWindow};
 use guia_local_planner::planner::{Goal, PlanReply, SafetyChange, Setpoint, State, StatusReport};
 use guia_proto::base::v1 as base;
 use guia_proto::common::v1 as common;
+use guia_proto::localizer::v1 as localizer;
 use guia_proto::map::v1 as map;
 use guia_proto::nav::v1 as nav;
 
 pub const FRAME: &str = "map";
+/// The base's own frame: its odometry, its setpoints, what it senses.
+pub const ODOM: &str = "odom";
 
 fn point(p: &common::Point2, field: &str) -> Result<Point, String> {
     let out = Point::new(p.x_m, p.y_m);
@@ -34,15 +38,46 @@ fn check_frame(frame: &str, what: &str) -> Result<(), String> {
     }
 }
 
-pub fn pose(msg: &common::Pose2D) -> Result<Point, String> {
-    check_frame(&msg.frame, "Pose2D")?;
-    point(
-        &common::Point2 {
-            x_m: msg.x_m,
-            y_m: msg.y_m,
-        },
-        "Pose2D.x_m/y_m",
-    )
+/// `localizer.v1.LocalizedPose`: the localizer's word on where the robot is.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Localized {
+    /// The robot on the map.
+    pub robot: Point,
+    /// Map from odom: `pose * inverse(odom)`.
+    pub map_from_odom: Rigid,
+    /// The mode lets the robot drive (tracking, or odometry only).
+    pub drivable: bool,
+}
+
+fn rigid(p: &common::Pose2D, frame: &str, what: &str) -> Result<Rigid, String> {
+    if !(p.frame.is_empty() || p.frame == frame) {
+        return Err(format!("{what}.frame is {:?}; must be {frame:?}", p.frame));
+    }
+    if !(p.x_m.is_finite() && p.y_m.is_finite() && p.yaw_rad.is_finite()) {
+        return Err(format!(
+            "{what}: ({}, {}, {}) is not finite",
+            p.x_m, p.y_m, p.yaw_rad
+        ));
+    }
+    Ok(Rigid::new(p.x_m, p.y_m, p.yaw_rad))
+}
+
+pub fn localized(msg: &localizer::LocalizedPose) -> Result<Localized, String> {
+    let pose = msg.pose.as_ref().ok_or("LocalizedPose.pose is missing")?;
+    let odom = msg.odom.as_ref().ok_or("LocalizedPose.odom is missing")?;
+    let map_pose = rigid(pose, FRAME, "LocalizedPose.pose")?;
+    let odom_pose = rigid(odom, ODOM, "LocalizedPose.odom")?;
+    use localizer::LocalizerMode as M;
+    let drivable = match msg.mode() {
+        M::Tracking | M::Odometry => true,
+        M::Lost | M::Relocalizing => false,
+        M::Unspecified => return Err("LocalizedPose.mode is UNSPECIFIED".into()),
+    };
+    Ok(Localized {
+        robot: Point::new(map_pose.x, map_pose.y),
+        map_from_odom: map_pose.compose(odom_pose.inverse()),
+        drivable,
+    })
 }
 
 /// `nav.v1.NavGoal` -> [`Goal`]: a path to follow, or only `goal`.
@@ -96,12 +131,27 @@ pub fn disc(o: &base::SensedObstacle, field: &str) -> Result<Disc, String> {
     })
 }
 
-pub fn obstacles(msg: &base::SensedObstacles) -> Result<Vec<Disc>, String> {
-    check_frame(&msg.frame, "SensedObstacles")?;
+/// `base.v1.SensedObstacles` -> discs on the map: a frame in `odom` goes
+/// through `map_from_odom` (one in `map`, or unnamed, is taken as it is).
+pub fn obstacles(msg: &base::SensedObstacles, map_from_odom: Rigid) -> Result<Vec<Disc>, String> {
+    let to_map = match msg.frame.as_str() {
+        "" | FRAME => Rigid::IDENTITY,
+        ODOM => map_from_odom,
+        other => {
+            return Err(format!(
+                "SensedObstacles.frame is {other:?}; must be \"odom\" or \"map\""
+            ))
+        }
+    };
     msg.obstacles
         .iter()
         .enumerate()
-        .map(|(i, o)| disc(o, &format!("SensedObstacles.obstacles[{i}]")))
+        .map(|(i, o)| {
+            disc(o, &format!("SensedObstacles.obstacles[{i}]")).map(|d| Disc {
+                center: to_map.apply(d.center),
+                ..d
+            })
+        })
         .collect()
 }
 
@@ -170,24 +220,26 @@ pub fn plan_reply(result: &nav::PlanResult) -> PlanReply {
     }
 }
 
+/// The planner's map-frame setpoints as a batch in the base's frame.
 pub fn batch(
     batch_id: u64,
     setpoints: &[Setpoint],
     replace: bool,
     stamp_s: f64,
+    odom_from_map: Rigid,
 ) -> base::SetpointBatch {
     base::SetpointBatch {
         batch_id,
         setpoints: setpoints
             .iter()
             .map(|s| base::Setpoint {
-                point: Some(point2(s.point)),
+                point: Some(point2(odom_from_map.apply(s.point))),
                 max_speed_m_s: s.max_speed_m_s,
             })
             .collect(),
         replace,
         stamp_s,
-        frame: FRAME.into(),
+        frame: ODOM.into(),
     }
 }
 
@@ -328,7 +380,7 @@ mod tests {
             ..Default::default()
         };
         assert_eq!(
-            obstacles(&msg).unwrap_err(),
+            obstacles(&msg, Rigid::IDENTITY).unwrap_err(),
             "SensedObstacles.obstacles[0].center is missing"
         );
         let reply = map::GridReply {
@@ -346,11 +398,72 @@ mod tests {
             window(&reply).unwrap_err(),
             "GridReply.grid.cells has 3 bytes for 2 x 2 cells"
         );
-        let pose_msg = common::Pose2D {
+        let wrong = localizer::LocalizedPose {
+            pose: Some(common::Pose2D {
+                frame: "odom".into(),
+                ..Default::default()
+            }),
+            odom: Some(common::Pose2D::default()),
+            mode: localizer::LocalizerMode::Tracking as i32,
+            ..Default::default()
+        };
+        assert_eq!(
+            localized(&wrong).unwrap_err(),
+            "LocalizedPose.pose.frame is \"odom\"; must be \"map\""
+        );
+        let no_mode = localizer::LocalizedPose {
+            mode: 0,
+            ..wrong.clone()
+        };
+        assert!(localized(&no_mode).is_err());
+    }
+
+    fn pose2d(x: f64, y: f64, yaw: f64, frame: &str) -> common::Pose2D {
+        common::Pose2D {
+            x_m: x,
+            y_m: y,
+            yaw_rad: yaw,
+            stamp_s: 0.0,
+            frame: frame.into(),
+        }
+    }
+
+    #[test]
+    fn odometry_frame_things_go_through_the_localizer_transform() {
+        // The odometry says (2, 0, 0); the localizer says the robot is at (2, 1, 0).
+        let msg = localizer::LocalizedPose {
+            pose: Some(pose2d(2.0, 1.0, 0.0, "map")),
+            odom: Some(pose2d(2.0, 0.0, 0.0, "odom")),
+            mode: localizer::LocalizerMode::Relocalizing as i32,
+            ..Default::default()
+        };
+        let l = localized(&msg).unwrap();
+        assert!(!l.drivable && l.robot == Point::new(2.0, 1.0));
+        let seen = base::SensedObstacles {
+            obstacles: vec![base::SensedObstacle {
+                center: Some(p(3.0, 0.0)),
+                radius_m: 0.1,
+                id: 7,
+            }],
             frame: "odom".into(),
             ..Default::default()
         };
-        assert!(pose(&pose_msg).unwrap_err().contains("only \"map\""));
+        let discs = obstacles(&seen, l.map_from_odom).unwrap();
+        assert!(discs[0].center.distance(Point::new(3.0, 1.0)) < 1e-12 && discs[0].id == 7);
+        let sp = [Setpoint {
+            point: Point::new(3.0, 1.0),
+            max_speed_m_s: 0.3,
+        }];
+        let b = batch(1, &sp, true, 0.0, l.map_from_odom.inverse());
+        let q = b.setpoints[0].point.as_ref().unwrap();
+        assert!((q.x_m - 3.0).abs() < 1e-12 && q.y_m.abs() < 1e-12 && b.frame == "odom");
+        let bad = base::SensedObstacles {
+            frame: "base_link".into(),
+            ..seen
+        };
+        assert!(obstacles(&bad, l.map_from_odom)
+            .unwrap_err()
+            .contains("base_link"));
     }
 
     #[test]

@@ -7,13 +7,14 @@ use guia_local_planner::planner::{Output, Planner, State};
 use guia_mesh::keys;
 use guia_mesh::{MeshArgs, Node, Publisher, Qos};
 use guia_proto::base::v1::{SensedObstacles, SetpointBatch, SetpointProgress, StopCommand};
-use guia_proto::common::v1::Pose2D;
+use guia_proto::localizer::v1::LocalizedPose;
 use guia_proto::map::v1::{
     GridReply, GridRequest, LocalObstacles, MapChanged, SafetyRequest, SafetyState,
 };
 use guia_proto::nav::v1::{LocalStatus, NavGoal, PlanRequest, PlanResult, Polyline, Preempt};
 
 use crate::convert;
+use crate::frames::Rigid;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -80,6 +81,11 @@ pub struct Args {
     /// Period of `local_planner/grid` (it is large; the viewer needs a few per second).
     #[arg(long, default_value_t = 0.5)]
     pub grid_period_s: f64,
+    /// The base's queue is in its odometry frame: when the localizer's
+    /// correction moves it this far where the robot is, the rest of the way
+    /// goes down again from the robot.
+    #[arg(long, default_value_t = 0.05)]
+    pub frame_shift_m: f64,
 }
 
 impl Args {
@@ -113,7 +119,7 @@ impl Args {
 
 enum Event {
     Goal(NavGoal),
-    Pose(Pose2D),
+    Pose(LocalizedPose),
     Obstacles(SensedObstacles),
     Progress(SetpointProgress),
     Preempt(Preempt),
@@ -144,10 +150,10 @@ fn mesh_err(e: guia_mesh::MeshError) -> String {
 pub fn run(args: Args) -> Result<(), String> {
     let params = args.params();
     params.validate()?;
-    if !(args.cycle_s > 0.0 && args.grid_period_s > 0.0) {
+    if !(args.cycle_s > 0.0 && args.grid_period_s > 0.0 && args.frame_shift_m > 0.0) {
         return Err(format!(
-            "--cycle-s={} and --grid-period-s={} must be positive",
-            args.cycle_s, args.grid_period_s
+            "--cycle-s={}, --grid-period-s={} and --frame-shift-m={} must be positive",
+            args.cycle_s, args.grid_period_s, args.frame_shift_m
         ));
     }
     let node = Arc::new(Node::open("local_planner", &args.mesh).map_err(mesh_err)?);
@@ -189,7 +195,7 @@ pub fn run(args: Args) -> Result<(), String> {
         }};
     }
     forward!(keys::LOCAL_PLANNER_GOAL, NavGoal, Event::Goal);
-    forward!(keys::BASE_POSE, Pose2D, Event::Pose);
+    forward!(keys::LOCALIZER_POSE, LocalizedPose, Event::Pose);
     forward!(keys::SENSORS_OBSTACLES, SensedObstacles, Event::Obstacles);
     forward!(keys::BASE_PROGRESS, SetpointProgress, Event::Progress);
     forward!(keys::BRAIN_PREEMPT, Preempt, Event::Preempt);
@@ -209,6 +215,7 @@ pub fn run(args: Args) -> Result<(), String> {
     let loop_node = node.clone();
     let cycle = Duration::from_secs_f64(args.cycle_s);
     let grid_period = Duration::from_secs_f64(args.grid_period_s);
+    let frames = Frames::new(args.frame_shift_m);
     std::thread::Builder::new()
         .name("planner".into())
         .spawn(move || {
@@ -217,6 +224,7 @@ pub fn run(args: Args) -> Result<(), String> {
                 &rx,
                 &tx,
                 Planner::new(params),
+                frames,
                 &ports,
                 cycle,
                 grid_period,
@@ -232,6 +240,7 @@ fn event_loop(
     rx: &flume::Receiver<Event>,
     tx: &flume::Sender<Event>,
     mut planner: Planner,
+    mut frames: Frames,
     ports: &Ports,
     cycle: Duration,
     grid_period: Duration,
@@ -251,7 +260,7 @@ fn event_loop(
             Err(flume::RecvTimeoutError::Timeout) => {
                 let now = clock.now_s();
                 for output in planner.tick(now) {
-                    execute(node, tx, ports, output, now, None);
+                    execute(node, tx, ports, &mut frames, output, now, None);
                 }
                 continue;
             }
@@ -266,8 +275,8 @@ fn event_loop(
                 Event::Obstacles(msg) => Some(msg.stamp_s),
                 _ => None,
             };
-            for output in handle(&mut planner, event, now) {
-                execute(node, tx, ports, output, now, frame_s);
+            for output in handle(&mut planner, &mut frames, event, now) {
+                execute(node, tx, ports, &mut frames, output, now, frame_s);
             }
         }
         let now = clock.now_s();
@@ -305,7 +314,66 @@ fn coalesce(first: Event, rx: &flume::Receiver<Event>) -> Vec<Event> {
     events
 }
 
-fn handle(planner: &mut Planner, event: Event, now: f64) -> Vec<Output> {
+/// Where the base's odometry frame is on the map, and whether the robot may drive.
+struct Frames {
+    /// The localizer's latest map-from-odom transform (none before its first pose).
+    map_from_odom: Option<Rigid>,
+    /// The transform the base's queue was sent with.
+    sent_with: Option<Rigid>,
+    /// The localizer vouches for its pose (tracking, or odometry only).
+    drivable: bool,
+    shift_m: f64,
+}
+
+impl Frames {
+    fn new(shift_m: f64) -> Self {
+        Self {
+            map_from_odom: None,
+            sent_with: None,
+            drivable: true,
+            shift_m,
+        }
+    }
+
+    /// A localizer pose: the robot's map point for the planner, and what to do
+    /// about the base (stop: the robot is lost; resend: the frame moved under
+    /// its queue).
+    fn on_pose(
+        &mut self,
+        planner: &mut Planner,
+        localized: convert::Localized,
+        now: f64,
+    ) -> Vec<Output> {
+        self.map_from_odom = Some(localized.map_from_odom);
+        let was_drivable = std::mem::replace(&mut self.drivable, localized.drivable);
+        if !localized.drivable {
+            if was_drivable && planner.is_active() {
+                tracing::warn!("the localizer lost the robot: stopping");
+                return planner.on_preempt("localization lost", now);
+            }
+            return Vec::new();
+        }
+        let mut out = planner.on_pose(localized.robot, now);
+        let shifted = self.sent_with.is_some_and(|sent| {
+            localized.map_from_odom.shift_at(sent, localized.robot) > self.shift_m
+        });
+        if shifted && planner.is_active() {
+            tracing::debug!("the localizer moved the base's frame: the way goes down again");
+            self.sent_with = None;
+            out.extend(planner.resend_from_robot(now));
+        }
+        out
+    }
+
+    /// The transform a batch goes down with, or None when it may not.
+    fn for_batch(&mut self) -> Option<Rigid> {
+        let t = self.map_from_odom.filter(|_| self.drivable)?;
+        self.sent_with = Some(t);
+        Some(t.inverse())
+    }
+}
+
+fn handle(planner: &mut Planner, frames: &mut Frames, event: Event, now: f64) -> Vec<Output> {
     let warn = |key: &str, e: String| {
         tracing::warn!(key, error = %e, "ignored an unusable message");
         Vec::new()
@@ -326,13 +394,16 @@ fn handle(planner: &mut Planner, event: Event, now: f64) -> Vec<Output> {
                 planner.reject_goal(msg.goal_id, &e, now)
             }
         },
-        Event::Pose(msg) => match convert::pose(&msg) {
-            Ok(p) => planner.on_pose(p, now),
-            Err(e) => warn(keys::BASE_POSE, e),
+        Event::Pose(msg) => match convert::localized(&msg) {
+            Ok(localized) => frames.on_pose(planner, localized, now),
+            Err(e) => warn(keys::LOCALIZER_POSE, e),
         },
-        Event::Obstacles(msg) => match convert::obstacles(&msg) {
-            Ok(discs) => planner.on_obstacles(&discs, now),
-            Err(e) => warn(keys::SENSORS_OBSTACLES, e),
+        Event::Obstacles(msg) => match frames.map_from_odom {
+            None => Vec::new(), // nowhere to put them before the localizer's first pose
+            Some(t) => match convert::obstacles(&msg, t) {
+                Ok(discs) => planner.on_obstacles(&discs, now),
+                Err(e) => warn(keys::SENSORS_OBSTACLES, e),
+            },
         },
         Event::Progress(msg) => planner.on_progress(msg.batch_id, msg.next_index, msg.idle, now),
         Event::Preempt(msg) => {
@@ -383,6 +454,7 @@ fn execute(
     node: &Arc<Node>,
     tx: &flume::Sender<Event>,
     ports: &Ports,
+    frames: &mut Frames,
     output: Output,
     now: f64,
     frame_s: Option<f64>,
@@ -392,12 +464,16 @@ fn execute(
             batch_id,
             setpoints,
             replace,
-        } => {
-            put(
+        } => match frames.for_batch() {
+            Some(odom_from_map) => put(
                 &ports.setpoints,
-                &convert::batch(batch_id, &setpoints, replace, now),
-            );
-        }
+                &convert::batch(batch_id, &setpoints, replace, now, odom_from_map),
+            ),
+            None => tracing::warn!(
+                batch_id,
+                "not driving: the localizer has no pose to drive on"
+            ),
+        },
         Output::Stop { reason } => put(
             &ports.stop,
             &StopCommand {

@@ -293,6 +293,18 @@ impl Planner {
         out
     }
 
+    /// The frame the base drives its queue in moved (the localizer corrected
+    /// its map-from-odom transform): the rest of the way goes down again,
+    /// from the robot, replacing the base's queue.
+    pub fn resend_from_robot(&mut self, now_s: f64) -> Vec<Output> {
+        let mut out = Vec::new();
+        if let Some(robot) = self.robot {
+            self.restart_from_robot(robot);
+            self.process(now_s, &mut out);
+        }
+        out
+    }
+
     /// Sensed obstacles: those within sensor range are kept (all of them,
     /// the robot may reverse), the others ignored. A frame that comes before
     /// the first pose is kept whole (the sensors see only their range): with
