@@ -19,12 +19,15 @@ import rerun.blueprint as rrb
 from guia.base.v1 import base_pb2
 from guia.brain.v1 import brain_pb2
 from guia.common.v1 import common_pb2
+from guia.localizer.v1 import localizer_pb2
 from guia.map.v1 import map_pb2
 from guia.nav.v1 import nav_pb2
 from guia.sim.v1 import sim_pb2
 from guia.sound.v1 import sound_pb2
 from guia_mesh import keys
+from guia_mesh.frames import MapFromOdom, Rigid
 
+from guia_viewer import geometry as geo
 from guia_viewer import scene
 from guia_viewer.scene import Entry
 from guia_viewer.throttle import Throttle
@@ -32,7 +35,9 @@ from guia_viewer.throttle import Throttle
 TIMELINE = "mesh_clock"
 
 #: Text logs of states: a line only when the text changes.
-_CHANGES_ONLY = frozenset({"status/brain", "status/local_planner", "status/map"})
+_CHANGES_ONLY = frozenset(
+    {"status/brain", "status/local_planner", "status/map", "status/localizer"}
+)
 
 
 @dataclass(frozen=True)
@@ -50,7 +55,9 @@ class Stream:
 
 
 STREAMS: tuple[Stream, ...] = (
-    Stream(keys.BASE_POSE, common_pb2.Pose2D, rate="pose", qos="stream"),
+    Stream(keys.LOCALIZER_POSE, localizer_pb2.LocalizedPose, rate="pose", qos="stream"),
+    Stream(keys.LOCALIZER_STATE, localizer_pb2.LocalizerState),
+    Stream(keys.LOCALIZER_PARTICLES, localizer_pb2.Particles, rate="particles", qos="stream"),
     Stream(keys.SIM_TRUE_POSE, common_pb2.Pose2D, rate="true_pose", qos="stream"),
     Stream(keys.BASE_BATTERY, base_pb2.Battery, rate="battery", qos="stream"),
     Stream(keys.BASE_SETPOINTS, base_pb2.SetpointBatch, detail=True),
@@ -80,6 +87,7 @@ STREAMS: tuple[Stream, ...] = (
 #: Default rate limits (Hz) of the throttled streams; 0 = unlimited.
 DEFAULT_RATES_HZ: dict[str, float] = {
     "pose": 10.0,
+    "particles": 2.0,
     "true_pose": 5.0,
     "battery": 1.0,
     "range": 5.0,
@@ -98,13 +106,14 @@ def blueprint() -> rrb.Blueprint:
             rrb.Spatial2DView(origin="/world", name="Map"),
             rrb.Vertical(
                 rrb.TextDocumentView(origin="/now/brain", name="Brain"),
+                rrb.TextDocumentView(origin="/now/localizer", name="Localizer"),
                 rrb.Horizontal(
                     rrb.TextDocumentView(origin="/now/battery", name="Battery"),
                     rrb.TextDocumentView(origin="/now/sound", name="Sound"),
                 ),
                 rrb.TextLogView(origin="/status", name="Events"),
                 rrb.TimeSeriesView(origin="/plots", name="Battery, safety, sim"),
-                row_shares=[1, 1, 3, 2],
+                row_shares=[1, 1, 1, 3, 2],
             ),
             column_shares=[3, 2],
         ),
@@ -144,15 +153,25 @@ class Bridge:
         self._streams = {s.key: s for s in STREAMS}
         self._annotated: set[str] = set()
         self._last_text: dict[str, str] = {}
+        # The map-from-odom transform of the latest `localizer/pose` (none before one):
+        # what the base reports in its `odom` frame is drawn on the map through it.
+        self.map_from_odom = MapFromOdom()
+        # The last estimate and true pose drawn, for the error line between them.
+        self._estimate: geo.Point | None = None
+        self._truth: geo.Point | None = None
+        self._draw_estimate = partial(
+            scene.localized_pose, robot_radius_m=robot_radius_m, sensor_radius_m=sensor_radius_m
+        )
+        self._draw_truth = partial(scene.true_pose, robot_radius_m=robot_radius_m)
         self._draw: dict[str, Callable[[Any], list[Entry]]] = {
-            keys.BASE_POSE: partial(
-                scene.pose, robot_radius_m=robot_radius_m, sensor_radius_m=sensor_radius_m
-            ),
-            keys.SIM_TRUE_POSE: partial(scene.true_pose, robot_radius_m=robot_radius_m),
+            keys.LOCALIZER_POSE: self._localized_pose,
+            keys.LOCALIZER_STATE: scene.localizer_state,
+            keys.LOCALIZER_PARTICLES: scene.particles,
+            keys.SIM_TRUE_POSE: self._true_pose,
             keys.BASE_BATTERY: scene.battery,
-            keys.BASE_SETPOINTS: scene.setpoints,
-            keys.SENSORS_RANGE: scene.range_scan,
-            keys.SENSORS_OBSTACLES: scene.sensed_obstacles,
+            keys.BASE_SETPOINTS: lambda m: scene.setpoints(m, self._to_map(m.frame)),
+            keys.SENSORS_RANGE: lambda m: scene.range_scan(m, self._to_map(m.pose.frame)),
+            keys.SENSORS_OBSTACLES: lambda m: scene.sensed_obstacles(m, self._to_map(m.frame)),
             keys.GLOBAL_PLANNER_PATH: scene.global_path,
             keys.LOCAL_PLANNER_PATH: scene.local_path,
             keys.LOCAL_PLANNER_FOLLOWED: scene.followed,
@@ -184,6 +203,9 @@ class Bridge:
         stream = self._streams[key]
         stamp_s = self._stamp(msg)
         with self._lock:
+            if key == keys.LOCALIZER_POSE:
+                # Every pose moves the odom frame, drawn or throttled.
+                self.map_from_odom.update(msg)
             if stream.rate is not None:
                 content = _without_stamps(msg)
                 if self._last_content.get(key) == content:
@@ -242,6 +264,27 @@ class Bridge:
             ]
         self._log(entries, stamp_s=stamp_s)
         self.logged[key] = self.logged.get(key, 0) + 1
+
+    def _to_map(self, frame: str) -> Rigid:
+        """How to draw a thing the base reported: `map` as is, `odom` (the bases' frame,
+        also taken for an empty one on these keys) through the latest transform; before
+        the first `localizer/pose`, odom as the map."""
+        transform = self.map_from_odom.transform
+        return scene.IDENTITY if frame == "map" or transform is None else transform
+
+    def _localized_pose(self, msg: localizer_pb2.LocalizedPose) -> list[Entry]:
+        entries = self._draw_estimate(msg)
+        self._estimate = (msg.pose.x_m, msg.pose.y_m)
+        if self._truth is not None:
+            entries += scene.pose_error(self._estimate, self._truth)
+        return entries
+
+    def _true_pose(self, msg: common_pb2.Pose2D) -> list[Entry]:
+        entries = self._draw_truth(msg)
+        self._truth = (msg.x_m, msg.y_m)
+        if self._estimate is not None:
+            entries += scene.pose_error(self._estimate, self._truth)
+        return entries
 
     def _stamp(self, msg: Any) -> float:
         stamp = getattr(msg, "stamp_s", 0.0)

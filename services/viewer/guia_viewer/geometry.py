@@ -51,3 +51,37 @@ def centroid(points: Iterable[Point]) -> Point:
     if not pts:
         return (0.0, 0.0)
     return (sum(p[0] for p in pts) / len(pts), sum(p[1] for p in pts) / len(pts))
+
+
+def covariance_ellipse(
+    center: Point, cxx: float, cxy: float, cyy: float, *, sigmas: float = 2.0, segments: int = 48
+) -> list[Point]:
+    """The closed `sigmas`-σ ellipse of a 2x2 position covariance (m²) around `center`.
+
+    A covariance that is not positive semi-definite (a bad message) is clipped
+    at zero along the offending axis rather than raising.
+    """
+    half_trace = 0.5 * (cxx + cyy)
+    spread = math.hypot(0.5 * (cxx - cyy), cxy)
+    major = sigmas * math.sqrt(max(half_trace + spread, 0.0))
+    minor = sigmas * math.sqrt(max(half_trace - spread, 0.0))
+    axis = 0.5 * math.atan2(2.0 * cxy, cxx - cyy)
+    c, s = math.cos(axis), math.sin(axis)
+    ring = []
+    for i in range(segments):
+        u = major * math.cos(2.0 * math.pi * i / segments)
+        v = minor * math.sin(2.0 * math.pi * i / segments)
+        ring.append((center[0] + c * u - s * v, center[1] + s * u + c * v))
+    return closed(ring)
+
+
+def wedge(
+    center: Point, yaw_rad: float, half_angle_rad: float, length_m: float, *, segments: int = 12
+) -> list[Point]:
+    """A closed circular sector: from `center`, `length_m` long, `yaw_rad` ± `half_angle_rad`."""
+    half = min(abs(half_angle_rad), math.pi)
+    arc = [
+        beam_end(center, yaw_rad, -half + 2.0 * half * i / segments, length_m)
+        for i in range(segments + 1)
+    ]
+    return [center, *arc, center]

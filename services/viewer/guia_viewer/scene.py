@@ -12,6 +12,7 @@ logs go under `status/`, the current brain state, battery and sound under
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -20,10 +21,12 @@ import rerun as rr
 from guia.base.v1 import base_pb2
 from guia.brain.v1 import brain_pb2
 from guia.common.v1 import common_pb2
+from guia.localizer.v1 import localizer_pb2
 from guia.map.v1 import map_pb2
 from guia.nav.v1 import nav_pb2
 from guia.sim.v1 import sim_pb2
 from guia.sound.v1 import sound_pb2
+from guia_mesh.frames import Rigid
 
 from guia_viewer import geometry as geo
 
@@ -47,6 +50,13 @@ BEAM_HIT = (255, 90, 60)
 BEAM_MISS = (160, 160, 160)
 VISITOR = (120, 60, 20)
 INCIDENT = (255, 0, 120)
+GLASS = (80, 200, 230)
+BEACON = (200, 0, 200)
+COVARIANCE = (30, 90, 230)
+POSE_ERROR = (230, 30, 30)
+# Particles: light for the least weight, dark for the most.
+PARTICLE_LIGHT = (200, 215, 240)
+PARTICLE_DARK = (10, 40, 140)
 
 _CELL_CLASSES = [
     (map_pb2.CELL_VALUE_FREE, "free", (255, 255, 255)),
@@ -82,7 +92,8 @@ def frames() -> list[Entry]:
 
 
 def obstacles(reply: map_pb2.ObstaclesReply) -> list[Entry]:
-    """Map border, wall band and obstacle polygons (exhibits labelled with their id)."""
+    """Map border, wall band, obstacle polygons (exhibits labelled with their id, glass
+    cases in the glass colour) and the range beacons."""
     info = reply.info
     border = geo.rectangle(0.0, 0.0, info.width_m, info.height_m)
     wall = info.wall_m
@@ -92,7 +103,9 @@ def obstacles(reply: map_pb2.ObstaclesReply) -> list[Entry]:
     labels: list[str] = []
     for obstacle in reply.obstacles:
         strips.append(geo.closed([_xy(p) for p in obstacle.polygon.points]))
-        if obstacle.kind == map_pb2.OBSTACLE_KIND_EXHIBIT:
+        if obstacle.glass:
+            colors.append(GLASS)
+        elif obstacle.kind == map_pb2.OBSTACLE_KIND_EXHIBIT:
             colors.append(EXHIBIT)
         elif obstacle.kind == map_pb2.OBSTACLE_KIND_LOCAL:
             colors.append(LOCAL_OBSTACLE)
@@ -105,14 +118,24 @@ def obstacles(reply: map_pb2.ObstaclesReply) -> list[Entry]:
             f"{MAP}/obstacles",
             rr.LineStrips2D(strips, colors=colors, labels=labels, radii=0.025, draw_order=20.0),
         ),
-        Entry(f"{MAP}/info", rr.TextDocument(_map_info_text(info))),
+        Entry(
+            f"{MAP}/beacons",
+            rr.Points2D(
+                [_xy(b.position) for b in reply.beacons],
+                labels=[b.id for b in reply.beacons],
+                radii=0.08,
+                colors=BEACON,
+                draw_order=60.0,
+            ),
+        ),
+        Entry(f"{MAP}/info", rr.TextDocument(_map_info_text(info, len(reply.beacons)))),
     ]
 
 
-def _map_info_text(info: map_pb2.MapInfo) -> str:
+def _map_info_text(info: map_pb2.MapInfo, beacons: int) -> str:
     return (
         f"map {info.id!r}: {info.width_m:.2f} x {info.height_m:.2f} m, wall {info.wall_m:.2f} m, "
-        f"version {info.version} ({info.source_path})"
+        f"{beacons} beacon(s), version {info.version} ({info.source_path})"
     )
 
 
@@ -163,13 +186,25 @@ def grid(msg: map_pb2.Grid, path: str) -> list[Entry]:
     ]
 
 
-def pose(msg: common_pb2.Pose2D, *, robot_radius_m: float, sensor_radius_m: float) -> list[Entry]:
-    """The robot (filled disc), its heading (red arrow) and its sensor radius (circle)."""
+def pose(
+    msg: common_pb2.Pose2D,
+    *,
+    robot_radius_m: float,
+    sensor_radius_m: float,
+    label: str | None = None,
+) -> list[Entry]:
+    """The robot (filled disc, with `label`), its heading (red arrow) and its sensor radius."""
     center = (msg.x_m, msg.y_m)
     return [
         Entry(
             f"{MAP}/robot/body",
-            rr.Points2D([center], radii=robot_radius_m, colors=ROBOT, draw_order=40.0),
+            rr.Points2D(
+                [center],
+                radii=robot_radius_m,
+                colors=ROBOT,
+                labels=None if label is None else [label],
+                draw_order=40.0,
+            ),
         ),
         Entry(
             f"{MAP}/robot/heading",
@@ -185,6 +220,122 @@ def pose(msg: common_pb2.Pose2D, *, robot_radius_m: float, sensor_radius_m: floa
             f"{MAP}/robot/sensor_radius",
             rr.LineStrips2D([geo.circle(center, sensor_radius_m)], colors=ROBOT, radii=0.01),
         ),
+    ]
+
+
+def localized_pose(
+    msg: localizer_pb2.LocalizedPose, *, robot_radius_m: float, sensor_radius_m: float
+) -> list[Entry]:
+    """The localizer's estimate: the robot as `pose` draws it, labelled with the mode, its
+    2σ position ellipse and its 2σ yaw wedge (cleared when the covariance is empty).
+
+    Raises ValueError when `covariance` holds neither 0 nor 9 values.
+    """
+    entries = pose(
+        msg.pose,
+        robot_radius_m=robot_radius_m,
+        sensor_radius_m=sensor_radius_m,
+        label=mode_name(msg.mode),
+    )
+    center = (msg.pose.x_m, msg.pose.y_m)
+    cov = list(msg.covariance)
+    if len(cov) not in (0, 9):
+        raise ValueError(
+            f"localizer/pose: covariance holds {len(cov)} values, 9 (3x3 row-major) expected"
+        )
+    ellipse: list[list[geo.Point]] = []
+    spread: list[list[geo.Point]] = []
+    if cov:
+        ellipse.append(geo.covariance_ellipse(center, cov[0], cov[1], cov[4], sigmas=2.0))
+        std_yaw = math.sqrt(max(cov[8], 0.0))
+        spread.append(geo.wedge(center, msg.pose.yaw_rad, 2.0 * std_yaw, 2.5 * robot_radius_m))
+    entries += [
+        Entry(
+            f"{MAP}/robot/covariance",
+            rr.LineStrips2D(ellipse, colors=COVARIANCE, radii=0.012, draw_order=43.0),
+        ),
+        Entry(
+            f"{MAP}/robot/yaw_spread",
+            rr.LineStrips2D(spread, colors=HEADING, radii=0.008, draw_order=43.0),
+        ),
+    ]
+    return entries
+
+
+def mode_name(mode: int) -> str:
+    """`LOCALIZER_MODE_TRACKING` -> `tracking`; unknown numbers as `mode 7`."""
+    try:
+        return localizer_pb2.LocalizerMode.Name(mode).removeprefix("LOCALIZER_MODE_").lower()
+    except ValueError:
+        return f"mode {mode}"
+
+
+def pose_error(estimate: geo.Point, truth: geo.Point) -> list[Entry]:
+    """The line from the estimate to the true pose, labelled and plotted with its length."""
+    error_m = math.dist(estimate, truth)
+    return [
+        Entry(
+            f"{MAP}/pose_error",
+            rr.LineStrips2D(
+                [[estimate, truth]],
+                colors=POSE_ERROR,
+                labels=[f"{100.0 * error_m:.0f} cm"],
+                radii=0.01,
+                draw_order=44.0,
+            ),
+        ),
+        Entry("plots/localizer/error_m", rr.Scalars(error_m)),
+    ]
+
+
+def particles(msg: localizer_pb2.Particles) -> list[Entry]:
+    """The localizer's particles as points, darker for more weight (relative to the heaviest).
+
+    Raises ValueError when the parallel arrays differ in length.
+    """
+    n = len(msg.x_m)
+    lengths = {"y_m": len(msg.y_m), "yaw_rad": len(msg.yaw_rad), "weight": len(msg.weight)}
+    bad = {name: length for name, length in lengths.items() if length != n}
+    if bad:
+        raise ValueError(f"localizer/particles: x_m has {n} values, but {bad}")
+    weights = np.asarray(msg.weight, dtype=np.float64)
+    top = weights.max() if n else 0.0
+    share = weights / top if top > 0.0 else np.zeros(n)
+    light, dark = np.asarray(PARTICLE_LIGHT), np.asarray(PARTICLE_DARK)
+    colors = (light + np.clip(share, 0.0, 1.0)[:, None] * (dark - light)).astype(np.uint8)
+    return [
+        Entry(
+            f"{MAP}/particles",
+            rr.Points2D(
+                np.column_stack([msg.x_m, msg.y_m]) if n else np.zeros((0, 2)),
+                radii=0.03,
+                colors=colors,
+                draw_order=38.0,
+            ),
+        )
+    ]
+
+
+def localizer_state(msg: localizer_pb2.LocalizerState) -> list[Entry]:
+    """Mode and reason as a log line (changes only), the figures as the current document
+    and the match plotted."""
+    mode = mode_name(msg.mode)
+    line = f"{mode}: {msg.reason}" if msg.reason else mode
+    level = (
+        rr.TextLogLevel.WARN
+        if msg.mode == localizer_pb2.LOCALIZER_MODE_LOST
+        else (rr.TextLogLevel.INFO)
+    )
+    figures = (
+        f"localizer {mode} · match {msg.match:.2f} · {msg.particles} particles · "
+        f"beams {msg.used_beams} used, {msg.skipped_beams} skipped · {msg.beacons} beacons"
+    )
+    if msg.reason:
+        figures += f" · {msg.reason}"
+    return [
+        Entry("status/localizer", rr.TextLog(line, level=level)),
+        Entry("now/localizer", rr.TextDocument(figures)),
+        Entry("plots/localizer/match", rr.Scalars(msg.match)),
     ]
 
 
@@ -207,14 +358,20 @@ def true_pose(msg: common_pb2.Pose2D, *, robot_radius_m: float) -> list[Entry]:
     ]
 
 
-def range_scan(msg: base_pb2.RangeScan) -> list[Entry]:
-    """One segment per range sensor, from the robot to its reading (hit) or its max range."""
-    robot = (msg.pose.x_m, msg.pose.y_m)
+#: No move: what is drawn as it came (map frame, or odom before the first localized pose).
+IDENTITY = Rigid()
+
+
+def range_scan(msg: base_pb2.RangeScan, to_map: Rigid = IDENTITY) -> list[Entry]:
+    """One segment per range sensor, from the robot to its reading (hit) or its max range;
+    the scan's `odom` pose is put on the map with `to_map`."""
+    robot = to_map.apply(msg.pose.x_m, msg.pose.y_m)
+    yaw = msg.pose.yaw_rad + to_map.yaw
     strips: list[list[geo.Point]] = []
     colors: list[tuple[int, int, int]] = []
     for reading in msg.readings:
         reach = reading.range_m if reading.hit else reading.max_range_m
-        strips.append([robot, geo.beam_end(robot, msg.pose.yaw_rad, reading.bearing_rad, reach)])
+        strips.append([robot, geo.beam_end(robot, yaw, reading.bearing_rad, reach)])
         colors.append(BEAM_HIT if reading.hit else BEAM_MISS)
     return [
         Entry(
@@ -224,9 +381,9 @@ def range_scan(msg: base_pb2.RangeScan) -> list[Entry]:
     ]
 
 
-def sensed_obstacles(msg: base_pb2.SensedObstacles) -> list[Entry]:
-    """What the sensing layer reports: discs of the given extent."""
-    centers = [_xy(o.center) for o in msg.obstacles]
+def sensed_obstacles(msg: base_pb2.SensedObstacles, to_map: Rigid = IDENTITY) -> list[Entry]:
+    """What the sensing layer reports: discs of the given extent, put on the map (`to_map`)."""
+    centers = [to_map.apply(*_xy(o.center)) for o in msg.obstacles]
     radii = [o.radius_m for o in msg.obstacles]
     return [
         Entry(
@@ -282,9 +439,10 @@ def followed(msg: nav_pb2.Polyline) -> list[Entry]:
     return polyline(msg, path=f"{MAP}/paths/followed", color=FOLLOWED)
 
 
-def setpoints(msg: base_pb2.SetpointBatch) -> list[Entry]:
-    """A setpoint batch: its points, each labelled with its max speed."""
-    points = [_xy(s.point) for s in msg.setpoints]
+def setpoints(msg: base_pb2.SetpointBatch, to_map: Rigid = IDENTITY) -> list[Entry]:
+    """A setpoint batch: its points put on the map (`to_map`), each labelled with its max
+    speed."""
+    points = [to_map.apply(*_xy(s.point)) for s in msg.setpoints]
     labels = [f"{s.max_speed_m_s:.2f} m/s" for s in msg.setpoints]
     return [
         Entry(

@@ -6,6 +6,7 @@ import pytest
 from guia.base.v1 import base_pb2
 from guia.brain.v1 import brain_pb2
 from guia.common.v1 import common_pb2
+from guia.localizer.v1 import localizer_pb2
 from guia.map.v1 import map_pb2
 from guia.nav.v1 import nav_pb2
 from guia.sound.v1 import sound_pb2
@@ -30,7 +31,16 @@ class Planta3:
             obstacles=[
                 map_pb2.Obstacle(
                     polygon=rect(0.8, 0.5, 5.2, 1.5, "mesa"), kind=map_pb2.OBSTACLE_KIND_EXHIBIT
-                )
+                ),
+                map_pb2.Obstacle(
+                    polygon=rect(5.5, 1.6, 5.8, 1.8, "vitrina"),
+                    kind=map_pb2.OBSTACLE_KIND_EXHIBIT,
+                    glass=True,
+                ),
+            ],
+            beacons=[
+                map_pb2.Beacon(id="b1", position=pt(0.1, 0.1)),
+                map_pb2.Beacon(id="b2", position=pt(5.9, 1.9)),
             ],
         )
 
@@ -63,8 +73,19 @@ class Planta3:
         return reply
 
 
+#: The base's odometry has drifted: odom = map moved by ODOM_SHIFT (no turn), so the
+#: robot's odometry pose is (x - 0.5, y - 0.2) where the localizer puts it at (x, y).
+ODOM_SHIFT = (-0.5, -0.2)
+
+
+def odom_of(x, y):
+    return (x + ODOM_SHIFT[0], y + ODOM_SHIFT[1])
+
+
 def drive(bridge, *, seconds=10.0, pose_hz=10.0, advance=None):
-    """Feed `seconds` of a robot going round the table: poses, scans, paths, state."""
+    """Feed `seconds` of a robot going round the table: localized poses (with the drifted
+    odometry they belong to), particles, the truth, scans and setpoints in `odom`, paths,
+    states."""
     path = nav_pb2.Path(
         waypoints=[pt(0.3, 1.0), pt(0.6, 0.3), pt(5.4, 0.3), pt(5.7, 1.0)], cost_m=5.9,
         safety_m=0.1,
@@ -84,13 +105,36 @@ def drive(bridge, *, seconds=10.0, pose_hz=10.0, advance=None):
         if advance is not None:
             advance(1.0 / pose_hz)
         x = 0.6 + 4.8 * i / n
-        pose = common_pb2.Pose2D(x_m=x, y_m=0.3, yaw_rad=0.0, stamp_s=t + 0.05)
-        bridge.handle("base/pose", pose)
+        pose = common_pb2.Pose2D(x_m=x, y_m=0.3, yaw_rad=0.0, stamp_s=t + 0.05, frame="map")
+        ox, oy = odom_of(x, 0.3)
+        odom = common_pb2.Pose2D(x_m=ox, y_m=oy, yaw_rad=0.0, stamp_s=t + 0.05, frame="odom")
+        bridge.handle(
+            "localizer/pose",
+            localizer_pb2.LocalizedPose(
+                pose=pose, odom=odom, mode=localizer_pb2.LOCALIZER_MODE_TRACKING,
+                covariance=[0.01, 0.002, 0, 0.002, 0.004, 0, 0, 0, 0.02], stamp_s=t + 0.05,
+            ),
+        )  # fmt: skip
         bridge.handle("sim/true_pose", common_pb2.Pose2D(x_m=x + 0.03, y_m=0.31, stamp_s=t + 0.05))
+        if i % 5 == 0:
+            bridge.handle(
+                "localizer/particles",
+                localizer_pb2.Particles(
+                    x_m=[x - 0.05, x, x + 0.05], y_m=[0.3, 0.32, 0.28], yaw_rad=[0.0, 0.1, -0.1],
+                    weight=[0.2, 0.5, 0.3], stamp_s=t + 0.05,
+                ),
+            )  # fmt: skip
+            bridge.handle(
+                "localizer/state",
+                localizer_pb2.LocalizerState(
+                    mode=localizer_pb2.LOCALIZER_MODE_TRACKING, reason="converged",
+                    particles=300, match=0.8, used_beams=12, skipped_beams=1, stamp_s=t + 0.05,
+                ),
+            )  # fmt: skip
         bridge.handle(
             "sensors/range",
             base_pb2.RangeScan(
-                pose=pose, stamp_s=t + 0.05,
+                pose=odom, stamp_s=t + 0.05,
                 readings=[
                     base_pb2.RangeReading(sensor_index=k, bearing_rad=b, range_m=0.2 + 0.1 * k,
                                           max_range_m=2.0, hit=abs(b) > 1.0)
@@ -111,8 +155,9 @@ def drive(bridge, *, seconds=10.0, pose_hz=10.0, advance=None):
             bridge.handle(
                 "base/setpoints",
                 base_pb2.SetpointBatch(
-                    batch_id=i, stamp_s=t + 0.05,
-                    setpoints=[base_pb2.Setpoint(point=pt(x + 0.4 * k, 0.3), max_speed_m_s=0.3)
+                    batch_id=i, stamp_s=t + 0.05, frame="odom",
+                    setpoints=[base_pb2.Setpoint(point=pt(*odom_of(x + 0.4 * k, 0.3)),
+                                                 max_speed_m_s=0.3)
                                for k in range(1, 4)],
                 ),
             )  # fmt: skip

@@ -1,10 +1,14 @@
 """The bridge writes a recording with the entities and counts the messages imply."""
 
+import math
 import threading
 import time
 
+import pytest
 import rerun as rr
+from guia.base.v1 import base_pb2
 from guia.common.v1 import common_pb2
+from guia.localizer.v1 import localizer_pb2
 from guia_viewer.bridge import STREAMS, Bridge, rates_by_key
 from guia_viewer.map_fetch import fetch_map
 from guia_viewer.recording import entity_rows
@@ -21,6 +25,14 @@ class FakeWall:
 
     def advance(self, dt):
         self.t += dt
+
+
+def localized(x, *, stamp_s, odom=(0.0, 0.0, 0.0)):
+    return localizer_pb2.LocalizedPose(
+        pose=common_pb2.Pose2D(x_m=x, stamp_s=stamp_s, frame="map"),
+        odom=common_pb2.Pose2D(x_m=odom[0], y_m=odom[1], yaw_rad=odom[2], frame="odom"),
+        stamp_s=stamp_s,
+    )
 
 
 def make_bridge(tmp_path, name, **kwargs):
@@ -49,7 +61,9 @@ def test_recording_has_every_entity_and_the_unthrottled_counts(tmp_path, planta3
         "world/map/free_bounds", "world/map/grid", "world/map/robot/body",
         "world/map/robot/heading", "world/map/robot/sensor_radius", "world/map/true_pose",
         "world/map/sensors/range", "world/map/paths/global", "world/map/paths/local",
-        "world/map/paths/followed", "world/map/setpoints", "world/map/incidents",
+        "world/map/paths/followed", "world/map/setpoints", "world/map/incidents", "world/map/robot/covariance",
+        "world/map/robot/yaw_spread", "world/map/pose_error", "world/map/particles",
+        "world/map/beacons", "status/localizer", "now/localizer", "plots/localizer/match",
         "status/brain", "status/incidents", "status/sound", "plots/battery/fraction",
     ]:  # fmt: skip
         assert rows[entity] > 0, entity
@@ -58,6 +72,9 @@ def test_recording_has_every_entity_and_the_unthrottled_counts(tmp_path, planta3
     assert rows["world/map/setpoints"] == n // 4
     assert rows["status/sound"] == 2
     assert rows["status/incidents"] == 1
+    assert rows["world/map/particles"] == n // 5
+    assert rows["status/localizer"] == 1  # the same mode and reason: one line
+    assert rows["now/localizer"] == n // 5
 
 
 def test_throttled_recording_keeps_the_rate_and_the_last_pose(tmp_path, drive_robot):
@@ -72,7 +89,7 @@ def test_throttled_recording_keeps_the_rate_and_the_last_pose(tmp_path, drive_ro
     assert 19 <= rows["world/map/robot/body"] <= 22
     # Unthrottled streams are untouched.
     assert rows["world/map/paths/local"] == n
-    assert bridge.logged["base/pose"] == rows["world/map/robot/body"]
+    assert bridge.logged["localizer/pose"] == rows["world/map/robot/body"]
 
 
 def test_flush_held_logs_a_held_back_pose_when_its_period_is_up_and_stops_on_close(tmp_path):
@@ -81,13 +98,13 @@ def test_flush_held_logs_a_held_back_pose_when_its_period_is_up_and_stops_on_clo
     bridge = Bridge(rec, robot_radius_m=0.2, sensor_radius_m=2.0, rates_hz={"pose": 5.0})
     flusher = threading.Thread(target=bridge.flush_held, daemon=True)
     flusher.start()
-    bridge.handle("base/pose", common_pb2.Pose2D(x_m=1.0, stamp_s=1.0))
-    bridge.handle("base/pose", common_pb2.Pose2D(x_m=2.0, stamp_s=1.1))  # held: 0.2 s period
-    assert bridge.logged["base/pose"] == 1
+    bridge.handle("localizer/pose", localized(1.0, stamp_s=1.0))
+    bridge.handle("localizer/pose", localized(2.0, stamp_s=1.1))  # held: 0.2 s period
+    assert bridge.logged["localizer/pose"] == 1
     deadline = time.monotonic() + 5.0
-    while bridge.logged["base/pose"] < 2 and time.monotonic() < deadline:
+    while bridge.logged["localizer/pose"] < 2 and time.monotonic() < deadline:
         time.sleep(0.01)
-    assert bridge.logged["base/pose"] == 2  # the robot is drawn where it stopped
+    assert bridge.logged["localizer/pose"] == 2  # the robot is drawn where it stopped
     bridge.close()
     flusher.join(timeout=5.0)
     assert not flusher.is_alive()
@@ -98,7 +115,9 @@ def test_show_all_false_subscribes_fewer_streams(tmp_path):
     bridge, rec, _, _ = make_bridge(tmp_path, "brief", show_all=False)
     keys = {s.key for s in bridge.streams()}
     close(rec)
-    assert "base/pose" in keys and "global_planner/path" in keys
+    assert "localizer/pose" in keys and "global_planner/path" in keys
+    assert "localizer/state" in keys and "localizer/particles" in keys
+    assert "base/pose" not in keys and "base/odom" not in keys
     assert "sensors/range" not in keys and "base/setpoints" not in keys
     assert len(keys) < len(STREAMS)
 
@@ -134,8 +153,6 @@ def test_map_errors_are_collected_per_query(planta3):
 
 
 def test_unknown_rate_name_is_rejected():
-    import pytest
-
     with pytest.raises(ValueError, match="unknown rate stream"):
         rates_by_key({"poses": 1.0})
 
@@ -166,3 +183,46 @@ def test_a_state_republished_unchanged_is_logged_once(tmp_path):
     rows = entity_rows(path)
     assert rows["status/brain"] == 3  # user, guide, user
     assert rows["now/brain"] == 5  # the current-state document follows every message
+
+
+def test_odom_things_are_drawn_on_the_map_through_the_latest_localized_pose(tmp_path):
+    bridge, rec, path, _ = make_bridge(tmp_path, "odom", rates_hz={})
+    # Before any localized pose, odom is drawn as the map.
+    assert bridge.map_from_odom.transform is None
+    # The map pose (3, 1, 90°) belongs to the odometry pose (1, 0, 0).
+    msg = localized(3.0, stamp_s=1.0, odom=(1.0, 0.0, 0.0))
+    msg.pose.y_m, msg.pose.yaw_rad = 1.0, math.pi / 2
+    bridge.handle("localizer/pose", msg)
+    t = bridge.map_from_odom.transform
+    assert t.apply(1.0, 0.0) == pytest.approx((3.0, 1.0))
+    assert t.apply(2.0, 0.0) == pytest.approx((3.0, 2.0))  # odom +x is the map's +y
+    seen = []
+    bridge._log = lambda entries, stamp_s: seen.extend(entries)  # type: ignore[method-assign]
+    bridge.handle(
+        "sensors/obstacles",
+        base_pb2.SensedObstacles(
+            frame="odom",
+            obstacles=[base_pb2.SensedObstacle(center=common_pb2.Point2(x_m=2.0), radius_m=0.1)],
+        ),
+    )
+    centers = seen[-1].archetype.positions.as_arrow_array().to_pylist()
+    assert centers[0] == pytest.approx([3.0, 2.0])
+    bridge.handle(
+        "sensors/obstacles",
+        base_pb2.SensedObstacles(
+            frame="map",
+            obstacles=[base_pb2.SensedObstacle(center=common_pb2.Point2(x_m=2.0), radius_m=0.1)],
+        ),
+    )
+    assert seen[-1].archetype.positions.as_arrow_array().to_pylist()[0] == pytest.approx([2, 0])
+    close(rec)
+
+
+def test_the_error_line_joins_the_estimate_and_the_truth(tmp_path):
+    bridge, rec, path, _ = make_bridge(tmp_path, "error", rates_hz={})
+    bridge.handle("localizer/pose", localized(1.0, stamp_s=1.0))
+    bridge.handle("sim/true_pose", common_pb2.Pose2D(x_m=1.0, y_m=0.3, stamp_s=1.0))
+    close(rec)
+    rows = entity_rows(path)
+    assert rows["world/map/pose_error"] == 1
+    assert rows["world/map/true_pose"] == 1 and rows["world/map/robot/body"] == 1

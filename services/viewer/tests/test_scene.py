@@ -7,8 +7,10 @@ import pytest
 from guia.base.v1 import base_pb2
 from guia.brain.v1 import brain_pb2
 from guia.common.v1 import common_pb2
+from guia.localizer.v1 import localizer_pb2
 from guia.map.v1 import map_pb2
 from guia.nav.v1 import nav_pb2
+from guia_mesh.frames import Rigid
 from guia_viewer import geometry as geo
 from guia_viewer import scene
 
@@ -160,3 +162,131 @@ def test_incident_level_and_marker():
     assert entries[1].path == "world/map/incidents"
     no_where = scene.incident(common_pb2.Incident(kind="sound_missing"))
     assert len(no_where) == 1
+
+
+def rgb_of(packed):
+    return ((packed >> 24) & 255, (packed >> 16) & 255, (packed >> 8) & 255)
+
+
+def test_covariance_ellipse_has_the_2_sigma_axes_along_the_eigenvectors():
+    # σx = 0.3 m, σy = 0.1 m, then turned by 30°.
+    turn = math.radians(30.0)
+    c, s = math.cos(turn), math.sin(turn)
+    vx, vy = 0.3**2, 0.1**2
+    cxx, cxy, cyy = c * c * vx + s * s * vy, c * s * (vx - vy), s * s * vx + c * c * vy
+    ring = geo.covariance_ellipse((1.0, 2.0), cxx, cxy, cyy, sigmas=2.0, segments=360)
+    assert ring[0] == ring[-1]
+    radii = [math.hypot(x - 1.0, y - 2.0) for x, y in ring]
+    assert max(radii) == pytest.approx(0.6, rel=1e-3)
+    assert min(radii) == pytest.approx(0.2, rel=1e-3)
+    far = ring[radii.index(max(radii))]
+    angle = math.atan2(far[1] - 2.0, far[0] - 1.0) % math.pi
+    assert angle == pytest.approx(turn, abs=0.02)
+    # A broken (negative) covariance collapses instead of raising.
+    flat = geo.covariance_ellipse((0.0, 0.0), -1.0, 0.0, 0.04)
+    assert max(abs(x) for x, _ in flat) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_wedge_spans_the_yaw_spread():
+    sector = geo.wedge((0.0, 0.0), math.pi / 2, 0.2, 1.0, segments=4)
+    assert sector[0] == sector[-1] == (0.0, 0.0)
+    ends = [math.atan2(y, x) for x, y in sector[1:-1]]
+    assert min(ends) == pytest.approx(math.pi / 2 - 0.2)
+    assert max(ends) == pytest.approx(math.pi / 2 + 0.2)
+
+
+def test_localized_pose_draws_the_robot_its_ellipse_and_wedge_labelled_with_the_mode():
+    msg = localizer_pb2.LocalizedPose(
+        pose=common_pb2.Pose2D(x_m=2.0, y_m=1.0, yaw_rad=0.0),
+        covariance=[0.04, 0, 0, 0, 0.01, 0, 0, 0, 0.01],
+        mode=localizer_pb2.LOCALIZER_MODE_RELOCALIZING,
+    )
+    got = by_path(scene.localized_pose(msg, robot_radius_m=0.2, sensor_radius_m=2.0))
+    body = got[("world/map/robot/body", "Points2D")].archetype
+    assert batch_values(body, "labels")[0] == "relocalizing"
+    ellipse = batch_values(got[("world/map/robot/covariance", "LineStrips2D")].archetype, "strips")
+    assert max(abs(x - 2.0) for x, _ in ellipse[0]) == pytest.approx(0.4, rel=1e-3)
+    wedge = batch_values(got[("world/map/robot/yaw_spread", "LineStrips2D")].archetype, "strips")
+    assert len(wedge) == 1
+    # No covariance (odometry mode, say): the ellipse and wedge are cleared.
+    msg.ClearField("covariance")
+    got = by_path(scene.localized_pose(msg, robot_radius_m=0.2, sensor_radius_m=2.0))
+    strips = got[("world/map/robot/covariance", "LineStrips2D")].archetype
+    assert len(batch_values(strips, "strips")) == 0
+    msg.covariance.extend([1.0, 2.0])
+    with pytest.raises(ValueError, match="covariance holds 2 values"):
+        scene.localized_pose(msg, robot_radius_m=0.2, sensor_radius_m=2.0)
+
+
+def test_particles_are_darker_for_more_weight():
+    msg = localizer_pb2.Particles(
+        x_m=[1.0, 2.0, 3.0], y_m=[0.0, 0.0, 0.0], yaw_rad=[0, 0, 0], weight=[0.0, 0.5, 1.0]
+    )
+    points = scene.particles(msg)[0].archetype
+    colors = [rgb_of(c) for c in batch_values(points, "colors")]
+    assert colors[0] == scene.PARTICLE_LIGHT and colors[2] == scene.PARTICLE_DARK
+    assert sum(colors[0]) > sum(colors[1]) > sum(colors[2])
+    assert batch_values(points, "positions")[1] == pytest.approx([2.0, 0.0])
+    assert (
+        len(batch_values(scene.particles(localizer_pb2.Particles())[0].archetype, "positions")) == 0
+    )
+    with pytest.raises(ValueError, match="x_m has 3 values"):
+        scene.particles(localizer_pb2.Particles(x_m=[1, 2, 3], y_m=[1], yaw_rad=[1, 2, 3]))
+
+
+def test_localizer_state_log_document_and_plot():
+    msg = localizer_pb2.LocalizerState(
+        mode=localizer_pb2.LOCALIZER_MODE_LOST, reason="readings do not match the map for 2.0 s",
+        particles=500, match=0.31, used_beams=10, skipped_beams=4, beacons=2,
+    )  # fmt: skip
+    got = by_path(scene.localizer_state(msg))
+    log = got[("status/localizer", "TextLog")].archetype
+    assert batch_values(log, "text")[0] == "lost: readings do not match the map for 2.0 s"
+    assert batch_values(log, "level")[0] == "WARN"
+    doc = batch_values(got[("now/localizer", "TextDocument")].archetype, "text")[0]
+    assert "match 0.31" in doc and "500 particles" in doc and "4 skipped" in doc
+    assert scene.mode_name(99) == "mode 99"
+
+
+def test_odom_scans_and_obstacles_are_put_on_the_map():
+    # The map from odom: a quarter turn, then 1 m along x.
+    to_map = Rigid(1.0, 0.0, math.pi / 2)
+    scan = base_pb2.RangeScan(
+        pose=common_pb2.Pose2D(x_m=1.0, y_m=0.0, yaw_rad=0.0, frame="odom"),
+        readings=[base_pb2.RangeReading(range_m=0.5, max_range_m=2.0, bearing_rad=0.0, hit=True)],
+    )
+    strip = batch_values(scene.range_scan(scan, to_map)[0].archetype, "strips")[0]
+    assert strip[0] == pytest.approx([1.0, 1.0])
+    assert strip[1] == pytest.approx([1.0, 1.5])
+    sensed = base_pb2.SensedObstacles(
+        obstacles=[base_pb2.SensedObstacle(center=common_pb2.Point2(x_m=2.0), radius_m=0.1)]
+    )
+    center = batch_values(scene.sensed_obstacles(sensed, to_map)[0].archetype, "positions")[0]
+    assert center == pytest.approx([1.0, 2.0])
+
+
+def test_glass_cases_and_beacons_are_drawn():
+    reply = map_pb2.ObstaclesReply(
+        info=map_pb2.MapInfo(id="m", width_m=8.0, height_m=5.0),
+        obstacles=[
+            map_pb2.Obstacle(
+                kind=map_pb2.OBSTACLE_KIND_EXHIBIT, glass=True,
+                polygon=common_pb2.Polygon(
+                    id="V1", points=[common_pb2.Point2(x_m=x, y_m=y) for x, y in [(1, 1), (2, 1), (2, 2)]]
+                ),
+            ),
+            map_pb2.Obstacle(
+                kind=map_pb2.OBSTACLE_KIND_EXHIBIT,
+                polygon=common_pb2.Polygon(
+                    id="V2", points=[common_pb2.Point2(x_m=x, y_m=y) for x, y in [(3, 1), (4, 1), (4, 2)]]
+                ),
+            ),
+        ],
+        beacons=[map_pb2.Beacon(id="b1", position=common_pb2.Point2(x_m=0.1, y_m=4.9))],
+    )  # fmt: skip
+    got = by_path(scene.obstacles(reply))
+    colors = batch_values(got[("world/map/obstacles", "LineStrips2D")].archetype, "colors")
+    assert [rgb_of(c) for c in colors] == [scene.GLASS, scene.EXHIBIT]
+    beacons = got[("world/map/beacons", "Points2D")].archetype
+    assert batch_values(beacons, "positions")[0] == pytest.approx([0.1, 4.9])
+    assert batch_values(beacons, "labels")[0] == "b1"

@@ -11,7 +11,10 @@ from PIL import Image
 
 
 def count(png, rgb, tol=40):
+    """Pixels of colour `rgb` in the map view (the left 3/5 of the layout; the panels on
+    the right have highlights of their own)."""
     pixels = np.asarray(Image.open(png).convert("RGB")).astype(int)
+    pixels = pixels[:, : pixels.shape[1] * 3 // 5]
     return int((np.abs(pixels - np.array(rgb)).max(axis=2) < tol).sum())
 
 
