@@ -1,0 +1,803 @@
+//! The particle filter: particles, the filter update (motion, weighing,
+//! KLD-sampling resampling with augmented-MCL injection), the estimate (the
+//! main cluster) and the modes (Tracking, Lost, Relocalizing).
+//!
+//! The particles stand at the odom pose `particles_odom`: [`Localizer::predict`]
+//! moves them (with the motion model's noise) once the odometry has moved
+//! `update_min_d_m` or turned `update_min_a_rad` from there, and marks a
+//! sensor update due. Between, the estimate follows the odometry: the
+//! cluster's pose composed with the odometry since `particles_odom`. While
+//! tracking, a scan with no update due is still matched against the
+//! estimate, so a robot kidnapped while standing still is noticed; while
+//! relocalizing or lost, every scan updates (with roughening).
+
+use crate::beacons::{BeaconModel, BeaconReading};
+use crate::field::{DistanceField, MapGeometry};
+use crate::motion::{gaussian, sample_motion, MotionNoise, OdomStep};
+use crate::params::Params;
+use crate::pose::{angle_diff, normalize_angle, Pose};
+use crate::sensor::{self, Beam, BeamModel, PreparedBeam};
+use crate::LocalizerError;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::collections::{HashMap, HashSet};
+use std::f64::consts::PI;
+
+/// What the filter believes about its pose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Mode {
+    /// The particles follow one pose, and the sensors agree with it.
+    Tracking,
+    /// No trustworthy pose: the filter searches the whole free space
+    /// (global localization) on every scan. The mode at start, and after a
+    /// relocalization that did not converge in `relocalize_timeout_s`.
+    Lost,
+    /// A global localization is converging, asked for by
+    /// [`Localizer::init_global`] or started by the filter when tracking was
+    /// lost.
+    Relocalizing,
+}
+
+/// One pose hypothesis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Particle {
+    /// The robot's map pose at the filter's odom pose.
+    pub pose: Pose,
+    /// Normalised weight (the particles' weights sum to 1).
+    pub weight: f64,
+}
+
+/// The filter's answer: the robot's map pose at the latest odom pose.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    /// Weighted mean of the main cluster (yaw: circular mean).
+    pub pose: Pose,
+    /// Covariance of the main cluster, row-major over (x, y, yaw); m², m·rad,
+    /// rad².
+    pub covariance: [f64; 9],
+    /// The filter's mode.
+    pub mode: Mode,
+}
+
+/// What one sensor update did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UpdateReport {
+    /// Mean per-reading likelihood of the used readings at the estimate, in
+    /// [0, 1] (1: every reading exactly as the map predicts). 0 when none
+    /// was used.
+    pub match_score: f64,
+    /// Readings used (beams, or beacon ranges).
+    pub used_beams: u32,
+    /// Beams left out as visitors (nearer than the map for most particles).
+    pub skipped_beams: u32,
+    /// A change of mode made by this update, with a human reason.
+    pub mode_changed: Option<(Mode, String)>,
+}
+
+impl UpdateReport {
+    fn empty() -> Self {
+        Self {
+            match_score: 0.0,
+            used_beams: 0,
+            skipped_beams: 0,
+            mode_changed: None,
+        }
+    }
+}
+
+/// Since when a sensor's match has been bad (for Lost) or good (for
+/// converging), on the caller's clock.
+#[derive(Debug, Clone, Copy, Default)]
+struct Health {
+    bad_since_s: Option<f64>,
+    good_since_s: Option<f64>,
+}
+
+/// The main cluster of the particles.
+#[derive(Debug, Clone, Copy)]
+struct Cluster {
+    pose: Pose,
+    covariance: [f64; 9],
+    weight: f64,
+}
+
+/// The Monte-Carlo localizer. Deterministic for a given seed and input.
+#[derive(Debug, Clone)]
+pub struct Localizer {
+    params: Params,
+    field: DistanceField,
+    free_cells: Vec<u32>,
+    rng: ChaCha8Rng,
+    particles: Vec<Particle>,
+    /// The odom pose the particles stand at.
+    particles_odom: Option<Pose>,
+    latest_odom: Option<Pose>,
+    due_ranges: bool,
+    due_beacons: bool,
+    mode: Mode,
+    /// When the current search (Lost or Relocalizing) began; set by its
+    /// first update.
+    search_since_s: Option<f64>,
+    cluster: Cluster,
+    w_slow: f64,
+    w_fast: f64,
+    ranges_health: Health,
+    beacons_health: Health,
+    /// Scratch: expected ranges, particle-major.
+    expected: Vec<f32>,
+}
+
+/// Which sensor an update comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Sensor {
+    Ranges,
+    Beacons,
+}
+
+impl Localizer {
+    /// A filter on `map`, particles spread over the free space (mode Lost
+    /// until [`Localizer::init_pose`] or convergence). Fails on bad
+    /// parameters, a bad map, or a map with no room for the robot.
+    pub fn new(map: &MapGeometry, params: Params, seed: u64) -> Result<Self, LocalizerError> {
+        params.validate()?;
+        let (field, free_cells) = build_map(map, &params)?;
+        let mut loc = Localizer {
+            params,
+            field,
+            free_cells,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            particles: Vec::new(),
+            particles_odom: None,
+            latest_odom: None,
+            due_ranges: false,
+            due_beacons: false,
+            mode: Mode::Lost,
+            search_since_s: None,
+            cluster: Cluster {
+                pose: Pose::default(),
+                covariance: [0.0; 9],
+                weight: 0.0,
+            },
+            w_slow: 0.0,
+            w_fast: 0.0,
+            ranges_health: Health::default(),
+            beacons_health: Health::default(),
+            expected: Vec::new(),
+        };
+        loc.spread_global(Mode::Lost);
+        Ok(loc)
+    }
+
+    /// Replaces the map (edited at run time); the particles are kept. On an
+    /// error the old map stays.
+    pub fn set_map(&mut self, map: &MapGeometry) -> Result<(), LocalizerError> {
+        let (field, free_cells) = build_map(map, &self.params)?;
+        self.field = field;
+        self.free_cells = free_cells;
+        Ok(())
+    }
+
+    /// The parameters in use.
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// The map model (occupancy grid and distance field).
+    pub fn field(&self) -> &DistanceField {
+        &self.field
+    }
+
+    /// The operator's "set pose": `init_particles` particles about `pose`
+    /// (the robot's map pose at the latest odom pose), mode Tracking. A
+    /// non-finite pose is ignored; a non-finite or negative spread counts as
+    /// its absolute value or 0.
+    pub fn init_pose(&mut self, pose: Pose, std_xy_m: f64, std_yaw_rad: f64) {
+        if !pose.is_finite() {
+            return;
+        }
+        let sane = |s: f64| if s.is_finite() { s.abs() } else { 0.0 };
+        let (sxy, syaw) = (sane(std_xy_m), sane(std_yaw_rad));
+        let n = self.params.init_particles;
+        let w = 1.0 / n as f64;
+        let rng = &mut self.rng;
+        self.particles = (0..n)
+            .map(|_| Particle {
+                pose: Pose {
+                    x: pose.x + sxy * gaussian(rng),
+                    y: pose.y + sxy * gaussian(rng),
+                    yaw: normalize_angle(pose.yaw + syaw * gaussian(rng)),
+                },
+                weight: w,
+            })
+            .collect();
+        self.particles_odom = self.latest_odom;
+        self.reset_search_state(Mode::Tracking);
+        self.cluster = self.compute_cluster();
+    }
+
+    /// Global localization: `global_particles` particles uniform over the
+    /// free space, yaw uniform; mode Relocalizing. `reason` is for the
+    /// caller's log (the filter keeps no copy).
+    pub fn init_global(&mut self, reason: &str) {
+        let _ = reason;
+        self.spread_global(Mode::Relocalizing);
+    }
+
+    /// Motion update from the latest odom pose to `odom` (the first call
+    /// only stores it). Non-finite poses are ignored.
+    pub fn predict(&mut self, odom: Pose) {
+        if !odom.is_finite() {
+            return;
+        }
+        self.latest_odom = Some(odom);
+        let Some(from) = self.particles_odom else {
+            self.particles_odom = Some(odom);
+            return;
+        };
+        let moved = from.distance(&odom) >= self.params.update_min_d_m
+            || angle_diff(odom.yaw, from.yaw).abs() >= self.params.update_min_a_rad;
+        if moved {
+            self.move_particles(odom);
+            self.due_ranges = true;
+            self.due_beacons = true;
+        }
+    }
+
+    /// A scan of the range ring taken at odom pose `odom`, at `now_s` on the
+    /// caller's clock. Invalid beams (non-finite, negative) are ignored.
+    pub fn update_ranges(&mut self, odom: Pose, beams: &[Beam], now_s: f64) -> UpdateReport {
+        self.predict(odom);
+        let prepared = sensor::prepare(beams, &self.params);
+        if prepared.is_empty() {
+            return UpdateReport::empty();
+        }
+        let searching = self.mode != Mode::Tracking;
+        let cast = self.params.ray_cast;
+        let skip = if searching || self.due_ranges {
+            let skip = self.weigh_ranges(&prepared, searching);
+            self.due_ranges = false;
+            skip
+        } else {
+            // No update due: judge the scan at the estimate alone.
+            let est = self.estimate_pose();
+            let (s, c) = est.yaw.sin_cos();
+            let row: Vec<f32> = prepared
+                .iter()
+                .map(|b| sensor::expected_range(&self.field, cast, est.x, est.y, s, c, b) as f32)
+                .collect();
+            sensor::choose_skips(&prepared, &row, &[1.0], &self.params)
+        };
+        let model = BeamModel::new(&self.params, 1.0);
+        let est = self.estimate_pose();
+        let score =
+            sensor::match_at(&self.field, cast, &model, &est, &prepared, &skip).unwrap_or(0.0);
+        let skipped = skip.iter().filter(|&&s| s).count() as u32;
+        let mut report = UpdateReport {
+            match_score: score,
+            used_beams: prepared.len() as u32 - skipped,
+            skipped_beams: skipped,
+            mode_changed: None,
+        };
+        report.mode_changed = self.judge(Sensor::Ranges, score, now_s);
+        report
+    }
+
+    /// Beacon ranges taken at odom pose `odom`, at `now_s`; fused as their
+    /// own update. Invalid readings (non-finite, negative, beyond
+    /// `beacon_max_range_m`) are ignored.
+    pub fn update_beacons(
+        &mut self,
+        odom: Pose,
+        readings: &[BeaconReading],
+        now_s: f64,
+    ) -> UpdateReport {
+        self.predict(odom);
+        let max = self.params.beacon_max_range_m;
+        let valid: Vec<BeaconReading> = readings
+            .iter()
+            .copied()
+            .filter(|r| r.is_valid(max))
+            .collect();
+        if valid.is_empty() {
+            return UpdateReport::empty();
+        }
+        let model = BeaconModel::new(&self.params);
+        let searching = self.mode != Mode::Tracking;
+        if searching || self.due_beacons {
+            self.prepare_search_update(searching);
+            let mut log_l = Vec::with_capacity(self.particles.len());
+            for p in &self.particles {
+                let ll: f64 = valid
+                    .iter()
+                    .map(|r| model.likelihood(r, p.pose.x, p.pose.y).ln())
+                    .sum();
+                log_l.push(ll);
+            }
+            self.apply_weights(&log_l, searching);
+            self.due_beacons = false;
+        }
+        let est = self.estimate_pose();
+        let score = valid
+            .iter()
+            .map(|r| model.likelihood(r, est.x, est.y))
+            .sum::<f64>()
+            / valid.len() as f64;
+        let mut report = UpdateReport {
+            match_score: score,
+            used_beams: valid.len() as u32,
+            skipped_beams: 0,
+            mode_changed: None,
+        };
+        report.mode_changed = self.judge(Sensor::Beacons, score, now_s);
+        report
+    }
+
+    /// The robot's map pose at the latest odom pose, the main cluster's
+    /// covariance, and the mode.
+    pub fn estimate(&self) -> Estimate {
+        Estimate {
+            pose: self.estimate_pose(),
+            covariance: self.cluster.covariance,
+            mode: self.mode,
+        }
+    }
+
+    /// The map-from-odom transform: the estimate composed with the inverse
+    /// of the latest odom pose (identity-based when no odom came yet).
+    pub fn map_from_odom(&self) -> Pose {
+        let odom = self.latest_odom.unwrap_or_default();
+        self.estimate_pose().compose(&odom.inverse())
+    }
+
+    /// The particles (poses at the filter's odom pose, normalised weights).
+    pub fn particles(&self) -> &[Particle] {
+        &self.particles
+    }
+
+    /// The current mode.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    // --- internals
+
+    fn estimate_pose(&self) -> Pose {
+        match (self.particles_odom, self.latest_odom) {
+            (Some(from), Some(to)) => self.cluster.pose.compose(&from.between(&to)),
+            _ => self.cluster.pose,
+        }
+    }
+
+    fn reset_search_state(&mut self, mode: Mode) {
+        self.mode = mode;
+        self.search_since_s = None;
+        self.w_slow = 0.0;
+        self.w_fast = 0.0;
+        self.ranges_health = Health::default();
+        self.beacons_health = Health::default();
+        self.due_ranges = true;
+        self.due_beacons = true;
+    }
+
+    fn spread_global(&mut self, mode: Mode) {
+        let n = self.params.global_particles;
+        let w = 1.0 / n as f64;
+        self.particles = (0..n)
+            .map(|_| Particle {
+                pose: self.random_free_pose(),
+                weight: w,
+            })
+            .collect();
+        self.particles_odom = self.latest_odom;
+        self.reset_search_state(mode);
+        self.cluster = self.compute_cluster();
+    }
+
+    fn random_free_pose(&mut self) -> Pose {
+        let cell = self.field.cell_m();
+        // `build_map` refuses a map without free cells.
+        let i = self.rng.gen_range(0..self.free_cells.len().max(1));
+        let c = self
+            .field
+            .cell_center(self.free_cells.get(i).copied().unwrap_or(0));
+        Pose {
+            x: c[0] + (self.rng.gen::<f64>() - 0.5) * cell,
+            y: c[1] + (self.rng.gen::<f64>() - 0.5) * cell,
+            yaw: self.rng.gen_range(-PI..PI),
+        }
+    }
+
+    fn move_particles(&mut self, to: Pose) {
+        let Some(from) = self.particles_odom else {
+            self.particles_odom = Some(to);
+            return;
+        };
+        let step = OdomStep::between(&from, &to);
+        let p = &self.params;
+        let noise = MotionNoise {
+            alpha1: p.alpha1,
+            alpha2: p.alpha2,
+            alpha3: p.alpha3,
+            alpha4: p.alpha4,
+        };
+        for particle in &mut self.particles {
+            particle.pose = sample_motion(&particle.pose, &step, &noise, &mut self.rng);
+        }
+        self.particles_odom = Some(to);
+    }
+
+    /// Before a searching update: bring the particles to the latest odom pose
+    /// and roughen them.
+    fn prepare_search_update(&mut self, searching: bool) {
+        if !searching {
+            return;
+        }
+        if let (Some(from), Some(to)) = (self.particles_odom, self.latest_odom) {
+            if from != to {
+                self.move_particles(to);
+            }
+        }
+        let (sxy, syaw) = (self.params.roughen_xy_m, self.params.roughen_yaw_rad);
+        for p in &mut self.particles {
+            p.pose.x += sxy * gaussian(&mut self.rng);
+            p.pose.y += sxy * gaussian(&mut self.rng);
+            p.pose.yaw = normalize_angle(p.pose.yaw + syaw * gaussian(&mut self.rng));
+        }
+    }
+
+    /// The range update proper; returns the skip mask it used.
+    fn weigh_ranges(&mut self, beams: &[PreparedBeam], searching: bool) -> Vec<bool> {
+        self.prepare_search_update(searching);
+        let nb = beams.len();
+        let cast = self.params.ray_cast;
+        self.expected.clear();
+        self.expected.reserve(self.particles.len() * nb);
+        for p in &self.particles {
+            let (s, c) = p.pose.yaw.sin_cos();
+            for b in beams {
+                self.expected.push(sensor::expected_range(
+                    &self.field,
+                    cast,
+                    p.pose.x,
+                    p.pose.y,
+                    s,
+                    c,
+                    b,
+                ) as f32);
+            }
+        }
+        let skip = if searching {
+            vec![false; nb]
+        } else {
+            let weights: Vec<f64> = self.particles.iter().map(|p| p.weight).collect();
+            sensor::choose_skips(beams, &self.expected, &weights, &self.params)
+        };
+        let scale = if searching {
+            self.params.relocalize_sigma_scale
+        } else {
+            1.0
+        };
+        let model = BeamModel::new(&self.params, scale);
+        let exponent = self.params.beam_exponent;
+        let log_l: Vec<f64> = (0..self.particles.len())
+            .map(|i| {
+                let row = &self.expected[i * nb..(i + 1) * nb];
+                let sum: f64 = beams
+                    .iter()
+                    .zip(row)
+                    .zip(&skip)
+                    .filter(|(_, &s)| !s)
+                    .map(|((b, &r), _)| model.likelihood(b, r as f64).ln())
+                    .sum();
+                exponent * sum
+            })
+            .collect();
+        self.apply_weights(&log_l, searching);
+        skip
+    }
+
+    /// Multiplies the weights by `exp(log_l)`, tracks the average likelihood
+    /// (augmented MCL), resamples when due and recomputes the cluster.
+    fn apply_weights(&mut self, log_l: &[f64], searching: bool) {
+        let mut w_avg = 0.0;
+        let mut best = f64::NEG_INFINITY;
+        for (p, &l) in self.particles.iter().zip(log_l) {
+            w_avg += p.weight * l.exp();
+            best = best.max(p.weight.ln() + l);
+        }
+        if !best.is_finite() {
+            return;
+        }
+        let mut total = 0.0;
+        for (p, &l) in self.particles.iter_mut().zip(log_l) {
+            p.weight = (p.weight.ln() + l - best).exp();
+            total += p.weight;
+        }
+        for p in &mut self.particles {
+            p.weight /= total;
+        }
+        let (a_slow, a_fast) = (self.params.alpha_slow, self.params.alpha_fast);
+        if self.w_slow == 0.0 {
+            self.w_slow = w_avg;
+            self.w_fast = w_avg;
+        } else {
+            self.w_slow += a_slow * (w_avg - self.w_slow);
+            self.w_fast += a_fast * (w_avg - self.w_fast);
+        }
+        let ess = 1.0
+            / self
+                .particles
+                .iter()
+                .map(|p| p.weight * p.weight)
+                .sum::<f64>();
+        if searching || ess < self.params.resample_ess_fraction * self.particles.len() as f64 {
+            self.resample(searching);
+        }
+        self.cluster = self.compute_cluster();
+    }
+
+    /// KLD-sampling: the particle count for the number of histogram bins the
+    /// posterior occupies (Fox 2003).
+    fn kld_count(&self, searching: bool) -> usize {
+        let p = &self.params;
+        let n = self.particles.len();
+        let floor = 0.1 / n as f64;
+        let bins: HashSet<(i64, i64, i64)> = self
+            .particles
+            .iter()
+            .filter(|q| q.weight >= floor)
+            .map(|q| {
+                (
+                    (q.pose.x / p.kld_bin_xy_m).floor() as i64,
+                    (q.pose.y / p.kld_bin_xy_m).floor() as i64,
+                    (q.pose.yaw / p.kld_bin_yaw_rad).floor() as i64,
+                )
+            })
+            .collect();
+        let k = bins.len();
+        let max = if searching {
+            p.max_particles_global
+        } else {
+            p.max_particles
+        };
+        if k <= 1 {
+            return p.min_particles;
+        }
+        let km1 = (k - 1) as f64;
+        let a = 2.0 / (9.0 * km1);
+        let n = km1 / (2.0 * p.kld_err) * (1.0 - a + a.sqrt() * p.kld_z).powi(3);
+        (n.ceil() as usize).clamp(p.min_particles, max)
+    }
+
+    /// Low-variance (systematic) resampling to the KLD count, with a share of
+    /// random free-space particles when the short-term likelihood has fallen
+    /// below the long-term one (augmented MCL).
+    fn resample(&mut self, searching: bool) {
+        let target = self.kld_count(searching);
+        let inject = if self.w_slow > 0.0 {
+            (1.0 - self.w_fast / self.w_slow).clamp(0.0, self.params.max_inject_fraction)
+        } else {
+            0.0
+        };
+        let n_random = (inject * target as f64).round() as usize;
+        let n_drawn = target - n_random.min(target);
+        let mut out = Vec::with_capacity(target);
+        if n_drawn > 0 && !self.particles.is_empty() {
+            let step = 1.0 / n_drawn as f64;
+            let mut u = self.rng.gen::<f64>() * step;
+            let mut i = 0;
+            let mut cum = self.particles[0].weight;
+            for _ in 0..n_drawn {
+                while u > cum && i + 1 < self.particles.len() {
+                    i += 1;
+                    cum += self.particles[i].weight;
+                }
+                out.push(self.particles[i].pose);
+                u += step;
+            }
+        }
+        while out.len() < target {
+            let p = self.random_free_pose();
+            out.push(p);
+        }
+        let w = 1.0 / out.len() as f64;
+        self.particles = out
+            .into_iter()
+            .map(|pose| Particle { pose, weight: w })
+            .collect();
+    }
+
+    /// The main cluster: the heaviest cell of a coarse histogram, refined to
+    /// the particles within `cluster_radius_m` of its weighted mean.
+    fn compute_cluster(&self) -> Cluster {
+        let r = self.params.cluster_radius_m;
+        let mut cells: HashMap<(i64, i64), f64> = HashMap::new();
+        for p in &self.particles {
+            *cells
+                .entry(((p.pose.x / r).floor() as i64, (p.pose.y / r).floor() as i64))
+                .or_insert(0.0) += p.weight;
+        }
+        let Some((&(cx, cy), _)) = cells
+            .iter()
+            .max_by(|a, b| a.1.total_cmp(b.1).then(b.0.cmp(a.0)))
+        else {
+            return self.cluster;
+        };
+        // Start from the 3 x 3 cells about the heaviest one, then twice
+        // recentre on the particles within the radius.
+        let mut centre = weighted_mean(self.particles.iter().filter(|p| {
+            ((p.pose.x / r).floor() as i64 - cx).abs() <= 1
+                && ((p.pose.y / r).floor() as i64 - cy).abs() <= 1
+        }))
+        .map(|(pose, _)| pose)
+        .unwrap_or_default();
+        let mut weight = 0.0;
+        for _ in 0..2 {
+            let near = self
+                .particles
+                .iter()
+                .filter(|p| p.pose.distance(&centre) <= r);
+            if let Some((pose, w)) = weighted_mean(near) {
+                centre = pose;
+                weight = w;
+            }
+        }
+        let mut cov = [0.0; 9];
+        if weight > 0.0 {
+            for p in self
+                .particles
+                .iter()
+                .filter(|p| p.pose.distance(&centre) <= r)
+            {
+                let d = [
+                    p.pose.x - centre.x,
+                    p.pose.y - centre.y,
+                    angle_diff(p.pose.yaw, centre.yaw),
+                ];
+                for i in 0..3 {
+                    for j in 0..3 {
+                        cov[i * 3 + j] += p.weight * d[i] * d[j];
+                    }
+                }
+            }
+            for c in &mut cov {
+                *c /= weight;
+            }
+        }
+        Cluster {
+            pose: centre,
+            covariance: cov,
+            weight,
+        }
+    }
+
+    /// Mode changes after an update whose match score at the estimate was
+    /// `score`.
+    fn judge(&mut self, sensor: Sensor, score: f64, now_s: f64) -> Option<(Mode, String)> {
+        if !now_s.is_finite() {
+            return None;
+        }
+        let p = self.params.clone();
+        let cov = self.cluster.covariance;
+        let (std_x, std_y, std_yaw) = (
+            cov[0].max(0.0).sqrt(),
+            cov[4].max(0.0).sqrt(),
+            cov[8].max(0.0).sqrt(),
+        );
+        let health = match sensor {
+            Sensor::Ranges => &mut self.ranges_health,
+            Sensor::Beacons => &mut self.beacons_health,
+        };
+        let since = |slot: &mut Option<f64>| -> f64 {
+            let t0 = match *slot {
+                Some(t) if t <= now_s => t,
+                _ => {
+                    *slot = Some(now_s);
+                    now_s
+                }
+            };
+            now_s - t0
+        };
+        match self.mode {
+            Mode::Tracking => {
+                let reason = if score < p.lost_match {
+                    let bad_s = since(&mut health.bad_since_s);
+                    (bad_s >= p.lost_after_s).then(|| {
+                        format!(
+                            "match {score:.2} below {:.2} for {bad_s:.1} s",
+                            p.lost_match
+                        )
+                    })
+                } else {
+                    health.bad_since_s = None;
+                    None
+                };
+                let reason = reason.or_else(|| {
+                    (std_x.max(std_y) > p.lost_std_xy_m).then(|| {
+                        format!(
+                            "estimate spread {:.2} m above {:.2} m",
+                            std_x.max(std_y),
+                            p.lost_std_xy_m
+                        )
+                    })
+                });
+                let reason = reason?;
+                self.spread_global(Mode::Relocalizing);
+                self.search_since_s = Some(now_s);
+                Some((
+                    Mode::Relocalizing,
+                    format!("lost tracking ({reason}); global localization started"),
+                ))
+            }
+            Mode::Lost | Mode::Relocalizing => {
+                let converged = self.cluster.weight >= p.converged_cluster_weight
+                    && std_x.max(std_y) < p.converged_std_xy_m
+                    && std_yaw < p.converged_std_yaw_rad
+                    && score >= p.good_match;
+                if converged {
+                    let good_s = since(&mut health.good_since_s);
+                    if good_s >= p.converge_after_s {
+                        self.reset_search_state(Mode::Tracking);
+                        return Some((
+                            Mode::Tracking,
+                            format!(
+                                "converged: std x {std_x:.2} m, y {std_y:.2} m, yaw {std_yaw:.2} rad, match {score:.2} for {good_s:.1} s"
+                            ),
+                        ));
+                    }
+                } else {
+                    health.good_since_s = None;
+                }
+                let searched_s = since(&mut self.search_since_s);
+                if searched_s >= p.relocalize_timeout_s {
+                    self.spread_global(Mode::Lost);
+                    self.search_since_s = Some(now_s);
+                    return Some((
+                        Mode::Lost,
+                        format!(
+                            "no convergence in {searched_s:.0} s; global localization restarted"
+                        ),
+                    ));
+                }
+                None
+            }
+        }
+    }
+}
+
+/// Weighted mean pose (circular mean in yaw) and total weight of some
+/// particles; `None` when they weigh nothing.
+fn weighted_mean<'a>(particles: impl Iterator<Item = &'a Particle>) -> Option<(Pose, f64)> {
+    let (mut w, mut x, mut y, mut s, mut c) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for p in particles {
+        w += p.weight;
+        x += p.weight * p.pose.x;
+        y += p.weight * p.pose.y;
+        s += p.weight * p.pose.yaw.sin();
+        c += p.weight * p.pose.yaw.cos();
+    }
+    (w > 0.0).then(|| {
+        (
+            Pose {
+                x: x / w,
+                y: y / w,
+                yaw: s.atan2(c),
+            },
+            w,
+        )
+    })
+}
+
+fn build_map(
+    map: &MapGeometry,
+    params: &Params,
+) -> Result<(DistanceField, Vec<u32>), LocalizerError> {
+    let field = DistanceField::build(map, params.cell_m)?;
+    let free = field.free_cells(params.robot_radius_m);
+    if free.is_empty() {
+        return Err(LocalizerError::NoFreeSpace {
+            radius_m: params.robot_radius_m,
+        });
+    }
+    Ok((field, free))
+}
