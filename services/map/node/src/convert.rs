@@ -8,7 +8,7 @@ use guia_map::inflate::Inflation;
 use guia_map::model::ObstacleKind;
 use guia_map::safety::{Change, Scope};
 use guia_map::state::MapState;
-use guia_map::Point;
+use guia_map::{Beacon, Point};
 use guia_proto::common::v1 as pc;
 use guia_proto::map::v1 as pm;
 
@@ -85,9 +85,11 @@ pub(crate) fn obstacles_reply(state: &MapState, req: &pm::ObstaclesRequest) -> p
         .map
         .obstacles
         .iter()
-        .map(|o| pm::Obstacle {
+        .enumerate()
+        .map(|(i, o)| pm::Obstacle {
             polygon: Some(polygon(&o.points, &o.id)),
             kind: kind(o.kind) as i32,
+            glass: state.features.is_glass(i),
         })
         .collect();
     if req.include_local {
@@ -100,6 +102,7 @@ pub(crate) fn obstacles_reply(state: &MapState, req: &pm::ObstaclesRequest) -> p
             obstacles.push(pm::Obstacle {
                 polygon: Some(polygon(&outline, "")),
                 kind: pm::ObstacleKind::Local as i32,
+                glass: false,
             });
         }
     }
@@ -107,6 +110,14 @@ pub(crate) fn obstacles_reply(state: &MapState, req: &pm::ObstaclesRequest) -> p
         info: Some(info(state)),
         obstacles,
         error: None,
+        beacons: state.features.beacons.iter().map(beacon).collect(),
+    }
+}
+
+pub(crate) fn beacon(b: &Beacon) -> pm::Beacon {
+    pm::Beacon {
+        id: b.id.clone(),
+        position: Some(pt(&b.position)),
     }
 }
 
