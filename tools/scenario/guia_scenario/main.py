@@ -4,6 +4,7 @@
         [--random-obstacles P] [--speedup X] [--battery F] [--start X,Y,YAW]
         [--timeout-s S] [--report R.json] [--record R.rrd]
         [--base emulated-pic [--line-faults CORRUPT,DROP]]
+        [--perfect] [--localizer mcl|odometry] [--kidnap-after-goal K [--kidnap-m M]]
     just scenario --hall SEED ...        (a random hall with rotated cases instead of a map)
 
 Exit status 0 when the tour completed with no collision, 1 otherwise, 2 on
@@ -135,6 +136,27 @@ def parser() -> argparse.ArgumentParser:
         "both ways (default 0.05,0.02; 0,0 for a clean line)",
     )
     p.add_argument(
+        "--perfect",
+        action="store_true",
+        help="the old perfect world: no wheel slip or error, no range noise or missed echoes,"
+        " glass seen (default: the realistic robot of services/simulator/README.md)",
+    )
+    p.add_argument(
+        "--localizer",
+        choices=["mcl", "odometry"],
+        help="mcl: localization against the map (default); odometry: the seed's way",
+    )
+    p.add_argument(
+        "--kidnap-after-goal",
+        type=int,
+        metavar="K",
+        help="once the tour's goal K (0-based) is reached, carry the stopped robot away"
+        " (the report's `kidnap`: when the localizer noticed, when it found itself)",
+    )
+    p.add_argument(
+        "--kidnap-m", type=_positive, default=5.0, help="how far it is carried (default 5 m)"
+    )
+    p.add_argument(
         "--demo",
         action="store_true",
         help="the museum floor with 5 visitors, real time, recorded to out/demo.rrd, told as it"
@@ -182,6 +204,10 @@ def main(argv: list[str] | None = None) -> None:
         args.narrate = True
         if _has_display() and not args.no_viewer:
             args.set.append("viewer.spawn=true")
+    if args.perfect:
+        args.set.insert(0, "base.perfect=true")
+    if args.localizer:
+        args.set.insert(0, f'localizer.mode="{args.localizer}"')
     if args.record:
         Path(args.record).resolve().parent.mkdir(parents=True, exist_ok=True)
         args.record = str(Path(args.record).resolve())
@@ -205,6 +231,9 @@ def main(argv: list[str] | None = None) -> None:
         keep_logs=args.keep_logs,
         base=args.base,
         narrator=Narrator() if args.narrate else None,
+        kidnap_after_goal=args.kidnap_after_goal,
+        kidnap_m=args.kidnap_m,
+        kidnap_seed=args.seed if args.seed is not None else 1,
     )
     if args.line_faults is not None:
         options.line_faults = args.line_faults

@@ -11,11 +11,12 @@ import time
 from guia.base.v1 import base_pb2
 from guia.brain.v1 import brain_pb2
 from guia.common.v1 import common_pb2
+from guia.localizer.v1 import localizer_pb2
 from guia.map.v1 import map_pb2
 from guia.nav.v1 import nav_pb2
 from guia.sim.v1 import sim_pb2
 from guia.sound.v1 import sound_pb2
-from guia_mesh import EVENT, STREAM, MeshOptions, Node, keys
+from guia_mesh import EVENT, STREAM, MeshError, MeshOptions, Node, keys
 
 from .narrate import Narrator
 from .report import GoalResult, Observed
@@ -23,6 +24,18 @@ from .report import GoalResult, Observed
 
 def _t(v: float) -> float | None:
     return v if v else None
+
+
+# The pose traces the report compares keep one pose per this much sim time.
+_TRACE_PERIOD_S = 0.1
+
+
+def _mode_name(mode: int) -> str:
+    """localizer.v1.LocalizerMode -> "tracking", "lost", ... ("unspecified")."""
+    try:
+        return localizer_pb2.LocalizerMode.Name(mode).removeprefix("LOCALIZER_MODE_").lower()
+    except ValueError:
+        return f"unknown ({mode})"
 
 
 class Observer:
@@ -34,9 +47,9 @@ class Observer:
         self.acks: dict[int, brain_pb2.CommandAck] = {}
         self.stats: sim_pb2.SimStats | None = None
         self.true_poses: list[tuple[float, float, float]] = []
-        # Stamp of the last base/pose seen (the brain needs one to start a guide).
-        self.base_pose_s: float | None = None
-        self.base_pose_wall: float | None = None  # when it came (monotonic s)
+        # Stamp of the last localizer/pose seen (the brain needs one to start a guide).
+        self.pose_s: float | None = None
+        self.pose_wall: float | None = None  # when it came (monotonic s)
         self.observed = Observed()
         self._last_safety: float | None = None
         # Charges the simulator counted before the guide started (a robot starting
@@ -49,7 +62,8 @@ class Observer:
         sub(keys.BRAIN_COMMAND_ACK, brain_pb2.CommandAck, self._on_ack, qos=EVENT)
         sub(keys.SIM_STATS, sim_pb2.SimStats, self._on_stats, qos=STREAM)
         sub(keys.SIM_TRUE_POSE, common_pb2.Pose2D, self._on_true_pose, qos=EVENT)
-        sub(keys.BASE_POSE, common_pb2.Pose2D, self._on_base_pose, qos=STREAM)
+        sub(keys.LOCALIZER_POSE, localizer_pb2.LocalizedPose, self._on_pose, qos=STREAM)
+        sub(keys.LOCALIZER_STATE, localizer_pb2.LocalizerState, self._on_localizer, qos=EVENT)
         sub(keys.INCIDENTS, common_pb2.Incident, self._on_incident, qos=EVENT)
         sub(keys.LOCAL_PLANNER_STATUS, nav_pb2.LocalStatus, self._on_local, qos=EVENT)
         sub(keys.MAP_SAFETY_STATE, map_pb2.SafetyState, self._on_safety, qos=EVENT)
@@ -90,13 +104,29 @@ class Observer:
             self.true_poses.append((msg.stamp_s, msg.x_m, msg.y_m))
             if len(self.true_poses) > 20_000:
                 del self.true_poses[:10_000]
+            truths = self.observed.truths
+            if not truths or msg.stamp_s >= truths[-1][0] + _TRACE_PERIOD_S:
+                truths.append((msg.stamp_s, msg.x_m, msg.y_m))
             self.lock.notify_all()
 
-    def _on_base_pose(self, msg: common_pb2.Pose2D) -> None:
+    def _on_pose(self, msg: localizer_pb2.LocalizedPose) -> None:
+        mode = _mode_name(msg.mode)
         with self.lock:
-            self.base_pose_s = msg.stamp_s
-            self.base_pose_wall = time.monotonic()
+            self.pose_s = msg.stamp_s
+            self.pose_wall = time.monotonic()
+            estimates = self.observed.estimates
+            if not estimates or msg.stamp_s >= estimates[-1][0] + _TRACE_PERIOD_S:
+                estimates.append((msg.stamp_s, msg.pose.x_m, msg.pose.y_m, mode))
             self.lock.notify_all()
+
+    def _on_localizer(self, msg: localizer_pb2.LocalizerState) -> None:
+        mode = _mode_name(msg.mode)
+        with self.lock:
+            changes = self.observed.localizer
+            if not changes or changes[-1][1] != mode:
+                changes.append((msg.stamp_s, mode, msg.reason))
+        if self.narrator is not None and (not changes or changes[-1][0] == msg.stamp_s):
+            self.narrator.incident("localizer", f"{mode}: {msg.reason}", msg.stamp_s)
 
     def _on_incident(self, msg: common_pb2.Incident) -> None:
         with self.lock:
@@ -155,6 +185,21 @@ class Observer:
 
     def teleop(self, move: int) -> brain_pb2.CommandAck:
         return self.command(teleop=base_pb2.TeleopCommand(move=move))
+
+    def teleport(self, x_m: float, y_m: float, yaw_rad: float) -> str:
+        """Carry the robot (its true pose) there: "" when done, else why not."""
+        req = sim_pb2.SimControl(action=sim_pb2.SIM_ACTION_TELEPORT)
+        req.pose.x_m, req.pose.y_m, req.pose.yaw_rad = x_m, y_m, yaw_rad
+        try:
+            reply = self.node.query(keys.SIM_CONTROL, req, sim_pb2.SimControlReply, timeout_s=3.0)
+        except MeshError as err:
+            return str(err)
+        return reply.error.reason if reply.error.code else ""
+
+    def true_pose(self) -> tuple[float, float, float] | None:
+        """The latest (t, x, y) of the simulator's true pose."""
+        with self.lock:
+            return self.true_poses[-1] if self.true_poses else None
 
     # -- queries ---------------------------------------------------------------
     def alive(self) -> set[str]:

@@ -4,6 +4,7 @@ overrides, the guide started like a console would, the end awaited, a report."""
 from __future__ import annotations
 
 import math
+import random
 import socket
 import tempfile
 import time
@@ -41,6 +42,7 @@ _ALIVE = {
     "viewer": "viewer",
     "pic_bridge": "pic_bridge",
     "emulated_pic": "emulated_pic",
+    "localizer": "localizer",
 }
 
 
@@ -59,6 +61,12 @@ class ScenarioOptions:
     line_faults: tuple[float, float] = (0.05, 0.02)
     # Tells the run as it goes (events, a progress line); None: silent.
     narrator: Narrator | None = None
+    # The kidnapped robot: once the tour's goal of this index (0-based) is
+    # reached, the robot, stopped at it, is carried `kidnap_m` away (a seeded
+    # direction, to free space).
+    kidnap_after_goal: int | None = None
+    kidnap_m: float = 5.0
+    kidnap_seed: int = 1
 
 
 @dataclass
@@ -131,6 +139,32 @@ def measure_takeover(intervals: list[tuple[float, float, float]], t_cmd: float) 
     return Takeover(v0, react, stop)
 
 
+def kidnap(obs: Observer, options: ScenarioOptions) -> str:
+    """Carry the robot `kidnap_m` away in a seeded direction, to the first of
+    72 directions the simulator accepts (free space). "" when done."""
+    here = obs.true_pose()
+    if here is None:
+        return "kidnap: no true pose yet"
+    _, x, y = here
+    rng = random.Random(options.kidnap_seed)
+    first = rng.uniform(0, 2 * math.pi)
+    refusals = []
+    for k in range(72):
+        angle = first + k * 2 * math.pi / 72
+        to = (x + options.kidnap_m * math.cos(angle), y + options.kidnap_m * math.sin(angle))
+        why = obs.teleport(*to, rng.uniform(-math.pi, math.pi))
+        if not why:
+            with obs.lock:
+                obs.observed.kidnap = (obs.node.clock.now(), (x, y), to)
+            if options.narrator is not None:
+                options.narrator.line(
+                    f"kidnap: carried from ({x:.1f}, {y:.1f}) to ({to[0]:.1f}, {to[1]:.1f})"
+                )
+            return ""
+        refusals.append(why)
+    return f"kidnap: no free place {options.kidnap_m} m away ({refusals[0]})"
+
+
 def run_scenario(options: ScenarioOptions) -> ScenarioResult:
     log_dir = options.keep_logs or Path(tempfile.mkdtemp(prefix="guia-scenario-"))
     log_dir.mkdir(parents=True, exist_ok=True)
@@ -184,7 +218,7 @@ def run_scenario(options: ScenarioOptions) -> ScenarioResult:
         clock = obs.node.clock
         if not clock.wait_started(30.0):
             raise ScenarioError("no `clock` from the simulator within 30 s")
-        # The brain needs a pose before a guide can start: wait for a base/pose that
+        # The brain needs a pose before a guide can start: wait for a localizer/pose that
         # came 0.3 s of wall time after every service was up, so the brain's
         # subscription had surely reached the base (a still simulator sends its pose
         # once, then every idle_period_s of wall time; through the bridge it comes over
@@ -196,13 +230,13 @@ def run_scenario(options: ScenarioOptions) -> ScenarioResult:
                 lambda: (
                     bool(obs.true_poses)
                     and obs.stats is not None
-                    and obs.base_pose_wall is not None
-                    and obs.base_pose_wall > up_wall
+                    and obs.pose_wall is not None
+                    and obs.pose_wall > up_wall
                 ),
                 timeout=30.0,
             ):
                 raise ScenarioError(
-                    "no sim/true_pose, sim/stats or fresh base/pose within 30 s of the clock"
+                    "no sim/true_pose, sim/stats or fresh localizer/pose within 30 s of the clock"
                 )
         time.sleep(0.3)
         if narrator is not None:
@@ -217,6 +251,7 @@ def run_scenario(options: ScenarioOptions) -> ScenarioResult:
         t_end = t_start + options.timeout_s
         wall_guard = time.monotonic() + options.timeout_s / max(speedup, 0.1) * 3 + 60
         took_over = False
+        kidnapped = False
         t_done: float | None = None  # when the brain said the tour finished
         while True:
             now = clock.now()
@@ -237,6 +272,14 @@ def run_scenario(options: ScenarioOptions) -> ScenarioResult:
                     clock.sleep(3.0)
                     takeover = measure_takeover(obs.speed_at(t_cmd), t_cmd)
                     break
+            if options.kidnap_after_goal is not None and not kidnapped and state is not None:
+                goals = state.goals
+                k = options.kidnap_after_goal
+                if k < len(goals) and goals[k].status == "reached" and goals[k].arrived_s:
+                    kidnapped = True
+                    error = kidnap(obs, options)
+                    if error:
+                        break
             if now > t_end:
                 error = f"timeout: the tour did not end within {options.timeout_s} s of sim time"
                 break
