@@ -51,7 +51,7 @@ def control(probe, action, **fields) -> sim_pb2.SimControlReply:
 
 
 def batch(points, *, batch_id=1, replace=True, speed=0.0) -> base_pb2.SetpointBatch:
-    msg = base_pb2.SetpointBatch(batch_id=batch_id, replace=replace, frame="map")
+    msg = base_pb2.SetpointBatch(batch_id=batch_id, replace=replace, frame="odom")
     for x, y in points:
         msg.setpoints.add(point=common_pb2.Point2(x_m=x, y_m=y), max_speed_m_s=speed)
     return msg
@@ -130,7 +130,7 @@ def test_teleop_moves_then_stops_after_timeout(service, probe, map_path):
 def test_obstacle_in_front_gives_range_at_the_right_distance(service, probe, map_path):
     # Facing the panel at x = 6.0 from x = 4.0: the front sensor (on the 0.19 m rim)
     # is 1.81 m from it, inside the 2 m ultrasonic range.
-    service("guia-sim", *sim_flags(map_path, "--start-x-m=4.0", "--range-noise-m=0.01"))
+    service("guia-sim", *sim_flags(map_path, "--start-x-m=4.0", "--perfect"))
     scan = probe.expect("sensors/range", base_pb2.RangeScan, timeout_s=5)
     front = next(
         r
@@ -187,7 +187,7 @@ def stepped_pose_log(service, probe, map_path) -> dict[float, tuple[float, float
             "--range-noise-m=0.02",
         ),
     )
-    poses = probe.collect("base/pose", common_pb2.Pose2D)
+    poses = probe.collect("base/odom", common_pb2.Pose2D)
     control(probe, sim_pb2.SIM_ACTION_STEP, step_s=0.5)
     progress = probe.collect("base/progress", base_pb2.SetpointProgress)
     probe.publish("base/setpoints", batch([(2.5, 2.5), (4.5, 1.5), (5.0, 3.0)], batch_id=1))
@@ -320,16 +320,18 @@ def test_visitors_and_scenario_obstacles_are_in_the_world_and_sensed(
         ),
         timeout_s=5,
     )
-    assert sensed.frame == "map"
+    assert sensed.frame == "odom"
 
 
 def test_set_pose_places_the_robot_and_stop_halts_it(service, probe, map_path):
-    service("guia-sim", *sim_flags(map_path, "--speedup=5"))
-    poses = probe.collect("base/pose", common_pb2.Pose2D)
+    """`--set-pose-moves-truth`: the convention before the localizer (odometry was the
+    map pose), kept for tools that place the robot."""
+    service("guia-sim", *sim_flags(map_path, "--speedup=5", "--set-pose-moves-truth", "--perfect"))
+    poses = probe.collect("base/odom", common_pb2.Pose2D)
     truth = probe.collect("sim/true_pose", common_pb2.Pose2D)
     probe.publish("base/set_pose", common_pb2.Pose2D(x_m=2.0, y_m=1.0, yaw_rad=math.pi / 2))
     placed = poses.wait(lambda p: abs(p.x_m - 2.0) < 1e-9 and abs(p.y_m - 1.0) < 1e-9, timeout_s=5)
-    assert placed.yaw_rad == pytest.approx(math.pi / 2) and placed.frame == "map"
+    assert placed.yaw_rad == pytest.approx(math.pi / 2) and placed.frame == "odom"
     truth.wait(lambda p: abs(p.x_m - 2.0) < 1e-9, timeout_s=5)
     # Into the panel (x 6.0..6.2): refused with an incident, the robot stays.
     incidents = probe.collect("incidents", common_pb2.Incident)
@@ -344,6 +346,23 @@ def test_set_pose_places_the_robot_and_stop_halts_it(service, probe, map_path):
     stopped = truth.wait(lambda p: p.stamp_s > moving.stamp_s + 2.0, timeout_s=5)
     # Braking from <= 0.4 m/s at 0.5 m/s^2 takes <= 0.16 m (plus the message's trip).
     assert stopped.y_m < moving.y_m + 0.5 < 3.5
+
+
+def test_set_pose_resets_the_odometry_only(service, probe, map_path):
+    service("guia-sim", *sim_flags(map_path, "--speedup=5"))
+    poses = probe.collect("base/odom", common_pb2.Pose2D)
+    truth = probe.collect("sim/true_pose", common_pb2.Pose2D)
+    pose = common_pb2.Pose2D(x_m=0.0, y_m=0.0, yaw_rad=0.5, frame="odom")
+    probe.publish("base/set_pose", pose)
+    placed = poses.wait(lambda p: p.x_m == 0.0 and p.y_m == 0.0, timeout_s=5)
+    assert placed.yaw_rad == pytest.approx(0.5) and placed.frame == "odom"
+    body = truth.wait(lambda p: p.stamp_s >= placed.stamp_s, timeout_s=5)
+    assert (body.x_m, body.y_m, body.frame) == (1.0, 2.0, "map")
+    # A map-frame pose is the localizer's business: refused, naming the frame.
+    incidents = probe.collect("incidents", common_pb2.Incident)
+    probe.publish("base/set_pose", common_pb2.Pose2D(x_m=1.0, y_m=1.0, frame="map"))
+    refused = incidents.wait(lambda i: i.kind == "rejected_command", timeout_s=5)
+    assert "Pose2D.frame 'map'" in refused.detail and "'odom'" in refused.detail
 
 
 def test_random_mode_can_put_an_obstacle_inside_the_robot(service, probe, map_path):
@@ -379,10 +398,10 @@ def test_noisy_odometry_drifts_from_the_true_pose(service, probe, map_path):
             map_path,
             "--speedup=10",
             "--odometry-noise-m-per-sqrt-m=0.02",
-            "--odometry-wheel-bias=0.01",
+            "--wheel-diameter-ratio-error=0.01",
         ),
     )
-    poses = probe.collect("base/pose", common_pb2.Pose2D)
+    poses = probe.collect("base/odom", common_pb2.Pose2D)
     truth = probe.collect("sim/true_pose", common_pb2.Pose2D)
     progress = probe.collect("base/progress", base_pb2.SetpointProgress)
     probe.publish("base/setpoints", batch([(3.0, 2.0), (5.0, 2.0), (5.0, 1.0)], batch_id=5))
@@ -485,3 +504,218 @@ def test_visitors_step_aside_when_the_robot_asks_to_pass(service, probe, map_pat
     assert sum(grown) / len(grown) > 0.5, (gaps(before), gaps(later))
     # Heard once: for the yield sound, not for the welcome before it.
     assert sim.log_text().count("the robot asks to pass") == 1, sim.log_text()
+
+
+# -- the realistic robot (issue 17) and the perfect one -----------------------
+
+# A square by odometry from (1, 2): counter-clockwise above y = 2, clockwise below.
+SQUARES = {
+    "ccw": [(2.5, 2.0), (2.5, 3.4), (1.0, 3.4), (1.0, 2.0)],
+    "cw": [(2.5, 2.0), (2.5, 0.6), (1.0, 0.6), (1.0, 2.0)],
+}
+
+
+def drive_square(service, probe, map_path, corners, *flags: str):
+    """Drive `corners` by odometry; the last odometry pose and the true one at rest."""
+    svc = service("guia-sim", *sim_flags(map_path, "--speedup=10", *flags))
+    odom = probe.collect("base/odom", common_pb2.Pose2D)
+    truth = probe.collect("sim/true_pose", common_pb2.Pose2D)
+    progress = probe.collect("base/progress", base_pb2.SetpointProgress)
+    odom.wait(timeout_s=5)
+    probe.publish("base/setpoints", batch(corners, batch_id=4))
+    done = progress.wait(lambda p: p.batch_id == 4 and p.idle and p.remaining == 0, timeout_s=40)
+    believed = odom.wait(lambda p: p.stamp_s >= done.stamp_s, timeout_s=5)
+    real = truth.wait(lambda p: p.stamp_s >= believed.stamp_s, timeout_s=5)
+    stats = probe.expect("sim/stats", sim_pb2.SimStats, timeout_s=5)
+    assert stats.collisions == 0 and stats.distance_m > 5.0
+    svc.stop()
+    assert believed.frame == "odom" and real.frame == "map"
+    assert math.hypot(believed.x_m - 1.0, believed.y_m - 2.0) < 0.06, "odometry closed it"
+    return believed, real
+
+
+def test_by_default_the_odometry_drifts_from_the_truth(service, probe, map_path):
+    """6 m of square with every default (seeded): slip of 1 cm per sqrt(m) per wheel
+    and the wheels' systematic errors put the body some centimetres off; the same
+    seed, the same drift."""
+    first = drive_square(service, probe, map_path, SQUARES["cw"], "--seed=5")
+    off = math.hypot(first[1].x_m - first[0].x_m, first[1].y_m - first[0].y_m)
+    # Systematic alone: ~10 cm for this square (below); slip adds ~10 cm (1 sigma).
+    assert 0.02 < off < 0.6
+    again = drive_square(service, probe, map_path, SQUARES["cw"], "--seed=5")
+    assert (again[1].x_m, again[1].y_m) == pytest.approx((first[1].x_m, first[1].y_m), abs=1e-9)
+
+
+def test_a_square_ends_rotated_the_way_the_wheels_are_wrong(service, probe, map_path):
+    """No slip, the default wheels (right 0.4 % bigger, base 1 % longer): each straight
+    metre by odometry turns the body 0.72 deg left, each right angle by odometry is
+    0.9 deg short. Counter-clockwise the two partly cancel, clockwise they add."""
+    rotation = {}
+    for way, corners in SQUARES.items():
+        believed, real = drive_square(
+            service, probe, map_path, corners, "--odometry-noise-m-per-sqrt-m=0"
+        )
+        rotation[way] = math.remainder(real.yaw_rad - believed.yaw_rad, 2 * math.pi)
+    # 5.8 m straight: +0.073 rad; three corners of 90 deg: -/+0.047 rad.
+    assert 0.01 < rotation["ccw"] < 0.05
+    assert 0.09 < rotation["cw"] < 0.15
+
+
+def test_perfect_is_the_ideal_robot(service, probe, map_path):
+    believed, real = drive_square(service, probe, map_path, SQUARES["cw"], "--perfect")
+    assert math.hypot(real.x_m - believed.x_m, real.y_m - believed.y_m) < 1e-3
+    assert abs(math.remainder(real.yaw_rad - believed.yaw_rad, 2 * math.pi)) < 1e-3
+
+
+def teleport(probe, x: float, y: float, yaw: float = 0.0) -> sim_pb2.SimControlReply:
+    pose = common_pb2.Pose2D(x_m=x, y_m=y, yaw_rad=yaw, frame="map")
+    return control(probe, sim_pb2.SIM_ACTION_TELEPORT, pose=pose)
+
+
+def test_missed_echoes_come_at_their_rate(service, probe, map_path):
+    # At (5.5, 2.0) facing the panel (x = 6.0): the front and +-45 deg ultrasonic
+    # sensors and the +-22.5 deg infrared ones should all hit. Each teleport (a new
+    # pose, a new ray cast) gives one scan.
+    service("guia-sim", *sim_flags(map_path, "--start-x-m=5.5", "--idle-period-s=100"))
+    scans = probe.collect("sensors/range", base_pb2.RangeScan)
+    for k in range(300):
+        reply = teleport(probe, 5.5, 2.0 + 1e-4 * (k % 2))
+        assert reply.error.code == 0, reply.error.reason
+    scans.wait(lambda s: abs(s.pose.x_m - 5.5) < 1e-9 and len(scans.messages) > 250, timeout_s=5)
+    should = missed = 0
+    for scan in scans.messages:
+        assert scan.pose.frame == "odom"
+        for r in scan.readings:
+            if min(abs(r.bearing_rad), abs(r.bearing_rad - 2 * math.pi)) < 0.8:
+                should += 1
+                missed += not r.hit
+                if r.hit:
+                    assert r.range_m < 0.6
+    assert should >= 5 * 250
+    assert missed / should == pytest.approx(0.05, abs=0.02)
+
+
+GLASS_MAP = """<!-- 8 m x 4 m: a glass case at x 3..3.5 ahead of the start, a panel at x 6..6.2,
+     and three beacons: in the open, behind the glass case, behind the panel. -->
+<mapa id="glass" ancho="800" alto="400" pxcm="1" pared="10">
+  <objetivos>
+    <objetivo id="Vitrina" vidrio="TRUE">
+      <punto x="300" y="150"/> <punto x="350" y="150"/>
+      <punto x="350" y="250"/> <punto x="300" y="250"/>
+    </objetivo>
+  </objetivos>
+  <obstaculos>
+    <obstaculo>
+      <punto x="600" y="100"/> <punto x="620" y="100"/>
+      <punto x="620" y="300"/> <punto x="600" y="300"/>
+    </obstaculo>
+  </obstaculos>
+  <balizas>
+    <baliza id="open" x="100" y="380"/>
+    <baliza id="behind_glass" x="450" y="200"/>
+    <baliza id="behind_panel" x="750" y="200"/>
+  </balizas>
+</mapa>
+"""
+
+
+@pytest.fixture
+def glass_map(tmp_path) -> Path:
+    path = tmp_path / "glass.xml"
+    path.write_text(GLASS_MAP)
+    return path
+
+
+def front(scan: base_pb2.RangeScan) -> base_pb2.RangeReading:
+    return next(
+        r
+        for r in scan.readings
+        if r.kind == base_pb2.SENSOR_KIND_ULTRASONIC and abs(r.bearing_rad) < 1e-9
+    )
+
+
+def test_glass_is_not_seen_by_the_ring_but_stops_the_robot(service, probe, glass_map):
+    svc = service("guia-sim", *sim_flags(glass_map, "--perfect"))
+    seen = front(probe.expect("sensors/range", base_pb2.RangeScan, timeout_s=5))
+    assert seen.hit and seen.range_m == pytest.approx(3.0 - 1.0 - ROBOT_RADIUS, abs=1e-6)
+    svc.stop()
+    service("guia-sim", *sim_flags(glass_map, "--speedup=5", "--missed-echo-probability=0"))
+    scans = probe.collect("sensors/range", base_pb2.RangeScan)
+    incidents = probe.collect("incidents", common_pb2.Incident)
+    truth = probe.collect("sim/true_pose", common_pb2.Pose2D)
+    assert not front(scans.wait(timeout_s=5)).hit, "the ring saw the glass"
+    deadline = time.monotonic() + 15.0
+    while not incidents.messages and time.monotonic() < deadline:
+        probe.publish("base/velocity", base_pb2.VelocityCommand(linear_m_s=0.3))
+        time.sleep(0.1)
+    hit = incidents.wait(lambda i: i.kind == "collision", timeout_s=10)
+    assert hit.where.x_m == pytest.approx(3.0 - ROBOT_RADIUS, abs=0.03)
+    # All the way to the glass, the front sensor never saw it.
+    approach = [s for s in scans.messages if s.stamp_s <= hit.stamp_s]
+    assert len(approach) > 10 and not any(front(s).hit for s in approach)
+    last = truth.wait(lambda p: p.stamp_s >= hit.stamp_s, timeout_s=5)
+    assert last.x_m <= 3.0 - ROBOT_RADIUS + 0.02, "the body went into the glass"
+
+
+def test_beacons_in_line_of_sight_are_published(service, probe, glass_map, map_path):
+    service("guia-sim", *sim_flags(glass_map, "--speedup=5"))
+    beacons = probe.collect("sensors/beacons", base_pb2.BeaconRanges)
+    probe.publish("base/setpoints", batch([(2.0, 2.0)]))
+    beacons.wait_count(10, timeout_s=10)
+    stamps = sorted(m.stamp_s for m in beacons.messages)
+    moving = [b - a for a, b in zip(stamps, stamps[1:], strict=False) if b - a < 1.0]
+    assert moving and min(moving) == pytest.approx(0.2, abs=0.011)  # every 0.2 s of sim time
+    truth = probe.collect("sim/true_pose", common_pb2.Pose2D)
+    for msg in beacons.messages[-5:]:
+        assert msg.odom.frame == "odom" and msg.stamp_s > 0
+        got = {r.id: r.range_m for r in msg.ranges}
+        # The panel blocks its beacon, the glass case does not.
+        assert set(got) == {"open", "behind_glass"}
+    # At rest at (2, 2) (within the odometry's drift): 1.8 m to one, 2.5 m to the other.
+    probe.publish("base/stop", base_pb2.StopCommand(reason="test"))
+    rest = truth.wait(lambda p: p.stamp_s > beacons.messages[-1].stamp_s + 1.0, timeout_s=10)
+    last = beacons.wait(lambda m: m.stamp_s >= rest.stamp_s - 0.2, timeout_s=10)
+    got = {r.id: r.range_m for r in last.ranges}
+    for beacon, (bx, by) in {"open": (1.0, 3.8), "behind_glass": (4.5, 2.0)}.items():
+        distance = math.hypot(bx - rest.x_m, by - rest.y_m)
+        assert got[beacon] == pytest.approx(distance, abs=5 * 0.15)
+
+
+def test_no_beacons_nothing_on_their_key(service, probe, glass_map, map_path):
+    for where, flags in ((glass_map, ["--no-beacons"]), (map_path, [])):
+        svc = service("guia-sim", *sim_flags(where, "--speedup=5", *flags))
+        beacons = probe.collect("sensors/beacons", base_pb2.BeaconRanges)
+        probe.publish("base/setpoints", batch([(2.0, 2.0)]))
+        probe.expect("sensors/range", base_pb2.RangeScan, timeout_s=5)
+        time.sleep(1.0)
+        assert beacons.messages == []
+        svc.stop()
+
+
+def test_teleport_moves_the_truth_and_not_the_odometry(service, probe, map_path):
+    service("guia-sim", *sim_flags(map_path, "--speedup=5"))
+    odom = probe.collect("base/odom", common_pb2.Pose2D)
+    truth = probe.collect("sim/true_pose", common_pb2.Pose2D)
+    before = odom.wait(timeout_s=5)
+    reply = teleport(probe, 4.0, 1.0, math.pi / 2)
+    assert reply.error.code == 0 and reply.clock.sim_time_s > 0
+    moved = truth.wait(lambda p: p.x_m == 4.0 and p.y_m == 1.0, timeout_s=5)
+    assert moved.yaw_rad == pytest.approx(math.pi / 2)
+    now = odom.wait(lambda p: p.stamp_s >= moved.stamp_s, timeout_s=5)
+    assert (now.x_m, now.y_m, now.yaw_rad) == (before.x_m, before.y_m, before.yaw_rad)
+    # Into the panel, into a wall, off the map, in the odometry's frame: refused.
+    for x, y, why in (
+        (6.1, 2.0, "inside an obstacle"),
+        (0.05, 2.0, "or a wall"),
+        (9.0, 2.0, "outside the map"),
+    ):
+        bad = teleport(probe, x, y)
+        assert bad.error.code == 804 and why in bad.error.reason, bad.error.reason
+        assert bad.clock.sim_time_s > 0
+    bad = control(
+        probe, sim_pb2.SIM_ACTION_TELEPORT, pose=common_pb2.Pose2D(x_m=2.0, y_m=2.0, frame="odom")
+    )
+    assert bad.error.code == 804 and "'odom'" in bad.error.reason
+    assert control(probe, sim_pb2.SIM_ACTION_TELEPORT).error.code == 804
+    last = truth.wait(lambda p: p.stamp_s > moved.stamp_s + 1.0, timeout_s=5)
+    assert (last.x_m, last.y_m) == (4.0, 1.0)

@@ -55,6 +55,8 @@ class FirmwareParams:
     host_hold_s: float = 2.0
     # Obstacles per OBSTACLES frame: short frames get through a noisy line.
     obstacles_per_frame: int = 1
+    # Raw ranges per RANGES frame (each frame with the scan's pose: 25 bytes of payload).
+    ranges_per_frame: int = 4
 
 
 class PicFirmware:
@@ -76,6 +78,7 @@ class PicFirmware:
         self._start_s: float | None = None
         self._hello_due = True
         self._scan = 0
+        self._range_scan = 0
 
     def reset(self) -> None:
         """A power cycle: forget the link, stop, say HELLO."""
@@ -188,6 +191,7 @@ class PicFirmware:
         if now_s >= self._next["sensors"]:
             self._next["sensors"] = now_s + self.params.sensor_period_s
             frames += self._obstacles()
+            frames += self._ranges()
         bumpers = tuple(self.world.bumpers)
         if now_s >= self._next["battery"] or bumpers != self._bumpers:
             if now_s >= self._next["battery"]:
@@ -212,3 +216,26 @@ class PicFirmware:
         parts = [tuple(found[i : i + n]) for i in range(0, len(found), n)] or [()]
         self._scan = (self._scan + 1) & 0xFF
         return [p.Obstacles(self._scan, i, len(parts), part) for i, part in enumerate(parts)]
+
+    def _ranges(self) -> list[p.Payload]:
+        """The same scan's raw readings (ring order, None: no echo) with the odometry
+        pose it was taken at, in parts of `ranges_per_frame`."""
+        readings = self.world.scan()[: p.MAX_RING_SENSORS]
+        values = tuple(r.range_m if r.hit else None for r in readings)
+        n = max(1, min(p.MAX_RANGES_PER_FRAME, self.params.ranges_per_frame))
+        starts = list(range(0, len(values), n)) or [0]
+        odom = self.world.odometry_pose
+        self._range_scan = (self._range_scan + 1) & 0xFF
+        return [
+            p.Ranges(
+                self._range_scan,
+                i,
+                len(starts),
+                first,
+                odom.x_m,
+                odom.y_m,
+                odom.yaw_rad,
+                values[first : first + n],
+            )
+            for i, first in enumerate(starts)
+        ]

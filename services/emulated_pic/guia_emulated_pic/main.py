@@ -147,6 +147,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--sensor-period-s-pic", type=float, default=0.1, help="obstacles frame period"
     )
     parser.add_argument(
+        "--ranges-per-frame",
+        type=int,
+        default=4,
+        help="raw ranges per RANGES frame (short frames get through a noisy line)",
+    )
+    parser.add_argument(
         "--acted-log", default="", help="write every command acted on, one per line"
     )
     parser.add_argument("--stats-file", default="", help="write statistics (JSON) here on exit")
@@ -184,6 +190,7 @@ def main(argv: list[str] | None = None) -> None:
     params = FirmwareParams(
         odometry_period_s=args.odometry_period_s,
         sensor_period_s=args.sensor_period_s_pic,
+        ranges_per_frame=args.ranges_per_frame,
         host_timeout_s=args.host_timeout_s,
         host_hold_s=args.host_hold_s,
     )

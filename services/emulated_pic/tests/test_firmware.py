@@ -24,12 +24,12 @@ ROOM = """<mapa id="sala" ruta="" ancho="1000" alto="1000" pxcm="1" pared="0">
 """
 
 
-def firmware(tmp_path, **params) -> PicFirmware:
+def firmware(tmp_path, *flags: str, **params) -> PicFirmware:
     path = tmp_path / "sala.xml"
     path.write_text(ROOM)
     parser = argparse.ArgumentParser()
     add_sim_args(parser)
-    args = parser.parse_args(["--map", str(path), "--start-x-m", "2", "--start-y-m", "2"])
+    args = parser.parse_args(["--map", str(path), "--start-x-m", "2", "--start-y-m", "2", *flags])
     return PicFirmware(build_world(args), FirmwareParams(**params))
 
 
@@ -128,6 +128,7 @@ def test_a_sync_after_the_silence_drops_the_held_queue(tmp_path):
 
 def test_a_scan_goes_in_one_obstacle_frames_placed_on_the_odometry(tmp_path):
     fw = firmware(tmp_path)
+    fw.world.teleport(Pose(5.5, 5.0, 0.3))
     fw.world.set_pose(Pose(5.5, 5.0, 0.3))
     written = b"".join(fw.tick(0.0))
     expected = [(o.x_m, o.y_m, o.radius_m) for o in fw.world.sensed_obstacles()]
@@ -170,7 +171,8 @@ def test_scan_assembler_gives_out_what_came_of_a_scan_and_holds_lost_parts():
 
 
 def test_a_pose_inside_an_obstacle_is_refused_and_the_firmware_goes_on(tmp_path):
-    fw = firmware(tmp_path)
+    # The body goes where the pose says (and, perfect, stays there turning in place).
+    fw = firmware(tmp_path, "--set-pose-moves-truth", "--perfect")
     host = start(fw)
     host.send(p.SetPose(6.75, 5.0, 0.0), 0.05)  # inside the box
     host.send(p.SetPose(3.0, 3.0, 0.5), 0.06)
@@ -178,3 +180,24 @@ def test_a_pose_inside_an_obstacle_is_refused_and_the_firmware_goes_on(tmp_path)
     assert fw.refused_poses == 1
     pose = fw.world.true_pose
     assert (pose.x_m, pose.y_m) == pytest.approx((3.0, 3.0))
+
+
+def test_the_raw_ring_goes_in_ranges_frames_with_the_odometry_pose(tmp_path):
+    fw = firmware(tmp_path, ranges_per_frame=4)
+    fw.world.teleport(Pose(5.5, 5.0, 0.3))  # the box ahead; the odometry still at (2, 2)
+    written = b"".join(fw.tick(0.0))
+    readings = fw.world.scan()
+    assert any(r.hit for r in readings) and not all(r.hit for r in readings)
+    frames = [f for f in FrameDecoder().feed(written) if f.type == p.RANGES]
+    assert len(frames) == 4 and all(len(f.encode()) == 9 + 17 + 8 for f in frames)  # 34 bytes
+    parts = [p.Ranges.unpack(f.payload) for f in frames]
+    assert [(x.part, x.parts, x.first) for x in parts] == [(i, 4, 4 * i) for i in range(4)]
+    ranges = p.RangeAssembler()
+    [scan] = [s for part in parts for s in ranges.feed(part)]
+    assert (scan.x_m, scan.y_m, scan.yaw_rad) == (2.0, 2.0, 0.0)  # where the PIC believes it is
+    assert sorted(scan.ranges_m) == list(range(16))
+    for r in readings:
+        got = scan.ranges_m[r.index]
+        assert (got is None) == (not r.hit)
+        if r.hit:
+            assert got == pytest.approx(r.range_m, abs=0.0005)  # to the millimetre

@@ -1,7 +1,14 @@
 """The simulator's parameters (flags, SI units) and its optional scenario file.
 
 Every parameter is a flag `--name=value` (the manifest's `[services.base.params]`
-entries, underscores as dashes). `build_world` turns them into a `World`.
+entries, underscores as dashes; a boolean alone, `--perfect`, is true).
+`build_world` turns them into a `World`.
+
+The defaults are a realistic robot: wheels that slip and are not quite the
+nominal ones (the odometry drifts from the truth), range sensors with noise
+and missed echoes that do not see glass, beacon ranges with noise.
+`--perfect` is the ideal one, whatever the other flags say: no slip, exact
+wheels, exact ranges, every echo, glass seen, exact beacon ranges.
 
 Scenario file (TOML, optional `--scenario`): scripted carts and surprises.
 
@@ -29,13 +36,16 @@ from pathlib import Path
 from typing import Any
 
 from guia_mesh import parse_bool
+from guia_wire.ring import RingConfig
 
 from .battery import BatteryParams
 from .mapfile import load_map
 from .robot import Pose, RobotParams
 from .scene import StaticScene
 from .visitors import RandomMode, VisitorParams
-from .world import SensorParams, World, WorldParams
+from .world import BeaconParams, SensorParams, World, WorldParams
+
+RING = RingConfig()  # the sensor ring's defaults, shared with the PIC bridge (guia_wire.ring)
 
 
 @dataclass(frozen=True)
@@ -72,19 +82,65 @@ PARAMS: tuple[Param, ...] = (
     Param("teleop_turn_rad_s", float, 0.8, "teleop turn rate at fraction 1"),
     Param("teleop_timeout_s", float, 0.5, "a teleop move lasts this, then the base stops"),
     Param("velocity_timeout_s", float, 1.0, "a velocity command lasts this (0: until replaced)"),
-    Param("odometry_noise_m_per_sqrt_m", float, 0.0, "encoder slip: wheel error std after 1 m"),
-    Param("odometry_wheel_bias", float, 0.0, "systematic left wheel scale error (fraction)"),
-    Param("set_pose_moves_truth", parse_bool, True, "base/set_pose also places the body"),
-    Param("sensor_range_m", float, 2.0, "ultrasonic range (seed radio_sensores 200 cm)"),
-    Param("ultrasonic_count", int, 8, "ultrasonic sensors in the ring"),
-    Param("ultrasonic_beam_rad", float, 0.35, "ultrasonic cone width"),
-    Param("infrared_count", int, 8, "infrared sensors in the ring"),
-    Param("infrared_range_m", float, 0.8, "infrared range"),
-    Param("infrared_beam_rad", float, 0.05, "infrared beam width"),
+    Param(
+        "perfect",
+        parse_bool,
+        False,
+        "the ideal robot: no odometry error, exact ranges, every echo, glass seen, exact "
+        "beacon ranges (overrides the noise and error parameters)",
+    ),
+    Param(
+        "odometry_noise_m_per_sqrt_m",
+        float,
+        0.01,
+        "wheel slip: std of each wheel's travel error after 1 m (grows with sqrt(distance))",
+    ),
+    Param(
+        "wheel_diameter_ratio_error",
+        float,
+        0.004,
+        "systematic (UMBmark E_d): the right wheel's diameter / the left's - 1; the "
+        "odometry assumes equal wheels (0.004: straight by odometry curves left)",
+    ),
+    Param(
+        "wheelbase_error",
+        float,
+        0.01,
+        "systematic (UMBmark E_b): true wheel base / nominal - 1 (turns by odometry "
+        "come out short in truth)",
+    ),
+    Param(
+        "set_pose_moves_truth",
+        parse_bool,
+        False,
+        "base/set_pose also places the body (the convention before the localizer: "
+        "odometry was the map pose)",
+    ),
+    Param(
+        "sensor_range_m",
+        float,
+        RING.ultrasonic_range_m,
+        "ultrasonic range (seed radio_sensores 200 cm)",
+    ),
+    Param("ultrasonic_count", int, RING.ultrasonic_count, "ultrasonic sensors in the ring"),
+    Param("ultrasonic_beam_rad", float, RING.ultrasonic_beam_rad, "ultrasonic cone width"),
+    Param("infrared_count", int, RING.infrared_count, "infrared sensors in the ring"),
+    Param("infrared_range_m", float, RING.infrared_range_m, "infrared range"),
+    Param("infrared_beam_rad", float, RING.infrared_beam_rad, "infrared beam width"),
     Param("rays_per_beam", int, 3, "rays cast across each beam"),
-    Param("range_noise_m", float, 0.0, "Gaussian noise std on each range hit"),
+    Param("range_noise_m", float, 0.02, "Gaussian noise std on each range hit"),
+    Param(
+        "missed_echo_probability",
+        float,
+        0.05,
+        "chance that a reading which should hit reports no echo",
+    ),
+    Param("no_beacons", parse_bool, False, "ignore the map's beacons (no sensors/beacons)"),
+    Param("beacon_range_m", float, 15.0, "beacons farther than this are not heard"),
+    Param("beacon_noise_m", float, 0.15, "Gaussian noise std on each beacon range"),
+    Param("beacon_period_s", float, 0.2, "sensors/beacons period while something moves (sim s)"),
     Param("sensor_period_s", float, 0.1, "sensor scan period while something moves (sim s)"),
-    Param("pose_period_s", float, 0.1, "base/pose and sim/true_pose period (sim s)"),
+    Param("pose_period_s", float, 0.1, "base/odom and sim/true_pose period (sim s)"),
     Param("clock_period_s", float, 0.05, "clock message period (wall s)"),
     Param("idle_period_s", float, 1.0, "republish period of unchanged streams (wall s)"),
     Param(
@@ -128,22 +184,37 @@ def add_sim_args(parser: argparse.ArgumentParser) -> None:
     for p in PARAMS:
         flag = "--" + p.name.replace("_", "-")
         unit = f" (default {p.default})" if p.default not in (None, "") else ""
+        help_text = p.help + unit
+        if p.type is parse_bool:
+            # Alone (`--perfect`) it is true; `--perfect=false` as a manifest writes it.
+            parser.add_argument(
+                flag,
+                dest=p.name,
+                type=p.type,
+                default=p.default,
+                help=help_text,
+                nargs="?",
+                const=True,
+            )
+            continue
         parser.add_argument(
             flag,
             dest=p.name,
             type=p.type,
             default=p.default,
-            help=p.help + unit,
+            help=help_text,
             required=p.default is None,
         )
 
 
 def world_params(args: argparse.Namespace) -> WorldParams:
     a = args
-    for name in ("speedup", "dt_s", "sensor_period_s", "pose_period_s", "clock_period_s"):
+    names = ("speedup", "dt_s", "sensor_period_s", "pose_period_s", "clock_period_s")
+    for name in (*names, "beacon_period_s", "beacon_range_m"):
         value = getattr(a, name, 1.0)
         if not (value > 0 and math.isfinite(value)):
             raise ValueError(f"--{name.replace('_', '-')} must be a finite number > 0, got {value}")
+    perfect = getattr(a, "perfect", False)
     return WorldParams(
         dt_s=a.dt_s,
         seed=a.seed,
@@ -165,8 +236,9 @@ def world_params(args: argparse.Namespace) -> WorldParams:
             teleop_turn_rad_s=a.teleop_turn_rad_s,
             teleop_timeout_s=a.teleop_timeout_s,
             velocity_timeout_s=a.velocity_timeout_s,
-            odometry_noise_m_per_sqrt_m=a.odometry_noise_m_per_sqrt_m,
-            odometry_wheel_bias=a.odometry_wheel_bias,
+            odometry_noise_m_per_sqrt_m=0.0 if perfect else a.odometry_noise_m_per_sqrt_m,
+            wheel_diameter_ratio_error=0.0 if perfect else a.wheel_diameter_ratio_error,
+            wheelbase_error=0.0 if perfect else a.wheelbase_error,
         ),
         battery=BatteryParams(
             initial_fraction=a.battery_initial_fraction,
@@ -185,7 +257,14 @@ def world_params(args: argparse.Namespace) -> WorldParams:
             infrared_range_m=a.infrared_range_m,
             infrared_beam_rad=a.infrared_beam_rad,
             rays_per_beam=a.rays_per_beam,
-            noise_m=a.range_noise_m,
+            noise_m=0.0 if perfect else a.range_noise_m,
+            missed_echo_probability=0.0 if perfect else a.missed_echo_probability,
+            see_glass=perfect,
+        ),
+        beacons=BeaconParams(
+            enabled=not a.no_beacons,
+            range_m=a.beacon_range_m,
+            noise_m=0.0 if perfect else a.beacon_noise_m,
         ),
         visitors=a.visitors,
         visitor=VisitorParams(

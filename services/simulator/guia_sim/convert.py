@@ -27,7 +27,10 @@ SENSOR_KINDS = {
     "ultrasonic": base_pb2.SENSOR_KIND_ULTRASONIC,
     "infrared": base_pb2.SENSOR_KIND_INFRARED,
 }
-ACCEPTED_FRAMES = ("", "map", "odom")
+# The base works in its own odometry frame: setpoints and base/set_pose come in
+# "odom" (empty: the same). A map-frame pose is for the localizer, and says so.
+ODOM = "odom"
+ACCEPTED_FRAMES = ("", ODOM)
 
 
 class BadCommand(ValueError):
@@ -42,7 +45,9 @@ def _finite(value: float, field: str) -> float:
 
 def setpoints_from_proto(batch: base_pb2.SetpointBatch) -> list[tuple[float, float, float]]:
     if batch.frame not in ACCEPTED_FRAMES:
-        raise BadCommand(f"SetpointBatch.frame {batch.frame!r}: expected 'map'")
+        raise BadCommand(
+            f"SetpointBatch.frame {batch.frame!r}: expected 'odom' (the base's odometry frame)"
+        )
     points = []
     for i, sp in enumerate(batch.setpoints):
         if not sp.HasField("point"):
@@ -74,9 +79,11 @@ def teleop_from_proto(cmd: base_pb2.TeleopCommand) -> tuple[str, float]:
     return name, fraction if fraction > 0 else 1.0
 
 
-def pose_from_proto(msg: common_pb2.Pose2D) -> Pose:
-    if msg.frame not in ACCEPTED_FRAMES:
-        raise BadCommand(f"Pose2D.frame {msg.frame!r}: expected 'map'")
+def pose_from_proto(msg: common_pb2.Pose2D, frames: tuple[str, ...] = ACCEPTED_FRAMES) -> Pose:
+    """A pose in one of `frames` (the odometry's by default; the map's for a teleport)."""
+    if msg.frame not in frames:
+        wanted = " or ".join(repr(f) for f in frames if f)
+        raise BadCommand(f"Pose2D.frame {msg.frame!r}: expected {wanted}")
     return Pose(
         _finite(msg.x_m, "Pose2D.x_m"),
         _finite(msg.y_m, "Pose2D.y_m"),
@@ -84,13 +91,15 @@ def pose_from_proto(msg: common_pb2.Pose2D) -> Pose:
     )
 
 
-def pose_to_proto(pose: Pose, stamp_s: float) -> common_pb2.Pose2D:
+def pose_to_proto(pose: Pose, stamp_s: float, frame: str = ODOM) -> common_pb2.Pose2D:
+    """The odometry pose (frame "odom"), or with `frame="map"` the true one."""
     return common_pb2.Pose2D(
-        x_m=pose.x_m, y_m=pose.y_m, yaw_rad=pose.yaw_rad, stamp_s=stamp_s, frame="map"
+        x_m=pose.x_m, y_m=pose.y_m, yaw_rad=pose.yaw_rad, stamp_s=stamp_s, frame=frame
     )
 
 
 def scan_to_proto(readings: list[Reading], pose: Pose, stamp_s: float) -> base_pb2.RangeScan:
+    """The readings with the odometry pose they were taken at."""
     msg = base_pb2.RangeScan(pose=pose_to_proto(pose, stamp_s), stamp_s=stamp_s)
     for r in readings:
         msg.readings.add(
@@ -112,10 +121,19 @@ def obstacles_to_proto(
         robot_pose=pose_to_proto(pose, stamp_s),
         sensor_range_m=range_m,
         stamp_s=stamp_s,
-        frame="map",
+        frame=ODOM,
     )
     for o in obstacles:
         msg.obstacles.add(center=common_pb2.Point2(x_m=o.x_m, y_m=o.y_m), radius_m=o.radius_m)
+    return msg
+
+
+def beacons_to_proto(
+    ranges: list[tuple[str, float]], odom: Pose, stamp_s: float
+) -> base_pb2.BeaconRanges:
+    msg = base_pb2.BeaconRanges(odom=pose_to_proto(odom, stamp_s), stamp_s=stamp_s)
+    for beacon_id, range_m in ranges:
+        msg.ranges.add(id=beacon_id, range_m=range_m)
     return msg
 
 

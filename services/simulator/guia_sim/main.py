@@ -32,6 +32,7 @@ def main(argv: list[str] | None = None) -> int:
         paused=args.paused,
         pose_period_s=args.pose_period_s,
         sensor_period_s=args.sensor_period_s,
+        beacon_period_s=args.beacon_period_s,
         clock_period_s=args.clock_period_s,
         idle_period_s=args.idle_period_s,
         pace_lead_s=args.pace_lead_s,
@@ -45,6 +46,8 @@ def main(argv: list[str] | None = None) -> int:
         speedup=args.speedup,
         visitors=args.visitors,
         sensors=len(world.sensors.specs),
+        beacons=len(world.beacons),
+        perfect=args.perfect,
     )
     node.run(on_stop=service.close)
     return 0

@@ -6,6 +6,12 @@ border in centimetres. Every `objetivo` (an exhibit case) is an obstacle
 too; its id names it for the tour. The file's y axis is kept (y up in the
 "map" frame), so a point converts as `units / pxcm / 100` metres.
 
+`vidrio="true"` on an `obstaculo` or `objetivo` makes it a glass case: a
+body for collisions, invisible to the range sensors (the map service's
+parser reads the same flag: true/false, 1/0, si/no, any case). An optional
+`<balizas><baliza id="b1" x=".." y=".."/></balizas>` places range beacons
+(map units, like the polygons' points).
+
 A malformed file raises `MapError` naming the file, the line and the
 element or attribute at fault; nothing is half loaded.
 """
@@ -27,6 +33,16 @@ class MapPolygon:
 
     points_m: tuple[tuple[float, float], ...]
     exhibit_id: str = ""
+    glass: bool = False
+
+
+@dataclass(frozen=True)
+class MapBeacon:
+    """A range beacon at a known place, in metres."""
+
+    beacon_id: str
+    x_m: float
+    y_m: float
 
 
 @dataclass(frozen=True)
@@ -38,6 +54,7 @@ class MapModel:
     height_m: float
     wall_m: float
     polygons: tuple[MapPolygon, ...] = field(default=())
+    beacons: tuple[MapBeacon, ...] = field(default=())
 
     @property
     def exhibits(self) -> tuple[MapPolygon, ...]:
@@ -99,6 +116,41 @@ def _number(element: _Element, name: str, source: str, *, positive: bool = False
     return value
 
 
+def _flag(element: _Element, name: str, source: str) -> bool:
+    """A boolean attribute, false when absent (the map service's parse_flag, in Rust)."""
+    raw = element.attrs.get(name)
+    if raw is None:
+        return False
+    value = raw.strip().lower()
+    if value in ("true", "1", "si", "sí"):
+        return True
+    if value in ("false", "0", "no"):
+        return False
+    raise MapError(
+        f"{source}:{element.line}: <{element.tag}>: attribute '{name}'={raw!r} "
+        "is not a boolean (true/false, 1/0, si/no)"
+    )
+
+
+def _beacons(
+    section: _Element, metres_per_unit: float, source: str, beacons: list[MapBeacon]
+) -> None:
+    """The `<baliza>` of a `<balizas>` section, appended to `beacons`."""
+    for item in section.children:
+        if item.tag != "baliza":
+            raise MapError(
+                f"{source}:{item.line}: unexpected <{item.tag}> in <balizas> (expected <baliza>)"
+            )
+        beacon_id = item.attrs.get("id", "").strip()
+        if not beacon_id:
+            raise MapError(f"{source}:{item.line}: <baliza> without an 'id'")
+        if any(b.beacon_id == beacon_id for b in beacons):
+            raise MapError(f"{source}:{item.line}: <baliza> id {beacon_id!r} given twice")
+        x = _number(item, "x", source) * metres_per_unit
+        y = _number(item, "y", source) * metres_per_unit
+        beacons.append(MapBeacon(beacon_id, x, y))
+
+
 def _polygon(element: _Element, metres_per_unit: float, source: str) -> MapPolygon:
     points: list[tuple[float, float]] = []
     for child in element.children:
@@ -119,7 +171,7 @@ def _polygon(element: _Element, metres_per_unit: float, source: str) -> MapPolyg
         exhibit_id = element.attrs.get("id", "").strip()
         if not exhibit_id:
             raise MapError(f"{source}:{element.line}: <objetivo> without an 'id'")
-    return MapPolygon(tuple(points), exhibit_id)
+    return MapPolygon(tuple(points), exhibit_id, _flag(element, "vidrio", source))
 
 
 def parse_map(text: str | bytes, source: str = "<map>") -> MapModel:
@@ -138,7 +190,11 @@ def parse_map(text: str | bytes, source: str = "<map>") -> MapModel:
     if wall_m < 0 or 2 * wall_m >= min(width_m, height_m):
         raise MapError(f"{source}:{root.line}: <mapa> 'pared' leaves no room inside the walls")
     polygons: list[MapPolygon] = []
+    beacons: list[MapBeacon] = []
     for section in root.children:
+        if section.tag == "balizas":
+            _beacons(section, metres_per_unit, source, beacons)
+            continue
         if section.tag not in ("objetivos", "obstaculos"):
             raise MapError(f"{source}:{section.line}: unexpected <{section.tag}> in <mapa>")
         item_tag = "objetivo" if section.tag == "objetivos" else "obstaculo"
@@ -155,6 +211,7 @@ def parse_map(text: str | bytes, source: str = "<map>") -> MapModel:
         height_m=height_m,
         wall_m=wall_m,
         polygons=tuple(polygons),
+        beacons=tuple(beacons),
     )
 
 

@@ -3,8 +3,14 @@
 The base behaves as the real low-level layer would: it follows setpoints,
 velocity or teleop commands with speed and acceleration limits, driving on
 its own odometry (the only pose the PIC knows). The true pose moves with the
-wheels; the odometry pose integrates the encoder counts, which slip with
-noise when enabled, so the reported pose drifts from the true one.
+true wheels; the odometry integrates the encoder counts with the nominal
+geometry, so the reported pose drifts from the true one as a real base's
+does: the wheels slip (random, growing with the square root of the distance)
+and they are not the ones the odometry assumes (the systematic errors
+UMBmark measures: the right wheel's diameter `wheel_diameter_ratio_error`
+bigger than the left's, the true wheel base `wheelbase_error` longer than
+nominal). A straight line in the odometry curves left in truth; a turn in the
+odometry is short in truth.
 
 Commands (last kind wins): `command_setpoints` queues points (replace
 drops the queue), `command_velocity` holds a body velocity for
@@ -46,10 +52,13 @@ class RobotParams:
     teleop_turn_rad_s: float = 0.8
     teleop_timeout_s: float = 0.5
     velocity_timeout_s: float = 1.0
-    # Encoder slip: std of each wheel's error after 1 m of travel (metres per sqrt(metre)).
+    # Wheel slip: std of each wheel's error after 1 m of travel (metres per sqrt(metre)).
     odometry_noise_m_per_sqrt_m: float = 0.0
-    # Systematic left-wheel scale error (0.01: the left wheel measures 1 % long).
-    odometry_wheel_bias: float = 0.0
+    # The true wheels against the nominal ones the odometry assumes (UMBmark's E_d and
+    # E_b): right diameter / left diameter - 1 (their mean is nominal), and the true
+    # wheel base / nominal - 1.
+    wheel_diameter_ratio_error: float = 0.0
+    wheelbase_error: float = 0.0
 
     def validate(self) -> None:
         for name in (
@@ -69,6 +78,14 @@ class RobotParams:
             raise ValueError("robot parameter encoder_pulses_per_rev must be >= 1")
         if self.odometry_noise_m_per_sqrt_m < 0:
             raise ValueError("robot parameter odometry_noise_m_per_sqrt_m must be >= 0")
+        for name in ("wheel_diameter_ratio_error", "wheelbase_error"):
+            if not -0.5 < getattr(self, name) < 0.5:
+                raise ValueError(f"robot parameter {name} must be within (-0.5, 0.5)")
+
+    def true_wheel_scales(self) -> tuple[float, float]:
+        """True travel per nominal travel of the left and right wheels (mean 1)."""
+        e = self.wheel_diameter_ratio_error
+        return 2.0 / (2.0 + e), 2.0 * (1.0 + e) / (2.0 + e)
 
 
 # A setpoint where the path turns more than this is reached, not passed early.
@@ -158,6 +175,8 @@ class Robot:
         )
         self.encoder_ticks = [0, 0]  # left, right, cumulative
         self._tick_residue = [0.0, 0.0]
+        self._true_scales = params.true_wheel_scales()
+        self._true_wheel_base_m = params.wheel_base_m * (1.0 + params.wheelbase_error)
         self.distance_m = 0.0
         self.last_batch_id = 0
         self.last_next_index = 0
@@ -215,6 +234,10 @@ class Robot:
         self.queue.clear()
         self._hold_v = self._hold_w = 0.0
         self.mode = Mode.IDLE
+
+    def teleport(self, pose: Pose) -> None:
+        """Carry the body to `pose` (the kidnapped robot): the odometry does not notice."""
+        self.true_pose = Pose(pose.x_m, pose.y_m, pose.yaw_rad)
 
     def set_pose(self, pose: Pose, *, move_truth: bool) -> None:
         """Set the odometry pose (the operator's correction); optionally teleport the body."""
@@ -361,16 +384,20 @@ class Robot:
         w = self.angular_rad_s + fraction * dw
         if abs(v) < 1e-9 and abs(w) < 1e-9 and v_des == 0.0 and w_des == 0.0:
             v = w = 0.0
+        # The motor controller turns the wheels for (v, w) on the nominal geometry.
         half_base = p.wheel_base_m / 2
         left, right = v - w * half_base, v + w * half_base
         self.linear_m_s, self.angular_rad_s = v, w
         if v == 0.0 and w == 0.0:
             return
-        d_left, d_right = left * dt_s, right * dt_s
+        d_left, d_right = left * dt_s, right * dt_s  # nominal travel: the wheels' turns
+        scale_left, scale_right = self._true_scales
         self.distance_m += abs(v) * dt_s
-        self.true_pose = self._integrate(self.true_pose, d_left, d_right)
+        self.true_pose = _integrate(
+            self.true_pose, d_left * scale_left, d_right * scale_right, self._true_wheel_base_m
+        )
         m_left, m_right = self._measure(d_left, d_right)
-        self.odom_pose = self._integrate(self.odom_pose, m_left, m_right)
+        self.odom_pose = _integrate(self.odom_pose, m_left, m_right, p.wheel_base_m)
 
     def _within_wheel_limit(self, v: float, w: float) -> tuple[float, float]:
         """Scale (v, w) together so that neither wheel exceeds the speed limit."""
@@ -382,9 +409,9 @@ class Robot:
         return v, w
 
     def _measure(self, d_left: float, d_right: float) -> tuple[float, float]:
-        """Wheel travel as the quantised encoders count it (with slip noise)."""
+        """Wheel travel as the quantised encoders count it, slip noise included."""
         p = self.params
-        measured = [d_left * (1.0 + p.odometry_wheel_bias), d_right]
+        measured = [d_left, d_right]
         if p.odometry_noise_m_per_sqrt_m > 0:
             sigma = p.odometry_noise_m_per_sqrt_m
             noise = self._rng.standard_normal(2)
@@ -399,12 +426,14 @@ class Robot:
             out.append(ticks / self._ticks_per_m)
         return out[0], out[1]
 
-    def _integrate(self, pose: Pose, d_left: float, d_right: float) -> Pose:
-        ds = (d_left + d_right) / 2
-        dyaw = (d_right - d_left) / self.params.wheel_base_m
-        mid = pose.yaw_rad + dyaw / 2
-        return Pose(
-            pose.x_m + ds * math.cos(mid),
-            pose.y_m + ds * math.sin(mid),
-            wrap_angle(pose.yaw_rad + dyaw),
-        )
+
+def _integrate(pose: Pose, d_left: float, d_right: float, wheel_base_m: float) -> Pose:
+    """Midpoint dead reckoning of one step of wheel travel."""
+    ds = (d_left + d_right) / 2
+    dyaw = (d_right - d_left) / wheel_base_m
+    mid = pose.yaw_rad + dyaw / 2
+    return Pose(
+        pose.x_m + ds * math.cos(mid),
+        pose.y_m + ds * math.sin(mid),
+        wrap_angle(pose.yaw_rad + dyaw),
+    )

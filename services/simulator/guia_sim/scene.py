@@ -1,4 +1,9 @@
-"""The static part of the world: map polygons and the wall band, ready for queries."""
+"""The static part of the world: map polygons and the wall band, ready for queries.
+
+Glass cases (`MapPolygon.glass`) are bodies like any polygon (`clearance`,
+`path_clear`, `segments`) but not in `sight_segments`, what the range
+sensors' rays meet.
+"""
 
 from __future__ import annotations
 
@@ -24,12 +29,17 @@ class StaticScene:
         self.box = model.free_box_m()
         polygons = [p.points_m for p in model.polygons]
         self.polygon_segments = polygon_segments(polygons)
-        self.owners = np.repeat(np.arange(len(polygons)), [len(p) for p in polygons]).astype(
-            np.intp
-        )
+        sizes = [len(p) for p in polygons]
+        self.owners = np.repeat(np.arange(len(polygons)), sizes).astype(np.intp)
         self.polygon_count = len(polygons)
-        # What a ray or a disc meets: the polygons and the faces of the wall band.
-        self.segments = np.vstack((self.polygon_segments, box_segments(self.box)))
+        glass = np.repeat(np.array([p.glass for p in model.polygons], dtype=bool), sizes)
+        walls = box_segments(self.box)
+        # What a disc meets: the polygons and the faces of the wall band.
+        self.segments = np.vstack((self.polygon_segments, walls))
+        # What a range sensor's ray meets: the same without the glass cases.
+        self.opaque_polygon_segments = self.polygon_segments[~glass]
+        self.sight_segments = np.vstack((self.opaque_polygon_segments, walls))
+        self.has_glass = bool(glass.any())
 
     def clearance(self, x_m: float, y_m: float) -> float:
         """Distance from a point to the nearest static obstacle; negative when inside one."""

@@ -20,6 +20,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from guia_wire.ring import RingConfig
 
 from .geometry import cast_rays_circles, cast_rays_segments
 
@@ -56,18 +57,19 @@ def sensor_ring(
     infrared_range_m: float,
     infrared_beam_rad: float,
 ) -> list[SensorSpec]:
-    """Evenly spaced ultrasonic sensors from the front, infrared ones offset by half a step."""
-    specs: list[SensorSpec] = []
-    for i in range(ultrasonic_count):
-        bearing = 2 * math.pi * i / ultrasonic_count
-        specs.append(SensorSpec("ultrasonic", bearing, ultrasonic_range_m, ultrasonic_beam_rad))
-    for i in range(infrared_count):
-        bearing = 2 * math.pi * (i + 0.5) / infrared_count
-        specs.append(SensorSpec("infrared", bearing, infrared_range_m, infrared_beam_rad))
-    for spec in specs:
-        if spec.max_range_m <= 0 or spec.beam_width_rad < 0:
-            raise ValueError(f"sensor {spec.kind}: range must be > 0 and beam width >= 0")
-    return specs
+    """The ring as the PIC and the host know it (`guia_wire.ring`, one layout for both):
+    evenly spaced ultrasonic sensors from the front, infrared ones offset by half a step."""
+    ring = RingConfig(
+        ultrasonic_count=ultrasonic_count,
+        ultrasonic_range_m=ultrasonic_range_m,
+        ultrasonic_beam_rad=ultrasonic_beam_rad,
+        infrared_count=infrared_count,
+        infrared_range_m=infrared_range_m,
+        infrared_beam_rad=infrared_beam_rad,
+    )
+    return [
+        SensorSpec(s.kind, s.bearing_rad, s.max_range_m, s.beam_width_rad) for s in ring.sensors()
+    ]
 
 
 class SensorRing:
@@ -80,10 +82,16 @@ class SensorRing:
         robot_radius_m: float,
         rays_per_beam: int = 3,
         noise_m: float = 0.0,
+        missed_echo_probability: float = 0.0,
     ) -> None:
+        if not 0.0 <= missed_echo_probability <= 1.0:
+            raise ValueError(f"missed_echo_probability {missed_echo_probability} is not in [0, 1]")
+        if noise_m < 0:
+            raise ValueError(f"range noise {noise_m} must be >= 0")
         self.specs = specs
         self.robot_radius_m = robot_radius_m
         self.noise_m = noise_m
+        self.missed_echo_probability = missed_echo_probability
         rays = max(1, rays_per_beam)
         offsets = np.linspace(-0.5, 0.5, rays) if rays > 1 else np.zeros(1)
         self._sensor_of_ray = np.repeat(np.arange(len(specs)), rays)
@@ -107,7 +115,11 @@ class SensorRing:
         radii: np.ndarray,
         rng: np.random.Generator,
     ) -> list[Reading]:
-        """Readings of every sensor from the true pose against segments and circles."""
+        """Readings of every sensor from the true pose against segments and circles.
+
+        Each hit gets Gaussian noise, and with `missed_echo_probability` none at
+        all (no echo came back: the reading says nothing within range).
+        """
         if not self.specs:
             return []
         sensor_angles = self._bearings + yaw_rad
@@ -126,10 +138,13 @@ class SensorRing:
         per_sensor = dist.reshape(len(self.specs), self._rays).min(axis=1)
         if self.noise_m > 0:
             per_sensor = per_sensor + rng.normal(0.0, self.noise_m, len(self.specs))
+        missed = np.zeros(len(self.specs), dtype=bool)
+        if self.missed_echo_probability > 0:
+            missed = rng.random(len(self.specs)) < self.missed_echo_probability
         readings = []
         for i, spec in enumerate(self.specs):
             value = float(per_sensor[i])
-            hit = value <= spec.max_range_m
+            hit = value <= spec.max_range_m and not missed[i]
             readings.append(Reading(i, spec, max(0.0, value) if hit else spec.max_range_m, hit))
         return readings
 

@@ -35,6 +35,7 @@ from .world import World
 ERR_BAD_ACTION = 801
 ERR_BAD_STEP = 802
 ERR_BAD_SPEEDUP = 803
+ERR_BAD_TELEPORT = 804
 ERR_REJECTED_COMMAND = 810
 MAX_STEP_S = 3600.0
 # Held for an answer, the frame goes out again this often (wall s): a stream
@@ -54,6 +55,7 @@ class SimService:
         pose_period_s: float,
         sensor_period_s: float,
         clock_period_s: float,
+        beacon_period_s: float = 0.2,
         idle_period_s: float,
         pace_lead_s: float = 0.0,
         yield_sound: str = "",
@@ -68,6 +70,7 @@ class SimService:
         self.pacer = Pacer(speedup=speedup, paused=paused, wall_s=monotonic(), sim_s=world.time_s)
         self.pose_period_s = pose_period_s
         self.sensor_period_s = sensor_period_s
+        self.beacon_period_s = beacon_period_s
         self.clock_period_s = clock_period_s
         self.idle_period_s = idle_period_s
         self.pace = PlannerPace(pace_lead_s, on_change=self._pace_changed)
@@ -75,6 +78,7 @@ class SimService:
         self._frame_sent_wall = 0.0  # when it last went out (sent again while held)
         self._next_pose_s = 0.0
         self._next_sensor_s = 0.0
+        self._next_beacon_s = 0.0
         self._last_clock_wall = float("-inf")
         self._next_slow_wall = 0.0
         self._last_pose: tuple | None = None
@@ -87,8 +91,10 @@ class SimService:
         self._last_clock = (monotonic(), world.time_s)
         self.truth = Truth(node, world)  # clock, sim/*, collision incidents
         pub = node.publisher
-        self.pub_pose = pub(keys.BASE_POSE, common_pb2.Pose2D, STREAM)
+        self.pub_odom = pub(keys.BASE_ODOM, common_pb2.Pose2D, STREAM)
         self.pub_range = pub(keys.SENSORS_RANGE, base_pb2.RangeScan, STREAM)
+        # Declared whatever the map; published only when it has beacons.
+        self.pub_beacons = pub(keys.SENSORS_BEACONS, base_pb2.BeaconRanges, STREAM)
         self.pub_obstacles = pub(keys.SENSORS_OBSTACLES, base_pb2.SensedObstacles, STREAM)
         self.pub_battery = pub(keys.BASE_BATTERY, base_pb2.Battery, STREAM)
         self.pub_progress = pub(keys.BASE_PROGRESS, base_pb2.SetpointProgress, STREAM)
@@ -141,6 +147,8 @@ class SimService:
         if self.world.quiet:
             return wake  # nothing is due on the sim-time cadence until something moves
         due = min(self._next_pose_s, self._next_sensor_s)
+        if self.world.beacons:
+            due = min(due, self._next_beacon_s)
         due = max(due, self.world.time_s + self.world.params.dt_s)
         limit = self.pace.limit(self._now())
         give_up = self.pace.give_up_at()
@@ -250,6 +258,9 @@ class SimService:
             self._publish_sensors()
             if self.truth.world_changed:
                 self.truth.crowd()
+        if self.world.beacons and t + eps >= self._next_beacon_s:
+            self._next_beacon_s = t + self.beacon_period_s
+            self._publish_beacons()
 
     def _flush_changed(self) -> None:
         """Publish whatever differs from what was last published (cheap when nothing does)."""
@@ -287,6 +298,7 @@ class SimService:
             # (a stream sample may be dropped, a late joiner must see where the robot is).
             self._publish_pose()
             self._publish_sensors()
+            self._publish_beacons()
         self.truth.crowd()
         self._publish_battery()
         self._publish_progress(only_changed=False)
@@ -322,8 +334,17 @@ class SimService:
         world, t = self.world, self.world.time_s
         pose = world.true_pose
         self._last_pose = (pose.x_m, pose.y_m, pose.yaw_rad, world.odometry_pose.x_m)
-        self.pub_pose.put(convert.pose_to_proto(world.odometry_pose, t))
+        self.pub_odom.put(convert.pose_to_proto(world.odometry_pose, t))
         self.truth.true_pose()
+
+    def _publish_beacons(self) -> None:
+        """The beacons in line of sight and range (nothing at all without beacons)."""
+        world = self.world
+        if world.beacons:
+            ranges = world.beacon_ranges()
+            self.pub_beacons.put(
+                convert.beacons_to_proto(ranges, world.odometry_pose, world.time_s)
+            )
 
     def _publish_sensors(self) -> None:
         world, t = self.world, self.world.time_s
@@ -449,6 +470,21 @@ class SimService:
         self._command(keys.BASE_SET_POSE, apply)
 
     # ----- control --------------------------------------------------------
+    def _teleport(self, req: sim_pb2.SimControl) -> tuple[int, str] | None:
+        """Carry the robot to `req.pose` (map frame); an error (code, reason) if it cannot."""
+        if not req.HasField("pose"):
+            return ERR_BAD_TELEPORT, "SIM_ACTION_TELEPORT needs SimControl.pose"
+        try:
+            pose = convert.pose_from_proto(req.pose, ("", "map"))
+            self.world.teleport(pose)
+        except (convert.BadCommand, ValueError) as exc:
+            return ERR_BAD_TELEPORT, f"teleport refused: {exc}"
+        self.log.info("teleported", x=pose.x_m, y=pose.y_m, yaw=pose.yaw_rad)
+        self._publish_pose()
+        self._publish_sensors()
+        self._publish_beacons()
+        return None
+
     def _on_control(self, req: sim_pb2.SimControl) -> sim_pb2.SimControlReply:
         with self._cond:
             now = self._now()
@@ -475,6 +511,8 @@ class SimService:
                     self._publish_progress(only_changed=True)
                 else:
                     error = (ERR_BAD_STEP, f"step_s must be in (0, {MAX_STEP_S}], got {req.step_s}")
+            elif req.action == sim_pb2.SIM_ACTION_TELEPORT:
+                error = self._teleport(req)
             else:
                 error = (ERR_BAD_ACTION, f"SimControl.action {req.action} is not an action")
             clock = self._publish_clock()

@@ -53,7 +53,7 @@ class Truth:
         return msg
 
     def true_pose(self) -> None:
-        self.pub_true.put(convert.pose_to_proto(self.world.true_pose, self.world.time_s))
+        self.pub_true.put(convert.pose_to_proto(self.world.true_pose, self.world.time_s, "map"))
 
     def stats(self) -> None:
         w = self.world

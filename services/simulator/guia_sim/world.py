@@ -10,6 +10,8 @@ trajectory.
     world.robot.command_setpoints([(2.0, 1.0, 0.3)], batch_id=1, replace=True)
     world.advance(5.0)
     world.true_pose, world.odometry_pose, world.scan(), world.sensed_obstacles()
+    world.beacon_ranges()   # [(beacon id, range m)] in line of sight, with noise
+    world.teleport(Pose(3.0, 1.0, 0.0))   # the kidnapped robot: truth jumps, odometry not
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .battery import Battery, BatteryParams
-from .geometry import point_segments_distance
+from .geometry import cast_rays_segments, point_segments_distance
 from .robot import Pose, Robot, RobotParams
 from .scene import StaticScene
 from .sensors import Obstacle, Reading, SensorRing, fuse_obstacles, sensor_ring
@@ -39,6 +41,20 @@ class SensorParams:
     infrared_beam_rad: float = 0.05
     rays_per_beam: int = 3
     noise_m: float = 0.0
+    missed_echo_probability: float = 0.0
+    # Glass cases reflect like any obstacle (the perfect world); else the rays go through.
+    see_glass: bool = False
+
+
+@dataclass(frozen=True)
+class BeaconParams:
+    """Range beacons (UWB-like) of the map: the range from the robot's centre to each
+    one within `range_m` and in line of sight (walls and obstacles block it, glass
+    and people do not), with Gaussian noise."""
+
+    enabled: bool = True
+    range_m: float = 15.0
+    noise_m: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -49,13 +65,14 @@ class WorldParams:
     robot: RobotParams = field(default_factory=RobotParams)
     battery: BatteryParams = field(default_factory=BatteryParams)
     sensors: SensorParams = field(default_factory=SensorParams)
+    beacons: BeaconParams = field(default_factory=BeaconParams)
     visitors: int = 0
     visitor: VisitorParams = field(default_factory=VisitorParams)
     random_mode: RandomMode = field(default_factory=RandomMode)
     crowd_period_s: float = 0.05
     # Bumper shell travel: pressed while the robot is closer than this to something.
     bumper_travel_m: float = 0.01
-    set_pose_moves_truth: bool = True
+    set_pose_moves_truth: bool = False
 
 
 @dataclass(frozen=True)
@@ -75,7 +92,7 @@ class World:
         self.scene = scene
         self.params = params
         streams = np.random.SeedSequence(params.seed).spawn(4)
-        self._robot_rng, self._crowd_rng, self._sensor_rng, _ = (
+        self._robot_rng, self._crowd_rng, self._sensor_rng, self._beacon_rng = (
             np.random.default_rng(s) for s in streams
         )
         self.robot = Robot(params.robot, params.start, self._robot_rng)
@@ -103,7 +120,15 @@ class World:
             robot_radius_m=radius,
             rays_per_beam=s.rays_per_beam,
             noise_m=s.noise_m,
+            missed_echo_probability=s.missed_echo_probability,
         )
+        self._ray_segments = scene.segments if s.see_glass else scene.sight_segments
+        b = params.beacons
+        if b.range_m <= 0 or b.noise_m < 0:
+            raise ValueError("beacon range must be > 0 and beacon noise >= 0")
+        self.beacons = scene.model.beacons if b.enabled else ()
+        self._beacon_key: tuple | None = None
+        self._beacon_ranges: list[tuple[str, float]] = []
         self.steps = 0
         self._crowd_every = max(1, round(params.crowd_period_s / params.dt_s))
         self._carry_s = 0.0
@@ -287,7 +312,7 @@ class World:
                 pose.x_m,
                 pose.y_m,
                 pose.yaw_rad,
-                self.scene.segments,
+                self._ray_segments,
                 centers,
                 radii,
                 self._sensor_rng,
@@ -331,6 +356,59 @@ class World:
             )
         return found
 
+    def beacon_ranges(self) -> list[tuple[str, float]]:
+        """(id, range m) of each beacon in line of sight and range of the robot's centre,
+        with noise; the same readings while the robot stands still."""
+        if not self.beacons:
+            return []
+        pose = self.robot.true_pose
+        key = (pose.x_m, pose.y_m)
+        if key == self._beacon_key:
+            return self._beacon_ranges
+        b = self.params.beacons
+        here = np.array([pose.x_m, pose.y_m])
+        places = np.array([(beacon.x_m, beacon.y_m) for beacon in self.beacons])
+        offsets = places - here
+        dist = np.hypot(offsets[:, 0], offsets[:, 1])
+        dirs = offsets / np.maximum(dist, 1e-12)[:, None]
+        # The free box is convex and the robot inside it: a wall never stands between
+        # them (a beacon on a wall, in the wall band, is on the far side of its face).
+        blocked = cast_rays_segments(
+            np.repeat(here[None, :], len(self.beacons), axis=0),
+            dirs,
+            self.scene.opaque_polygon_segments,
+        )
+        noise = self._beacon_rng.normal(0.0, b.noise_m, len(self.beacons)) if b.noise_m else None
+        ranges = []
+        for i, beacon in enumerate(self.beacons):
+            if dist[i] > b.range_m or blocked[i] < dist[i] - 1e-9:
+                continue
+            value = float(dist[i]) + (float(noise[i]) if noise is not None else 0.0)
+            ranges.append((beacon.beacon_id, max(0.0, value)))
+        self._beacon_key, self._beacon_ranges = key, ranges
+        return ranges
+
+    def teleport(self, pose: Pose) -> None:
+        """Carry the robot to `pose` (map frame): the true pose jumps, the odometry does
+        not notice. ValueError (nothing changes) outside the map or inside an obstacle."""
+        model = self.scene.model
+        if not (0.0 <= pose.x_m <= model.width_m and 0.0 <= pose.y_m <= model.height_m):
+            raise ValueError(
+                f"pose ({pose.x_m:.2f}, {pose.y_m:.2f}) is outside the map "
+                f"(0..{model.width_m:g} x 0..{model.height_m:g} m)"
+            )
+        if self._clearance(pose.x_m, pose.y_m)[0] < 0:
+            raise ValueError(
+                f"pose ({pose.x_m:.2f}, {pose.y_m:.2f}) puts the robot (radius "
+                f"{self.params.robot.radius_m} m) inside an obstacle or a wall"
+            )
+        self.robot.teleport(pose)
+        self.in_contact = False
+        self._clearance_key = None
+        self._poly_anchor = (0.0, 0.0, -math.inf)
+        if any(self.bumpers):
+            self.bumpers = (False,) * len(BUMPER_NAMES)
+
     def set_pose(self, pose: Pose) -> None:
         """The operator's pose: odometry always, the body too when `set_pose_moves_truth`.
 
@@ -345,6 +423,7 @@ class World:
         self.robot.set_pose(pose, move_truth=self.params.set_pose_moves_truth)
         self.in_contact = False
         self._clearance_key = None
+        self._poly_anchor = (0.0, 0.0, -math.inf)
 
     def drain_collisions(self) -> list[Collision]:
         events, self._events = self._events, []

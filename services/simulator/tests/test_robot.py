@@ -112,7 +112,7 @@ def test_odometry_follows_truth_without_noise_and_drifts_with_it():
     assert mean_ticks / ticks_per_m == pytest.approx(6.0, rel=0.05)  # ~6 m driven (plus the turn)
 
     noisy = Robot(
-        RobotParams(odometry_noise_m_per_sqrt_m=0.02, odometry_wheel_bias=0.01),
+        RobotParams(odometry_noise_m_per_sqrt_m=0.02, wheel_diameter_ratio_error=0.01),
         Pose(0.0, 0.0, 0.0),
         np.random.default_rng(3),
     )

@@ -217,7 +217,7 @@ def test_skipping_a_quiet_world_equals_stepping_it(room):
 
 
 def test_set_pose_into_an_obstacle_is_refused(room):
-    world = make(room, start=Pose(1.0, 1.0, 0.0))
+    world = make(room, start=Pose(1.0, 1.0, 0.0), set_pose_moves_truth=True)
     with pytest.raises(ValueError, match="inside an obstacle"):
         world.set_pose(Pose(4.5, 3.0, 0.0))
     assert world.true_pose.x_m == 1.0 and world.odometry_pose.x_m == 1.0

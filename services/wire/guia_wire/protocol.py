@@ -29,6 +29,7 @@ OBSTACLES = 0x84
 BATTERY = 0x85
 BUMPERS = 0x86
 HELLO = 0x87
+RANGES = 0x88
 
 SEQUENCED = {SYNC, SETPOINTS, VELOCITY, TELEOP, STOP, SET_POSE}
 # The header `seq` of an ACK the PIC repeats on its own period (its ACK state, not
@@ -37,6 +38,9 @@ ACK_REPEAT = 1
 MAX_SETPOINTS_PER_FRAME = 20
 MAX_OBSTACLES_PER_FRAME = 19  # 4 + 19 x 12 bytes <= 240
 MAX_OBSTACLES_PER_SCAN = 30
+MAX_RANGES_PER_FRAME = 64  # 17 + 64 x 2 bytes <= 240
+MAX_RING_SENSORS = 256  # `first` is a u8
+NO_ECHO_MM = 0xFFFF
 
 
 class PayloadError(ValueError):
@@ -372,6 +376,118 @@ class ScanAssembler:
 
 
 @dataclass(frozen=True)
+class Ranges:
+    """Part `part` (0-based) of `parts` of range scan `scan` (a counter, mod 256):
+    the raw readings of sensors `first`, `first + 1`, ... in ring order
+    (`guia_wire.ring`), in metres from the rim, None where no echo came, and the
+    odometry pose the scan was taken at (each part stands on its own).
+    """
+
+    scan: int = 0
+    part: int = 0
+    parts: int = 1
+    first: int = 0
+    x_m: float = 0.0
+    y_m: float = 0.0
+    yaw_rad: float = 0.0
+    ranges_m: tuple[float | None, ...] = field(default_factory=tuple)
+
+    def pack(self) -> bytes:
+        if len(self.ranges_m) > MAX_RANGES_PER_FRAME:
+            raise ValueError(f"{len(self.ranges_m)} ranges > {MAX_RANGES_PER_FRAME} per frame")
+        yaw = math.remainder(self.yaw_rad, 2 * math.pi)
+        head = struct.pack(
+            "<BBBBBiii",
+            self.scan & 0xFF,
+            self.part,
+            self.parts,
+            self.first,
+            len(self.ranges_m),
+            _mm(self.x_m),
+            _mm(self.y_m),
+            _mm(yaw),
+        )
+        body = b"".join(
+            struct.pack("<H", NO_ECHO_MM if r is None else _mm(r, 0, NO_ECHO_MM - 1))
+            for r in self.ranges_m
+        )
+        return head + body
+
+    @staticmethod
+    def unpack(payload: bytes) -> Ranges:
+        if len(payload) < 17:
+            raise PayloadError(f"RANGES: {len(payload)} bytes, shorter than its header")
+        scan, part, parts, first, count, x, y, yaw = struct.unpack_from("<BBBBBiii", payload)
+        if count > MAX_RANGES_PER_FRAME or len(payload) != 17 + 2 * count:
+            raise PayloadError(f"RANGES: {len(payload)} bytes for {count} ranges")
+        if not part < parts or first + count > MAX_RING_SENSORS:
+            raise PayloadError(f"RANGES: part {part} of {parts}, sensors {first}+{count}")
+        if abs(yaw) > 3142:
+            raise PayloadError(f"RANGES: yaw {yaw} mrad outside [-pi, pi]")
+        ranges = tuple(
+            None if mm == NO_ECHO_MM else mm / 1000.0
+            for (mm,) in struct.iter_unpack("<H", payload[17:])
+        )
+        return Ranges(scan, part, parts, first, x / 1000.0, y / 1000.0, yaw / 1000.0, ranges)
+
+
+@dataclass(frozen=True)
+class RangeScan:
+    """A range scan as the host puts it together: the readings that came, by sensor
+    index (None: no echo), and the odometry pose it was taken at."""
+
+    scan: int
+    x_m: float
+    y_m: float
+    yaw_rad: float
+    ranges_m: dict[int, float | None]
+
+
+class RangeAssembler:
+    """Whole range scans from RANGES parts, for the host.
+
+    As `ScanAssembler`: a scan is given out when all its parts are in, or with
+    the parts that came at the first frame that is not one of them (the PIC
+    writes a scan's parts back to back); parts of a scan already given out are
+    ignored. Unlike obstacles, a lost part is not filled from an older scan: raw
+    readings belong to the pose they were taken at, and a consumer (the
+    localizer) takes the sensors that are there.
+    """
+
+    def __init__(self) -> None:
+        self._parts: dict[int, Ranges] = {}
+        self._scan: int | None = None
+        self._done: int | None = None
+
+    def feed(self, msg: Payload) -> list[RangeScan]:
+        """Every telemetry frame, in order; returns the scans completed by it."""
+        out = []
+        if not isinstance(msg, Ranges):
+            if self._scan is not None:
+                out.append(self._take())
+            return out
+        if msg.scan == self._done:
+            return out
+        if self._scan is not None and msg.scan != self._scan:
+            out.append(self._take())
+        self._scan = msg.scan
+        self._parts[msg.part] = msg
+        if len(self._parts) >= msg.parts:
+            out.append(self._take())
+        return out
+
+    def _take(self) -> RangeScan:
+        parts = [self._parts[i] for i in sorted(self._parts)]
+        ranges: dict[int, float | None] = {}
+        for part in parts:
+            for k, value in enumerate(part.ranges_m):
+                ranges[part.first + k] = value
+        head = parts[0]
+        self._done, self._scan, self._parts = self._scan, None, {}
+        return RangeScan(head.scan, head.x_m, head.y_m, head.yaw_rad, ranges)
+
+
+@dataclass(frozen=True)
 class BatteryState:
     fraction: float
     voltage_v: float
@@ -439,6 +555,7 @@ Payload = (
     | BatteryState
     | BumperState
     | Hello
+    | Ranges
 )
 
 TYPES: dict[int, Any] = {
@@ -456,6 +573,7 @@ TYPES: dict[int, Any] = {
     BATTERY: BatteryState,
     BUMPERS: BumperState,
     HELLO: Hello,
+    RANGES: Ranges,
 }
 TYPE_OF: dict[Any, int] = {cls: code for code, cls in TYPES.items()}
 
