@@ -207,7 +207,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.perfect:
         args.set.insert(0, "base.perfect=true")
     if args.localizer:
-        args.set.insert(0, f'localizer.mode="{args.localizer}"')
+        args.set.insert(0, f'localizer.method="{args.localizer}"')
     if args.record:
         Path(args.record).resolve().parent.mkdir(parents=True, exist_ok=True)
         args.record = str(Path(args.record).resolve())

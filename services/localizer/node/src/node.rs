@@ -45,7 +45,7 @@ pub struct Args {
     /// `mcl`: particles against the map. `odometry`: the seed's way, the
     /// odometry from the last pose the operator set (for comparison).
     #[arg(long, default_value = "mcl", value_parser = ["mcl", "odometry"])]
-    pub mode: String,
+    pub method: String,
     /// Map pose `X,Y,YAW` of the robot at its first odometry pose; by
     /// default the odometry frame is the map's at power-up.
     #[arg(long, allow_hyphen_values = true)]
@@ -212,7 +212,7 @@ pub fn run(args: Args) -> Result<(), String> {
         beacons = map.beacons.len(),
         "map loaded"
     );
-    let filter = if args.mode == "odometry" {
+    let filter = if args.method == "odometry" {
         Filter::Odometry(None)
     } else {
         let localizer =
@@ -245,7 +245,7 @@ pub fn run(args: Args) -> Result<(), String> {
         .name("localizer".into())
         .spawn(move || event_loop(&loop_node, &rx, service, &ports, periods))
         .map_err(|e| format!("cannot start the localizer thread: {e}"))?;
-    tracing::info!(mode = args.mode, "localizer ready");
+    tracing::info!(method = args.method, "localizer ready");
     node.wait_for_shutdown().map_err(mesh_err)
 }
 
@@ -502,7 +502,7 @@ impl Service {
             (Some(How::Global(true)), Filter::Odometry(_)) => self.refuse(
                 ports,
                 format!(
-                    "global localization asked by {source}: the localizer runs --mode odometry"
+                    "global localization asked by {source}: the localizer runs --method odometry"
                 ),
                 now,
             ),
@@ -613,5 +613,28 @@ impl Service {
                 seq: self.seq,
             },
         );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::{CommandFactory, Parser};
+
+    #[test]
+    fn the_flags_are_consistent_and_parse_a_manifest_line() {
+        Args::command().debug_assert();
+        let args = Args::try_parse_from([
+            "guia-localizer",
+            "--method=odometry",
+            "--initial-pose=-1.5,2,0.3",
+            "--beacons=false",
+            "--param=max_particles=3000,lost_after_s=4",
+        ])
+        .unwrap();
+        assert_eq!(args.method, "odometry");
+        assert!(!args.beacons && args.params.len() == 2);
+        assert_eq!(parse_pose("-1.5,2,0.3").unwrap(), Pose::new(-1.5, 2.0, 0.3));
+        assert!(parse_pose("1,2").unwrap_err().contains("X,Y,YAW"));
     }
 }
