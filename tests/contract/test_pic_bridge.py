@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import argparse
+import re
 import time
 
 import pytest
 from guia.base.v1.base_pb2 import (
+    SENSOR_KIND_INFRARED,
+    SENSOR_KIND_ULTRASONIC,
     TELEOP_MOVE_FORWARD,
     Battery,
+    RangeScan,
     SensedObstacles,
     Setpoint,
     SetpointBatch,
@@ -16,6 +21,7 @@ from guia.base.v1.base_pb2 import (
     VelocityCommand,
 )
 from guia.common.v1.common_pb2 import Incident, Pose2D
+from guia_sim.config import add_sim_args, build_world
 from guia_testing.fixtures import copy_fixture
 from guia_testing.rig import EmulatedPic, PtyPair
 
@@ -46,14 +52,14 @@ def test_setpoints_drive_the_base_and_telemetry_comes_back(service, probe, line)
     # A PIC watchdog of 1 s: on a loaded 2-core CI box a process can stall for 0.5 s.
     pic = start_pic("--corrupt", "0.02", "--drop", "0.01", "--host-timeout-s", "1.0")
     time.sleep(0.3)  # the PIC reads the map before the bridge syncs
-    poses = probe.collect("base/pose", Pose2D)
+    poses = probe.collect("base/odom", Pose2D)
     progress = probe.collect("base/progress", SetpointProgress)
     battery = probe.collect("base/battery", Battery)
     obstacles = probe.collect("sensors/obstacles", SensedObstacles)
     bridge(service, pair)
     start = poses.wait(timeout_s=5)
     assert (start.x_m, start.y_m) == pytest.approx((5.0, 5.0), abs=0.01)
-    batch = SetpointBatch(batch_id=3, replace=True, frame="map")
+    batch = SetpointBatch(batch_id=3, replace=True, frame="odom")
     for i in range(1, 26):  # 25 setpoints: more than one frame
         batch.setpoints.append(Setpoint(max_speed_m_s=0.5))
         batch.setpoints[-1].point.x_m, batch.setpoints[-1].point.y_m = 5.0 - 0.04 * i, 5.0
@@ -65,7 +71,7 @@ def test_setpoints_drive_the_base_and_telemetry_comes_back(service, probe, line)
     assert pose.x_m == pytest.approx(4.0, abs=0.1) and pose.y_m == pytest.approx(5.0, abs=0.05)
     assert battery.wait(timeout_s=3).fraction > 0.9
     seen = obstacles.wait(lambda m: len(m.obstacles) > 0, timeout_s=3)
-    assert seen.frame == "map" and all(6.5 < o.center.x_m < 8.5 for o in seen.obstacles)
+    assert seen.frame == "odom" and all(6.5 < o.center.x_m < 8.5 for o in seen.obstacles)
     assert pic.stop()["decoder"]["corrupt"] > 0
 
 
@@ -73,7 +79,7 @@ def test_watchdog_stops_within_0_6_s_of_the_last_command(service, probe, line):
     pair, start_pic = line
     start_pic("--max-accel-m-s2", "50")
     time.sleep(0.3)
-    poses = probe.collect("base/pose", Pose2D)
+    poses = probe.collect("base/odom", Pose2D)
     incidents = probe.collect("incidents", Incident)
     bridge(service, pair, "--watchdog-s=0.5")
     poses.wait(timeout_s=5)
@@ -94,7 +100,7 @@ def test_teleop_keeps_moving_while_fresh(service, probe, line):
     pair, start_pic = line
     start_pic()
     time.sleep(0.3)
-    poses = probe.collect("base/pose", Pose2D)
+    poses = probe.collect("base/odom", Pose2D)
     incidents = probe.collect("incidents", Incident)
     bridge(service, pair)
     poses.wait(timeout_s=5)
@@ -110,7 +116,7 @@ def test_unplug_and_replug_reports_and_recovers(service, probe, line):
     pic = start_pic()
     time.sleep(0.3)
     incidents = probe.collect("incidents", Incident)
-    poses = probe.collect("base/pose", Pose2D)
+    poses = probe.collect("base/odom", Pose2D)
     bridge(service, pair)
     poses.wait(timeout_s=5)
     pic.stop()
@@ -127,7 +133,7 @@ def test_unplug_and_replug_reports_and_recovers(service, probe, line):
         probe.publish("base/velocity", VelocityCommand(linear_m_s=0.2))
         time.sleep(0.2)
     moved = poses.wait(lambda m: m.x_m > 5.02, timeout_s=1)
-    assert moved.frame == "map"
+    assert moved.frame == "odom"
 
 
 def test_bad_commands_are_refused_with_an_incident(service, probe, line):
@@ -164,7 +170,7 @@ def test_emulated_pic_gives_ground_truth_and_the_clock(service, probe, line, mes
     stats = probe.collect("sim/stats", SimStats)
     start_pic("--truth", *mesh.args(clock="wall"))
     clocks.wait_count(3, timeout_s=10)
-    poses = probe.collect("base/pose", Pose2D)
+    poses = probe.collect("base/odom", Pose2D)
     service("guia-pic-bridge", f"--port={pair.host}", alive_name="pic_bridge", clock="sim")
     odometry = poses.wait(timeout_s=5)
     last_clock = clocks.messages[-1]
@@ -175,3 +181,70 @@ def test_emulated_pic_gives_ground_truth_and_the_clock(service, probe, line, mes
     true = truth.wait(timeout_s=3)
     assert (true.x_m, true.y_m) == pytest.approx((odometry.x_m, odometry.y_m), abs=0.01)
     assert stats.wait(timeout_s=3).collisions == 0
+
+
+def the_pics_scan(pic: EmulatedPic, *flags: str):
+    """The scan the emulated PIC's world casts, still at its start: the same map, start
+    and seed give the same world (and its first ray cast, noise and misses included)."""
+    parser = argparse.ArgumentParser()
+    add_sim_args(parser)
+    args = parser.parse_args(
+        ["--map", str(pic.map), "--start-x-m", "5", "--start-y-m", "5", *flags]
+    )
+    return build_world(args).scan()
+
+
+def same_scan(msg: RangeScan, readings) -> None:
+    """Every reading as the PIC had it, to the millimetre, with the ring's geometry."""
+    kinds = {"ultrasonic": SENSOR_KIND_ULTRASONIC, "infrared": SENSOR_KIND_INFRARED}
+    for got in msg.readings:
+        want = readings[got.sensor_index]
+        assert got.hit == want.hit, got.sensor_index
+        assert got.range_m == pytest.approx(want.range_m, abs=0.0005)
+        assert got.kind == kinds[want.spec.kind]
+        assert got.bearing_rad == pytest.approx(want.spec.bearing_rad, abs=1e-12)
+        assert got.max_range_m == want.spec.max_range_m
+        assert got.beam_width_rad == want.spec.beam_width_rad
+
+
+def test_the_raw_ring_comes_through_on_sensors_range(service, probe, line):
+    """RANGES frames: the bridge publishes the PIC's own readings (the realistic ring:
+    noise, missed echoes), with the geometry of its configured ring, in frame odom."""
+    pair, start_pic = line
+    pic = start_pic()
+    time.sleep(0.3)
+    scans = probe.collect("sensors/range", RangeScan)
+    bridge(service, pair)
+    first = scans.wait(lambda m: len(m.readings) == 16, timeout_s=5)
+    expected = the_pics_scan(pic)
+    assert any(r.hit for r in expected) and not all(r.hit for r in expected)
+    front = next(r for r in expected if r.spec.kind == "ultrasonic" and r.spec.bearing_rad == 0)
+    assert front.hit and front.range_m == pytest.approx(7.0 - 5.0 - 0.19, abs=0.1)  # the box
+    same_scan(first, expected)
+    assert [r.sensor_index for r in first.readings] == list(range(16))
+    assert (first.pose.x_m, first.pose.y_m, first.pose.yaw_rad) == (5.0, 5.0, 0.0)
+    assert first.pose.frame == "odom" and first.stamp_s > 0
+    later = scans.wait(lambda m: m.stamp_s > first.stamp_s + 0.3, timeout_s=3)
+    same_scan(later, expected)  # still: the same readings, every 0.1 s
+    period = (later.stamp_s - first.stamp_s) / max(1, scans.messages.index(later))
+    assert 0.05 < period < 0.2
+
+
+def test_a_damaged_line_drops_bad_ranges_frames_and_counts_them(service, probe, line):
+    """5 % of the bytes corrupted and 2 % dropped both ways: scans come in part (the
+    sensors that got through), never a reading the PIC did not send; the bridge counts
+    the frames it refused."""
+    pair, start_pic = line
+    pic = start_pic("--corrupt", "0.05", "--drop", "0.02", "--host-timeout-s", "1.0", "--perfect")
+    time.sleep(0.3)
+    scans = probe.collect("sensors/range", RangeScan)
+    svc = bridge(service, pair)
+    scans.wait_count(10, timeout_s=15)
+    expected = the_pics_scan(pic, "--perfect")
+    for msg in scans.messages:
+        same_scan(msg, expected)
+    assert any(len(m.readings) < 16 for m in scans.messages), "no part was lost"
+    svc.stop()
+    corrupt = re.search(r"corrupt_frames=(\d+)", svc.log_text())
+    assert corrupt is not None and int(corrupt.group(1)) > 0
+    assert pic.stop()["tx_faults"]["corrupted"] > 0

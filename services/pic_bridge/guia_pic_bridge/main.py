@@ -6,6 +6,7 @@ import argparse
 import time
 
 from guia_mesh import Node, add_mesh_args
+from guia_wire.ring import RingConfig
 
 from .serial_port import LinkConfig
 from .service import BridgeService
@@ -52,8 +53,35 @@ def main(argv: list[str] | None = None) -> None:
         default=5.0,
         help="at start, wait this long (wall s) for a port not there yet before reporting it",
     )
+    # The PIC's range ring, as its firmware has it (guia_wire.ring; the simulator's
+    # flags of the same names): RANGES frames carry only the numbers.
+    ring = RingConfig()
     parser.add_argument(
-        "--sensor-range-m", type=float, default=2.0, help="reported on sensors/obstacles"
+        "--sensor-range-m",
+        type=float,
+        default=ring.ultrasonic_range_m,
+        help="ultrasonic range (reported on sensors/obstacles and sensors/range)",
+    )
+    parser.add_argument(
+        "--ultrasonic-count", type=int, default=ring.ultrasonic_count, help="ultrasonic sensors"
+    )
+    parser.add_argument(
+        "--ultrasonic-beam-rad",
+        type=float,
+        default=ring.ultrasonic_beam_rad,
+        help="ultrasonic cone width",
+    )
+    parser.add_argument(
+        "--infrared-count", type=int, default=ring.infrared_count, help="infrared sensors"
+    )
+    parser.add_argument(
+        "--infrared-range-m", type=float, default=ring.infrared_range_m, help="infrared range"
+    )
+    parser.add_argument(
+        "--infrared-beam-rad",
+        type=float,
+        default=ring.infrared_beam_rad,
+        help="infrared beam width",
     )
     args = parser.parse_args(argv)  # fmt: skip
     for name in ("watchdog_s", "setpoint_watchdog_s", "open_wait_s"):
@@ -62,6 +90,17 @@ def main(argv: list[str] | None = None) -> None:
     for name in ("resend_s", "give_up_s", "link_timeout_s", "heartbeat_s", "reconnect_s"):
         if not getattr(args, name) > 0:
             parser.error(f"--{name.replace('_', '-')} must be > 0")
+    try:
+        sensors = RingConfig(
+            ultrasonic_count=args.ultrasonic_count,
+            ultrasonic_range_m=args.sensor_range_m,
+            ultrasonic_beam_rad=args.ultrasonic_beam_rad,
+            infrared_count=args.infrared_count,
+            infrared_range_m=args.infrared_range_m,
+            infrared_beam_rad=args.infrared_beam_rad,
+        ).sensors()
+    except ValueError as exc:
+        parser.error(str(exc))
     node = Node("pic_bridge", args)
     config = LinkConfig(
         port=args.port,
@@ -79,6 +118,7 @@ def main(argv: list[str] | None = None) -> None:
         watchdog_s=args.watchdog_s,
         setpoint_watchdog_s=args.setpoint_watchdog_s,
         sensor_range_m=args.sensor_range_m,
+        ring=sensors,
         # On the mesh's sim clock (a simulation, the PIC emulated), the line's
         # timeouts and pacing are sim seconds, so a run faster than real time
         # keeps them; on the robot (wall clock), monotonic seconds.

@@ -1,9 +1,11 @@
 """The PIC bridge on the mesh: the simulator's keys, served over the serial line.
 
 Commands in (`base/*`, `brain/preempt`) become protocol frames; telemetry frames
-become `base/pose`, `base/progress`, `base/battery`, `base/bumpers` and
-`sensors/obstacles`, so the manifest swaps this for the simulator and nothing
-else changes. Line trouble and lost commands become `incidents`.
+become `base/odom`, `base/progress`, `base/battery`, `base/bumpers`,
+`sensors/obstacles` and `sensors/range`, so the manifest swaps this for the
+simulator and nothing else changes. Line trouble and lost commands become
+`incidents`. Everything the PIC reports, and the setpoints and poses it is
+sent, is in its odometry frame ("odom").
 """
 
 from __future__ import annotations
@@ -15,10 +17,13 @@ import time
 from collections.abc import Callable
 
 from guia.base.v1.base_pb2 import (
+    SENSOR_KIND_INFRARED,
+    SENSOR_KIND_ULTRASONIC,
     TELEOP_MOVE_STOP,
     TELEOP_MOVE_UNSPECIFIED,
     Battery,
     Bumpers,
+    RangeScan,
     SensedObstacles,
     SetpointBatch,
     SetpointProgress,
@@ -30,6 +35,7 @@ from guia.common.v1.common_pb2 import SEVERITY_ERROR, SEVERITY_INFO, Pose2D
 from guia.nav.v1.nav_pb2 import Preempt
 from guia_mesh import EVENT, STREAM, Node, keys
 from guia_wire import protocol as p
+from guia_wire.ring import INFRARED, RingSensor
 
 from .plan import SetpointPlan, setpoint_frames
 from .serial_port import LinkCallbacks, LinkConfig, PicLink
@@ -39,6 +45,9 @@ ERR_LINK_LOST = 701
 ERR_UNPLUGGED = 702
 ERR_COMMAND_LOST = 703
 ERR_BAD_COMMAND = 704
+ODOM = "odom"
+ACCEPTED_FRAMES = ("", ODOM)
+SENSOR_KINDS = {"ultrasonic": SENSOR_KIND_ULTRASONIC, INFRARED: SENSOR_KIND_INFRARED}
 
 
 class BridgeService:
@@ -50,21 +59,27 @@ class BridgeService:
         watchdog_s: float,
         setpoint_watchdog_s: float,
         sensor_range_m: float,
+        ring: list[RingSensor] | None = None,
         setpoints_per_frame: int = 1,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.node = node
         self.setpoints_per_frame = max(1, min(p.MAX_SETPOINTS_PER_FRAME, setpoints_per_frame))
         self.sensor_range_m = sensor_range_m
+        # The PIC's ring (the same configuration as its end): RANGES carry only numbers.
+        self.ring = ring or []
+        self.ring_mismatch = 0  # readings of sensors the ring does not have
         self.watchdog = MotionWatchdog(watchdog_s)
         self.setpoint_watchdog = MotionWatchdog(setpoint_watchdog_s)
-        self._pose = node.publisher(keys.BASE_POSE, Pose2D, STREAM)
+        self._odom = node.publisher(keys.BASE_ODOM, Pose2D, STREAM)
         self._progress = node.publisher(keys.BASE_PROGRESS, SetpointProgress, STREAM)
         self._battery = node.publisher(keys.BASE_BATTERY, Battery, STREAM)
         self._bumpers = node.publisher(keys.BASE_BUMPERS, Bumpers, EVENT)
         self._obstacles = node.publisher(keys.SENSORS_OBSTACLES, SensedObstacles, STREAM)
+        self._range = node.publisher(keys.SENSORS_RANGE, RangeScan, STREAM)
         self._last_odometry: p.Odometry | None = None
         self._scans = p.ScanAssembler()
+        self._range_scans = p.RangeAssembler()
         self._last_bumpers: tuple[bool, ...] | None = None
         self._lost_lock = threading.Lock()
         self._lost_pending: list[str] = []
@@ -125,12 +140,13 @@ class BridgeService:
             lost=link.lost,
             slowest_loop_ms=round(1000 * link.slowest_loop_s, 1),
             plans_restored=self._plan.restores,
+            ring_mismatch=self.ring_mismatch,
         )
 
     # ----- commands -------------------------------------------------------
     def _on_setpoints(self, batch: SetpointBatch) -> None:
-        if batch.frame not in ("", "map"):
-            self._bad(f"base/setpoints: frame '{batch.frame}' (only 'map')")
+        if batch.frame not in ACCEPTED_FRAMES:
+            self._bad(f"base/setpoints: frame '{batch.frame}' (only 'odom', the base's odometry)")
             return
         points = []
         for i, sp in enumerate(batch.setpoints):
@@ -176,6 +192,9 @@ class BridgeService:
         self.watchdog.command(self.link.clock())
 
     def _on_set_pose(self, pose: Pose2D) -> None:
+        if pose.frame not in ACCEPTED_FRAMES:
+            self._bad(f"base/set_pose: frame '{pose.frame}' (only 'odom', the base's odometry)")
+            return
         if not all(math.isfinite(v) for v in (pose.x_m, pose.y_m, pose.yaw_rad)):
             self._bad("base/set_pose: not finite")
             return
@@ -274,10 +293,12 @@ class BridgeService:
         now = self.node.clock.now()
         for scan in self._scans.feed(msg, now):  # first: a scan ends before what follows it
             self._obstacles.put(self._sensed(scan, now))
+        for ranges in self._range_scans.feed(msg):
+            self._range.put(self._range_scan(ranges, now))
         if isinstance(msg, p.Odometry):
             self._last_odometry = msg
-            self._pose.put(
-                Pose2D(x_m=msg.x_m, y_m=msg.y_m, yaw_rad=msg.yaw_rad, stamp_s=now, frame="map")
+            self._odom.put(
+                Pose2D(x_m=msg.x_m, y_m=msg.y_m, yaw_rad=msg.yaw_rad, stamp_s=now, frame=ODOM)
             )
         elif isinstance(msg, p.Progress):
             with self._plan_lock:
@@ -308,7 +329,7 @@ class BridgeService:
 
     def _sensed(self, found: tuple[p.Obstacle, ...], now: float) -> SensedObstacles:
         """A scan as the simulator sends it: obstacles and robot pose in the odometry frame."""
-        out = SensedObstacles(sensor_range_m=self.sensor_range_m, stamp_s=now, frame="map")
+        out = SensedObstacles(sensor_range_m=self.sensor_range_m, stamp_s=now, frame=ODOM)
         pose = self._last_odometry
         if pose is not None:
             out.robot_pose.x_m, out.robot_pose.y_m, out.robot_pose.yaw_rad = (
@@ -316,8 +337,30 @@ class BridgeService:
                 pose.y_m,
                 pose.yaw_rad,
             )
-            out.robot_pose.stamp_s, out.robot_pose.frame = now, "map"
+            out.robot_pose.stamp_s, out.robot_pose.frame = now, ODOM
         for ob in found:
             o = out.obstacles.add(radius_m=ob.radius_m, id=ob.track_id)
             o.center.x_m, o.center.y_m = ob.x_m, ob.y_m
+        return out
+
+    def _range_scan(self, scan: p.RangeScan, now: float) -> RangeScan:
+        """A range scan as the simulator sends it: the readings that came, each with its
+        sensor's geometry from the ring, and the odometry pose it was taken at."""
+        out = RangeScan(stamp_s=now)
+        out.pose.x_m, out.pose.y_m, out.pose.yaw_rad = scan.x_m, scan.y_m, scan.yaw_rad
+        out.pose.stamp_s, out.pose.frame = now, ODOM
+        for index in sorted(scan.ranges_m):
+            if index >= len(self.ring):
+                self.ring_mismatch += 1
+                continue
+            sensor, value = self.ring[index], scan.ranges_m[index]
+            out.readings.add(
+                sensor_index=index,
+                kind=SENSOR_KINDS[sensor.kind],
+                range_m=sensor.max_range_m if value is None else value,
+                max_range_m=sensor.max_range_m,
+                bearing_rad=sensor.bearing_rad,
+                beam_width_rad=sensor.beam_width_rad,
+                hit=value is not None,
+            )
         return out
