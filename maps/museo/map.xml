@@ -1,7 +1,8 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!-- Museum floor for guia (see README.md): 30 m x 20 m, pxcm="1" (map units are
      centimetres), 20 cm wall band. Four rooms joined by 2 m doors; exhibit cases
-     are objetivos (the tour refers to their ids). -->
+     are objetivos (the tour refers to their ids); three of them, standing in open
+     space, are glass (vidrio="true"): the range sensors see through them. -->
 <mapa id="museo" ruta="" ancho="3000" alto="2000" pxcm="1" pared="20">
   <objetivos>
     <objetivo id="abaco">
@@ -22,7 +23,7 @@
       <punto x="220" y="820"/>
       <punto x="100" y="820"/>
     </objetivo>
-    <objetivo id="maquina_diferencial">
+    <objetivo id="maquina_diferencial" vidrio="true">
       <punto x="500" y="400"/>
       <punto x="700" y="400"/>
       <punto x="700" y="500"/>
@@ -34,7 +35,7 @@
       <punto x="1700" y="80"/>
       <punto x="1400" y="80"/>
     </objetivo>
-    <objetivo id="univac">
+    <objetivo id="univac" vidrio="true">
       <punto x="2000" y="400"/>
       <punto x="2200" y="400"/>
       <punto x="2200" y="550"/>
@@ -52,7 +53,7 @@
       <punto x="2620" y="760"/>
       <punto x="2500" y="760"/>
     </objetivo>
-    <objetivo id="altair_8800">
+    <objetivo id="altair_8800" vidrio="true">
       <punto x="1500" y="1300"/>
       <punto x="1620" y="1300"/>
       <punto x="1620" y="1360"/>

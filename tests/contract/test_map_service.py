@@ -207,3 +207,49 @@ def test_broken_reload_keeps_the_old_map(service, probe, tmp_path):
     assert "map.xml" in incident.detail and incident.error.code == 101
     reply = probe.query("map/obstacles", pm.ObstaclesRequest(), pm.ObstaclesReply)
     assert len(reply.obstacles) == 1 and len(reply.obstacles[0].polygon.points) == 3
+
+
+def test_glass_cases_and_beacons_are_served(service, probe):
+    """maps/museo/map_beacons.xml: the museum's three glass cases and six beacons, metres."""
+    service("guia-map", "--map=maps/museo/map_beacons.xml", "--tour=maps/museo/tour.xml")
+    reply = probe.query_until("map/obstacles", pm.ObstaclesRequest(), pm.ObstaclesReply)
+    assert not reply.error.code
+    glass = sorted(o.polygon.id for o in reply.obstacles if o.glass)
+    assert glass == ["altair_8800", "maquina_diferencial", "univac"]
+    beacons = {b.id: (b.position.x_m, b.position.y_m) for b in reply.beacons}
+    assert beacons["b1"] == (0.3, 0.3) and beacons["b3"] == (29.7, 19.7)
+    assert len(beacons) == 6
+    # Glass is for the sensors only: the inflation keeps clear of a glass case as before.
+    inflated = probe.query("map/inflated", pm.InflatedRequest(), pm.InflatedReply)
+    assert any(p.id == "univac" for p in inflated.polygons)
+
+
+def test_the_default_museum_map_has_glass_cases_and_no_beacons(service, probe):
+    service("guia-map", *MUSEO)
+    reply = probe.query_until("map/obstacles", pm.ObstaclesRequest(), pm.ObstaclesReply)
+    assert sum(o.glass for o in reply.obstacles) == 3
+    assert not reply.beacons
+
+
+def test_a_reload_with_a_bad_beacon_keeps_the_old_map_whole(service, probe, tmp_path):
+    path = tmp_path / "map.xml"
+    shutil.copy("maps/museo/map_beacons.xml", path)
+    service("guia-map", f"--map={path}", "--reload-check-s=0.1")
+    probe.query_until("map/obstacles", pm.ObstaclesRequest(), pm.ObstaclesReply)
+    incidents = probe.collect("incidents", Incident)
+    good = path.read_text()
+    time.sleep(0.05)
+    # Unglaze a case and put a beacon inside univac: nothing of it may apply.
+    bad = good.replace('id="univac" vidrio="true"', 'id="univac" vidrio="no"').replace(
+        '<baliza id="b6" x="1230" y="970"/>', '<baliza id="b6" x="2100" y="450"/>'
+    )
+    path.write_text(bad)
+    incident = incidents.wait(lambda i: i.kind == "map_reload_failed", timeout_s=5.0)
+    assert 'beacon "b6"' in incident.detail and 'inside exhibit "univac"' in incident.detail
+    reply = probe.query("map/obstacles", pm.ObstaclesRequest(), pm.ObstaclesReply)
+    assert sorted(o.polygon.id for o in reply.obstacles if o.glass) == [
+        "altair_8800",
+        "maquina_diferencial",
+        "univac",
+    ]
+    assert {b.id: (b.position.x_m, b.position.y_m) for b in reply.beacons}["b6"] == (12.3, 9.7)

@@ -7,13 +7,16 @@ import signal
 import threading
 import time
 
+import pytest
 from guia.base.v1 import base_pb2
 from guia.brain.v1 import brain_pb2
 from guia.common.v1 import common_pb2
+from guia.localizer.v1 import localizer_pb2
 from guia.map.v1 import map_pb2
 from guia.nav.v1 import nav_pb2
 from guia_mesh import EVENT, STREAM, Node
-from guia_viewer.recording import entity_rows
+from guia_testing.messages import localized
+from guia_viewer.recording import component_rows, entity_rows
 
 
 def pt(x, y):
@@ -69,9 +72,21 @@ def test_recording_holds_the_map_the_robot_the_paths_and_the_events(service, pro
     viewer = service("guia-viewer", f"--record={rrd}", "--pose-rate-hz=0")
     wait_for(lambda: fake_map.asked["grid"] >= 1, 10.0, "the viewer asks the map for its grid")
     for i in range(30):
-        probe.publish("base/pose", common_pb2.Pose2D(x_m=0.5 + 0.1 * i, y_m=0.3, stamp_s=i * 0.1),
+        probe.publish("localizer/pose", localized(0.5 + 0.1 * i, 0.3, stamp_s=i * 0.1),
                       qos=STREAM)  # fmt: skip
         time.sleep(0.02)  # keep-last stream: a pause so each one is delivered
+    probe.publish("sim/true_pose", common_pb2.Pose2D(x_m=3.4, y_m=0.35, stamp_s=3.0), qos=STREAM)
+    probe.publish(
+        "localizer/particles",
+        localizer_pb2.Particles(x_m=[3.3, 3.4], y_m=[0.3, 0.3], yaw_rad=[0, 0], weight=[1, 2]),
+        qos=STREAM,
+    )
+    for reason in ("converged", "converged", "readings do not match the map for 2.0 s"):
+        probe.publish(
+            "localizer/state",
+            localizer_pb2.LocalizerState(mode=localizer_pb2.LOCALIZER_MODE_TRACKING, reason=reason,
+                                         particles=300, match=0.8),
+        )  # fmt: skip
     probe.publish("global_planner/path", nav_pb2.Path(waypoints=[pt(0.3, 0.3), pt(5.7, 0.3)]))
     probe.publish(
         "base/setpoints",
@@ -101,6 +116,37 @@ def test_recording_holds_the_map_the_robot_the_paths_and_the_events(service, pro
     assert rows["status/brain"] == 3
     assert rows["status/incidents"] == 1
     assert rows["status/map"] == 1
+    assert rows["world/map/robot/covariance"] >= 20
+    assert rows["world/map/pose_error"] >= 1
+    assert rows["world/map/particles"] == 1
+    assert rows["status/localizer"] == 2  # a line per change
+    assert rows["now/localizer"] == 3
+    assert "status/viewer" not in rows  # nothing it could not draw
+
+
+def test_odom_sensors_are_drawn_where_the_localizer_puts_the_robot(service, probe, tmp_path):
+    """The base's obstacles come in its `odom` frame; the recording has them on the map."""
+    fake_map = FakeMap(probe)
+    rrd = tmp_path / "odom.rrd"
+    viewer = service("guia-viewer", f"--record={rrd}", "--obstacles-rate-hz=0")
+    wait_for(lambda: fake_map.asked["grid"] >= 1, 10.0, "the viewer asks the map for its grid")
+    # The odometry thinks it is at (1, 0) heading +x; the localizer says (3, 1) heading +y.
+    for _ in range(3):
+        probe.publish("localizer/pose", localized(3.0, 1.0, yaw_rad=1.5707963267948966,
+                                                  odom=(1.0, 0.0, 0.0), stamp_s=1.0),
+                      qos=STREAM)  # fmt: skip
+        time.sleep(0.1)
+    sensed = base_pb2.SensedObstacles(
+        frame="odom", stamp_s=1.1,
+        obstacles=[base_pb2.SensedObstacle(center=pt(2.0, 0.0), radius_m=0.1)],
+    )  # fmt: skip
+    probe.publish("sensors/obstacles", sensed, qos=STREAM)
+    wait_for(lambda: entity_rows(rrd)["world/map/sensors/obstacles"] >= 1, 10.0,
+             "the sensed obstacle in the recording")  # fmt: skip
+    assert viewer.stop() == 0, viewer.log_text()
+    centers = component_rows(rrd, "world/map/sensors/obstacles")
+    # 1 m ahead of the odometry pose is 1 m ahead on the map: (3, 2), not (2, 0).
+    assert centers[-1][0] == pytest.approx([3.0, 2.0], abs=1e-6)
 
 
 def test_a_burst_of_map_changes_is_one_refetch_and_the_last_is_never_lost(service, probe,
@@ -196,8 +242,7 @@ def test_a_viewer_that_connects_late_to_the_served_port_draws_the_robot(service,
     service("guia-viewer", f"--serve-port={serve_port}")
     probe.publish("brain/state", brain_pb2.BrainState(state="guide", mode=brain_pb2.MODE_USER))
     for i in range(10):
-        probe.publish("base/pose", common_pb2.Pose2D(x_m=1.0 + 0.05 * i, y_m=1.0, yaw_rad=0.5),
-                      qos=STREAM)  # fmt: skip
+        probe.publish("localizer/pose", localized(1.0 + 0.05 * i, 1.0, 0.5), qos=STREAM)
         time.sleep(0.05)
     png = tmp_path / "live.png"
     proc = subprocess.run(
@@ -242,7 +287,7 @@ def test_with_the_real_map_service_the_recording_holds_planta3(service, probe, t
     viewer = service("guia-viewer", f"--record={rrd}")
     deadline = time.monotonic() + 15
     while time.monotonic() < deadline:
-        probe.publish("base/pose", common_pb2.Pose2D(x_m=0.4, y_m=1.0), qos=STREAM)
+        probe.publish("localizer/pose", localized(0.4, 1.0), qos=STREAM)
         time.sleep(0.2)
         rows = entity_rows(rrd)
         if rows["world/map/grid"] and rows["world/map/inflated"]:
@@ -253,3 +298,20 @@ def test_with_the_real_map_service_the_recording_holds_planta3(service, probe, t
     assert rows["world/map/inflated"] >= 1 and rows["world/map/grid"] >= 1, rows
     assert rows["world/map/robot/body"] >= 1
     assert "status/viewer" not in rows  # nothing it could not draw
+
+
+def test_with_the_real_map_service_the_museum_beacons_and_glass_are_drawn(service, probe,
+                                                                          tmp_path):  # fmt: skip
+    from guia_testing.paths import REPO
+
+    rrd = tmp_path / "museo.rrd"
+    service("guia-map", f"--map={REPO / 'maps' / 'museo' / 'map_beacons.xml'}")
+    viewer = service("guia-viewer", f"--record={rrd}")
+    wait_for(lambda: entity_rows(rrd)["world/map/beacons"] >= 1, 15.0, "the beacons drawn")
+    assert viewer.stop() == 0, viewer.log_text()
+    beacons = component_rows(rrd, "world/map/beacons")[-1]
+    assert len(beacons) == 6 and beacons[0] == pytest.approx([0.3, 0.3])  # float32 in Rerun
+    labels = component_rows(rrd, "world/map/obstacles", "LineStrips2D:labels")[-1]
+    colors = component_rows(rrd, "world/map/obstacles", "LineStrips2D:colors")[-1]
+    glass = sorted(label for label, c in zip(labels, colors, strict=True) if c == 0x50C8E6FF)
+    assert glass == ["altair_8800", "maquina_diferencial", "univac"]

@@ -1,10 +1,12 @@
 """Benchmark of the viewer bridge: CPU and bytes per second of robot time.
 
 Feeds the bridge (`guia_viewer.bridge.Bridge`, messages -> Rerun archetypes ->
-an .rrd file) the traffic of a busy simulated tour: pose, true pose, a
-16-sensor range scan and sensed obstacles at 10 Hz, local path and followed
-part at 10 Hz, a 60 x 60 local grid at 5 Hz, visitors at 10 Hz, battery and
-sim stats at 1 Hz, a setpoint batch at 2 Hz. Time is virtual (the throttle's
+an .rrd file) the traffic of a busy simulated tour: the localized pose (with
+its covariance and the drifting odometry pose it belongs to), true pose, a
+16-sensor range scan and sensed obstacles (in odom) at 10 Hz, 300 particles
+at 5 Hz, the localizer's state at 1 Hz, local path and followed part at
+10 Hz, a 60 x 60 local grid at 5 Hz, visitors at 10 Hz, battery and sim
+stats at 1 Hz, a setpoint batch (in odom) at 2 Hz. Time is virtual (the throttle's
 clock advances with the robot's), so the run takes CPU time only.
 
 Baseline, measured in the same run: every sample drawn (all rates 0). Ours:
@@ -27,6 +29,7 @@ from typing import Any
 import rerun as rr
 from guia.base.v1 import base_pb2
 from guia.common.v1 import common_pb2
+from guia.localizer.v1 import localizer_pb2
 from guia.map.v1 import map_pb2
 from guia.nav.v1 import nav_pb2
 from guia.sim.v1 import sim_pb2
@@ -49,15 +52,32 @@ def traffic(seconds: float) -> list[tuple[float, str, Any]]:
     for i in range(steps):
         t = i / 10
         x, y, yaw = 1.0 + 0.03 * i, 2.0 + math.sin(t), 0.1 * t
-        pose = common_pb2.Pose2D(x_m=x, y_m=y, yaw_rad=yaw, stamp_s=t)
-        out.append((t, keys.BASE_POSE, pose))
+        pose = common_pb2.Pose2D(x_m=x, y_m=y, yaw_rad=yaw, stamp_s=t, frame="map")
+        # The odometry drifts 1 mm per step from the map pose.
+        odom = common_pb2.Pose2D(x_m=x - 0.001 * i, y_m=y, yaw_rad=yaw, stamp_s=t, frame="odom")
+        localized = localizer_pb2.LocalizedPose(
+            pose=pose, odom=odom, mode=localizer_pb2.LOCALIZER_MODE_TRACKING, stamp_s=t,
+            covariance=[0.01, 0.001, 0.0, 0.001, 0.02, 0.0, 0.0, 0.0, 0.005],
+        )  # fmt: skip
+        out.append((t, keys.LOCALIZER_POSE, localized))
         out.append((t, keys.SIM_TRUE_POSE, common_pb2.Pose2D(x_m=x + 0.01, y_m=y, stamp_s=t)))
-        scan = base_pb2.RangeScan(pose=pose, stamp_s=t)
+        if i % 2 == 0:
+            out.append((t, keys.LOCALIZER_PARTICLES, localizer_pb2.Particles(
+                x_m=[x + 0.01 * math.cos(k) for k in range(300)],
+                y_m=[y + 0.01 * math.sin(k) for k in range(300)],
+                yaw_rad=[yaw] * 300, weight=[1.0 / (1 + k % 7) for k in range(300)], stamp_s=t,
+            )))  # fmt: skip
+        if i % 10 == 0:
+            out.append((t, keys.LOCALIZER_STATE, localizer_pb2.LocalizerState(
+                mode=localizer_pb2.LOCALIZER_MODE_TRACKING, reason="converged", particles=300,
+                match=0.7 + 0.01 * (i % 20), used_beams=14, skipped_beams=2, stamp_s=t,
+            )))  # fmt: skip
+        scan = base_pb2.RangeScan(pose=odom, stamp_s=t)
         for k in range(16):
             scan.readings.add(sensor_index=k, bearing_rad=k * math.pi / 8, range_m=1.0,
                               max_range_m=2.0, hit=k % 2 == 0)  # fmt: skip
         out.append((t, keys.SENSORS_RANGE, scan))
-        obstacles = base_pb2.SensedObstacles(stamp_s=t)
+        obstacles = base_pb2.SensedObstacles(stamp_s=t, frame="odom", robot_pose=odom)
         for k in range(8):
             obstacles.obstacles.add(center=pt(x + math.cos(k), y + math.sin(k)), radius_m=0.1)
         out.append((t, keys.SENSORS_OBSTACLES, obstacles))
@@ -73,7 +93,7 @@ def traffic(seconds: float) -> list[tuple[float, str, Any]]:
             out.append((t, keys.LOCAL_PLANNER_GRID, map_pb2.Grid(**{
                 f.name: getattr(grid, f.name) for f in grid.DESCRIPTOR.fields})))  # fmt: skip
         if i % 5 == 0:
-            batch = base_pb2.SetpointBatch(batch_id=i, stamp_s=t)
+            batch = base_pb2.SetpointBatch(batch_id=i, stamp_s=t, frame="odom")
             for k in range(10):
                 batch.setpoints.add(point=pt(x + 0.4 * k, y), max_speed_m_s=0.3)
             out.append((t, keys.BASE_SETPOINTS, batch))
