@@ -16,11 +16,13 @@ import pytest
 from guia.base.v1 import base_pb2
 from guia.brain.v1 import brain_pb2
 from guia.common.v1 import common_pb2
+from guia.localizer.v1 import localizer_pb2
 from guia_console.tui import ConsoleApp
 from guia_launcher.main import open_router
 from guia_mesh import EVENT, STREAM, MeshOptions
 from guia_testing.fixtures import copy_fixture, fixture
 from guia_testing.mesh import free_port
+from guia_testing.messages import localized
 from guia_testing.paths import REPO
 from textual.widgets import RichLog, Static
 
@@ -75,6 +77,12 @@ async def until(pilot, predicate, timeout_s, what):
         await pilot.pause(0.05)
 
 
+def near(app, x_m, y_m, within_m) -> bool:
+    """The console shows a pose within `within_m` of (x_m, y_m)."""
+    pose = app.client.status.to_dict()["pose"] if app.client is not None else None
+    return pose is not None and math.hypot(pose["x_m"] - x_m, pose["y_m"] - y_m) < within_m
+
+
 def status_text(app) -> str:
     return str(app.query_one("#status", Static).render())
 
@@ -106,7 +114,14 @@ def test_tui_shows_live_state_and_commands_are_acked(mesh, probe):
     async def scenario(pilot):
         await until(pilot, lambda: app.client is not None and app.client.commands_matched(), 10,
                     "the console joins the mesh")  # fmt: skip
-        probe.publish("base/pose", common_pb2.Pose2D(x_m=1.25, y_m=2.5, yaw_rad=1.5708), qos=STREAM)
+        # The pose is the localizer's; the odometry it belongs to is elsewhere (drift).
+        probe.publish("localizer/pose", localized(1.25, 2.5, 1.5708, odom=(0.9, 2.4, 1.6)),
+                      qos=STREAM)  # fmt: skip
+        probe.publish(
+            "localizer/state",
+            localizer_pb2.LocalizerState(mode=localizer_pb2.LOCALIZER_MODE_TRACKING,
+                                         reason="converged", particles=420, match=0.87),
+        )  # fmt: skip
         probe.publish("base/battery", base_pb2.Battery(fraction=0.42, voltage_v=11.8), qos=STREAM)
         probe.publish("incidents", common_pb2.Incident(kind="blocked", detail="visitor ahead",
                       source="local_planner", severity=common_pb2.SEVERITY_WARNING))  # fmt: skip
@@ -115,6 +130,8 @@ def test_tui_shows_live_state_and_commands_are_acked(mesh, probe):
         await until(pilot, lambda: "Vitrina1" in status_text(app), 5, "the goal shown")
         text = status_text(app)
         assert "heading 90°" in text and "42 %" in text and "navigate_with_map" in text
+        await until(pilot, lambda: "match 0.87" in status_text(app), 5, "the localizer shown")
+        assert "tracking · match 0.87 · 420 particles · converged" in status_text(app)
         await until(pilot, lambda: "visitor ahead" in log_text(app, "#incidents"), 5,
                     "the incident listed")  # fmt: skip
         # Modes and guide from single keys; every command is acked.
@@ -125,6 +142,9 @@ def test_tui_shows_live_state_and_commands_are_acked(mesh, probe):
         # Initial pose from the command line: `o` opens it with "pose ".
         await pilot.press("o", *keys("1.5 2 45"), "enter")
         await until(pilot, lambda: "✓ pose 1.50 2.00 45°" in log_text(app), 5, "pose acked")
+        # Global localization from its key.
+        await pilot.press("r")
+        await until(pilot, lambda: "✓ relocalize" in log_text(app), 5, "relocalize acked")
         # A bad command is named, nothing is sent.
         sent = len(brain.commands)
         await pilot.press("colon", *keys("fly 3"), "enter")
@@ -135,6 +155,7 @@ def test_tui_shows_live_state_and_commands_are_acked(mesh, probe):
     assert [c.set_mode.mode for c in brain.of_kind("set_mode")] == [brain_pb2.MODE_USER]
     pose = brain.of_kind("set_pose")[0].set_pose.pose
     assert (pose.x_m, pose.y_m, round(pose.yaw_rad, 4)) == (1.5, 2.0, 0.7854)
+    assert len(brain.of_kind("relocalize")) == 1
     seqs = [c.seq for c in brain.commands if c.WhichOneof("command") != "teleop"]
     assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs)
     assert all(c.console_id == "tui-1" for c in brain.commands)
@@ -241,6 +262,10 @@ def test_scripting_send_and_status_json_see_what_the_tui_sees(mesh, probe):
     assert refused.returncode == 1 and "refused: not in user mode" in refused.stdout
     bad = console(flags, "send", "pose", "x", "1")
     assert bad.returncode == 64 and "X must be a number, got 'x'" in bad.stderr
+    relocalize = console(flags, "relocalize")
+    assert relocalize.returncode == 0, relocalize.stderr
+    assert relocalize.stdout.strip() == "relocalize: accepted"
+    assert len(brain.of_kind("relocalize")) == 1
 
     # Two consoles at once (the TUI and `status --json`) see the same live state.
     app = ConsoleApp(mesh.options(), console_id="tui-2")
@@ -248,7 +273,7 @@ def test_scripting_send_and_status_json_see_what_the_tui_sees(mesh, probe):
 
     def publish_pose():
         while not stop.is_set():
-            probe.publish("base/pose", common_pb2.Pose2D(x_m=3.5, y_m=1.0), qos=STREAM)
+            probe.publish("localizer/pose", localized(3.5, 1.0, odom=(3.0, 1.0, 0.0)), qos=STREAM)
             probe.publish("base/battery", base_pb2.Battery(fraction=0.9), qos=STREAM)
             stop.wait(0.1)
 
@@ -270,6 +295,7 @@ def test_scripting_send_and_status_json_see_what_the_tui_sees(mesh, probe):
     assert proc.returncode == 0, proc.stderr
     snap = json.loads(proc.stdout)
     assert snap["pose"]["x_m"] == 3.5 and snap["battery"]["fraction"] == 0.9
+    assert snap["pose"]["mode"] == "tracking"
     assert snap["alive"] == ["brain"]
 
 
@@ -302,15 +328,15 @@ def test_console_connects_late_and_reconnects_after_the_link_drops():
         from guia_mesh import Node
 
         holder["router"] = open_router(endpoint, lease_ms=1000)
-        node = Node("base", robot_options)
+        node = Node("localizer", robot_options)
         holder["node"] = node
-        pub = node.publisher("base/pose", common_pb2.Pose2D, STREAM)
+        pub = node.publisher("localizer/pose", localizer_pb2.LocalizedPose, STREAM)
         stop = threading.Event()
         holder["stop"] = stop
 
         def loop():
             while not stop.wait(0.1):
-                pub.put(common_pb2.Pose2D(x_m=x, y_m=0.5))
+                pub.put(localized(x, 0.5))
 
         threading.Thread(target=loop, daemon=True).start()
 
@@ -347,7 +373,7 @@ def real_brain(service, probe):
 def test_tui_against_the_real_brain_user_mode_and_teleop(real_brain, mesh, probe):
     teleop = probe.collect("base/teleop", base_pb2.TeleopCommand)
     states = probe.collect("brain/state", brain_pb2.BrainState)
-    probe.publish("base/pose", common_pb2.Pose2D(x_m=1.0, y_m=1.0), qos=STREAM)
+    probe.publish("localizer/pose", localized(1.0, 1.0), qos=STREAM)
     app = ConsoleApp(mesh.options(), console_id="tui-real")
 
     async def scenario(pilot):
@@ -370,18 +396,20 @@ def test_tui_against_the_real_brain_user_mode_and_teleop(real_brain, mesh, probe
 
 def test_teleop_drives_the_simulated_robot_and_the_viewer_records_it(service, probe, mesh,
                                                                      tmp_path):  # fmt: skip
-    """Real simulator, timer, brain and viewer: the TUI's keys move the robot, the viewer
-    records it, and the recording holds the motion."""
+    """Real simulator, map, localizer (odometry method), timer, brain and viewer: the TUI's
+    keys move the robot, the viewer records it, and the recording holds the motion."""
     from guia_viewer.recording import entity_rows
 
     room = fixture("maps/room.xml")
     rrd = tmp_path / "teleop.rrd"
     service("guia-sim", f"--map={room}", "--start-x-m=1.0", "--start-y-m=2.0",
             "--start-yaw-rad=0.0", "--teleop-timeout-s=0.5", "--visitors=0")  # fmt: skip
+    service("guia-map", f"--map={room}")
+    service("guia-localizer", "--method=odometry", "--initial-pose=1.0,2.0,0.0", clock="sim")
     service("guia-timer", clock="sim")
     service("guia-brain", clock="sim")
     service("guia-viewer", f"--record={rrd}", "--pose-rate-hz=0", clock="sim")
-    poses = probe.collect("base/pose", common_pb2.Pose2D)
+    poses = probe.collect("localizer/pose", localizer_pb2.LocalizedPose)
     app = ConsoleApp(mesh.options(), console_id="tui-sim")
 
     async def scenario(pilot):
@@ -391,7 +419,7 @@ def test_teleop_drives_the_simulated_robot_and_the_viewer_records_it(service, pr
         # The operator's initial pose (seed Fig 42): 2.0, 1.5 facing +y.
         await pilot.press("o", *keys("2 1.5 90"), "enter")
         await until(pilot, lambda: "x 2.00 m  y 1.50 m  heading 90°" in status_text(app), 10,
-                    "the set pose reported back by the simulator")  # fmt: skip
+                    "the set pose reported back by the localizer")  # fmt: skip
         await pilot.press("u")
         await until(pilot, lambda: "(user)" in status_text(app), 5, "user mode")
         start = time.monotonic()
@@ -401,12 +429,12 @@ def test_teleop_drives_the_simulated_robot_and_the_viewer_records_it(service, pr
         await pilot.pause(1.5)  # released: the console stops it
 
     run_app(app, scenario)
-    after_set = [p for p in poses.messages if abs(p.x_m - 2.0) < 0.05]
-    assert after_set, "the simulator never reported the set pose"
+    after_set = [p.pose for p in poses.messages if abs(p.pose.x_m - 2.0) < 0.05]
+    assert after_set, "the localizer never reported the set pose"
     ys = [p.y_m for p in after_set]
     assert max(ys) > 1.9, f"the robot did not move forward (+y): max y {max(ys):.2f}"
     # Stopped after the release: the last poses barely move.
-    tail = poses.messages[-5:]
+    tail = [p.pose for p in poses.messages[-5:]]
     assert max(p.y_m for p in tail) - min(p.y_m for p in tail) < 0.05
     time.sleep(0.5)
     rows = entity_rows(rrd)
@@ -484,7 +512,8 @@ record = "{rrd}"
     seen: dict = {}
 
     async def scenario(pilot):
-        await until(pilot, lambda: "x 1.00 m" in status_text(app), 60, "the sim's pose")
+        # The localizer's estimate of the sim's start (1, 2): within a few centimetres.
+        await until(pilot, lambda: near(app, 1.0, 2.0, 0.1), 60, "the localized pose")
         # The viewer too: events (the global path, the brain state) are not replayed to
         # a subscriber that joins after them.
         await until(pilot, lambda: {"brain", "viewer"} <= set(

@@ -18,6 +18,7 @@ from collections.abc import Callable
 from guia.base.v1 import base_pb2
 from guia.brain.v1 import brain_pb2
 from guia.common.v1 import common_pb2
+from guia.localizer.v1 import localizer_pb2
 from guia.nav.v1 import nav_pb2
 from guia.sound.v1 import sound_pb2
 from guia_mesh import EVENT, STREAM, MeshOptions, Node, keys
@@ -55,7 +56,8 @@ class ConsoleClient:
         self._cond = threading.Condition()
         self._commands = node.publisher(keys.BRAIN_COMMAND, brain_pb2.Command, EVENT)
         s = self.status
-        self._feed(keys.BASE_POSE, common_pb2.Pose2D, s.on_pose, STREAM)
+        self._feed(keys.LOCALIZER_POSE, localizer_pb2.LocalizedPose, s.on_localized_pose, STREAM)
+        self._feed(keys.LOCALIZER_STATE, localizer_pb2.LocalizerState, s.on_localizer_state, EVENT)
         self._feed(keys.BRAIN_STATE, brain_pb2.BrainState, s.on_brain_state, EVENT)
         self._feed(keys.BASE_BATTERY, base_pb2.Battery, s.on_battery, STREAM)
         self._feed(keys.INCIDENTS, common_pb2.Incident, s.on_incident, EVENT)

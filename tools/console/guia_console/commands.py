@@ -30,7 +30,10 @@ MOVES: dict[str, int] = {
 USAGE = """\
 commands:
   user | auto                     switch to user (teleop) or automatic mode
-  pose X Y [YAW_DEG]              set the robot's pose (metres, degrees ccw from +x)
+  pose X Y [YAW_DEG]              set the robot's pose (metres, degrees ccw from +x):
+                                  the localizer starts again around it
+  relocalize                      global localization: the localizer looks for the
+                                  robot over the whole map
   guide [TOUR_PATH]               start the guided tour (the map's tour if no path)
   presentation [NAME]             start the presentation
   goto X Y [--no-map]             navigate to a point (with the map, or free)
@@ -77,6 +80,13 @@ def set_pose(x_m: float, y_m: float, yaw_rad: float) -> brain_pb2.Command:
     return cmd
 
 
+def relocalize() -> brain_pb2.Command:
+    """Global localization, through the brain (it tells the localizer)."""
+    cmd = brain_pb2.Command()
+    cmd.relocalize.SetInParent()
+    return cmd
+
+
 def set_mode(mode: int) -> brain_pb2.Command:
     cmd = brain_pb2.Command()
     cmd.set_mode.mode = mode  # type: ignore[assignment]
@@ -100,6 +110,9 @@ def parse_command(words: list[str]) -> brain_pb2.Command:
         x, y = _number(args[0], "X"), _number(args[1], "Y")
         yaw_deg = _number(args[2], "YAW_DEG") if len(args) == 3 else 0.0
         return set_pose(x, y, math.radians(yaw_deg))
+    if verb == "relocalize":
+        _arity(words, 0, 0)
+        return relocalize()
     if verb == "guide":
         _arity(words, 0, 1)
         cmd.start_guide.tour_path = args[0] if args else ""
@@ -145,6 +158,8 @@ def describe(cmd: brain_pb2.Command) -> str:
     if which == "set_pose":
         p = cmd.set_pose.pose
         return f"pose {p.x_m:.2f} {p.y_m:.2f} {math.degrees(p.yaw_rad):.0f}°"
+    if which == "relocalize":
+        return "relocalize"
     if which == "navigate_to":
         g = cmd.navigate_to
         return f"goto {g.goal.x_m:.2f} {g.goal.y_m:.2f}{'' if g.use_map else ' (no map)'}"

@@ -48,6 +48,10 @@ def build_parser() -> argparse.ArgumentParser:
     send = sub.add_parser("send", help="send one command and wait for its ack")
     send.add_argument("words", nargs=argparse.REMAINDER, help="the command (see below)")
     send.add_argument("--ack-timeout-s", type=float, default=2.0)
+    relocalize = sub.add_parser(
+        "relocalize", help="global localization (same as `send relocalize`)"
+    )
+    relocalize.add_argument("--ack-timeout-s", type=float, default=2.0)
     volume = sub.add_parser("volume", help="set the robot's sound volume (0 silent .. 1 full)")
     volume.add_argument("level", type=float, help="0 .. 1")
     status = sub.add_parser("status", help="print the robot's live state")
@@ -74,7 +78,7 @@ def _open_client(args: argparse.Namespace) -> ConsoleClient:
 
 
 def run_send(args: argparse.Namespace) -> int:
-    words = [w for w in args.words if w != "--"]
+    words = [w for w in getattr(args, "words", ["relocalize"]) if w != "--"]
     try:
         cmd = commands.parse_command(words)
     except commands.CommandError as exc:
@@ -150,7 +154,7 @@ def run_status(args: argparse.Namespace) -> int:
         print(json.dumps(snap, sort_keys=True))
         return 0
     for name, line in format_lines(snap).items():
-        print(f"{name:8} {line}")
+        print(f"{name:10} {line}")
     for item in snap["incidents"][-10:]:
         print(f"incident [{item['severity']}] {item['source']} {item['kind']}: {item['detail']}")
     return 0
@@ -158,7 +162,7 @@ def run_status(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    if args.action == "send":
+    if args.action in ("send", "relocalize"):
         return run_send(args)
     if args.action == "status":
         return run_status(args)

@@ -15,6 +15,7 @@ from typing import Any
 from guia.base.v1 import base_pb2
 from guia.brain.v1 import brain_pb2
 from guia.common.v1 import common_pb2
+from guia.localizer.v1 import localizer_pb2
 from guia.nav.v1 import nav_pb2
 from guia.sound.v1 import sound_pb2
 
@@ -32,12 +33,19 @@ def _enum_word(enum: Any, value: int, prefix: str) -> str:
         return f"unknown({value})"
 
 
+def _mode_word(mode: int) -> str:
+    """A localizer mode as a word: `tracking`, `lost`, ... (`unspecified` before one)."""
+    return _enum_word(localizer_pb2.LocalizerMode, mode, "LOCALIZER_MODE_")
+
+
 @dataclass
 class RobotStatus:
-    """Latest pose, brain state, battery, sound, local planner and incidents; thread-safe."""
+    """Latest pose, localizer, brain state, battery, sound, local planner and incidents;
+    thread-safe."""
 
     max_incidents: int = 50
-    pose: dict[str, float] | None = None
+    pose: dict[str, Any] | None = None
+    localizer: dict[str, Any] | None = None
     brain: dict[str, Any] | None = None
     battery: dict[str, Any] | None = None
     sound: str | None = None
@@ -56,13 +64,34 @@ class RobotStatus:
     def _touch(self, now_s: float) -> None:
         self.last_message_s = now_s
 
-    def on_pose(self, msg: common_pb2.Pose2D, now_s: float) -> None:
+    def on_localized_pose(self, msg: localizer_pb2.LocalizedPose, now_s: float) -> None:
+        """The robot's map pose as the localizer has it (`localizer/pose`)."""
+        pose = msg.pose
+        cov = list(msg.covariance)
         with self._lock:
             self.pose = {
-                "x_m": msg.x_m,
-                "y_m": msg.y_m,
-                "yaw_rad": msg.yaw_rad,
-                "yaw_deg": math.degrees(msg.yaw_rad),
+                "x_m": pose.x_m,
+                "y_m": pose.y_m,
+                "yaw_rad": pose.yaw_rad,
+                "yaw_deg": math.degrees(pose.yaw_rad),
+                "stamp_s": msg.stamp_s or pose.stamp_s,
+                "mode": _mode_word(msg.mode),
+                # 1σ of the position (m) and heading (degrees), when the covariance says.
+                "std_xy_m": math.sqrt(max(cov[0] + cov[4], 0.0)) if len(cov) == 9 else None,
+                "std_yaw_deg": math.degrees(math.sqrt(max(cov[8], 0.0))) if len(cov) == 9 else None,
+            }
+            self._touch(now_s)
+
+    def on_localizer_state(self, msg: localizer_pb2.LocalizerState, now_s: float) -> None:
+        with self._lock:
+            self.localizer = {
+                "mode": _mode_word(msg.mode),
+                "reason": msg.reason,
+                "match": msg.match,
+                "particles": msg.particles,
+                "used_beams": msg.used_beams,
+                "skipped_beams": msg.skipped_beams,
+                "beacons": msg.beacons,
                 "stamp_s": msg.stamp_s,
             }
             self._touch(now_s)
@@ -77,6 +106,7 @@ class RobotStatus:
                 "goal_index": msg.goal_index,
                 "goal_count": msg.goal_count,
                 "detail": msg.detail,
+                "localization": _mode_word(msg.localization),
                 "stamp_s": msg.stamp_s,
             }
             self._touch(now_s)
@@ -138,6 +168,7 @@ class RobotStatus:
                 age = round(now_s - self.last_message_s, 3)
             return {
                 "pose": dict(self.pose) if self.pose else None,
+                "localizer": dict(self.localizer) if self.localizer else None,
                 "brain": dict(self.brain) if self.brain else None,
                 "battery": dict(self.battery) if self.battery else None,
                 "sound": self.sound,
@@ -155,12 +186,10 @@ def format_lines(snapshot: dict[str, Any]) -> dict[str, str]:
     brain = snapshot.get("brain")
     battery = snapshot.get("battery")
     local = snapshot.get("local_planner")
+    localizer = snapshot.get("localizer")
     lines = {
-        "pose": (
-            f"x {pose['x_m']:.2f} m  y {pose['y_m']:.2f} m  heading {pose['yaw_deg']:.0f}°"
-            if pose
-            else "no pose yet"
-        ),
+        "pose": _pose_line(pose) if pose else "no pose yet",
+        "localizer": _localizer_line(localizer) if localizer else "no localizer state yet",
         "state": (
             f"{brain['state'] or '?'} ({brain['mode']})"
             + (f" · {brain['detail']}" if brain["detail"] else "")
@@ -186,3 +215,21 @@ def format_lines(snapshot: dict[str, Any]) -> dict[str, str]:
         "alive": ", ".join(snapshot.get("alive") or []) or "nobody",
     }
     return lines
+
+
+def _pose_line(pose: dict[str, Any]) -> str:
+    line = f"x {pose['x_m']:.2f} m  y {pose['y_m']:.2f} m  heading {pose['yaw_deg']:.0f}°"
+    if pose.get("std_xy_m") is not None:
+        line += f"  ±{100 * pose['std_xy_m']:.0f} cm ±{pose['std_yaw_deg']:.0f}°"
+    return line
+
+
+def _localizer_line(localizer: dict[str, Any]) -> str:
+    """`tracking · match 0.82 · 300 particles · 2 beacons · converged`."""
+    parts = [localizer["mode"], f"match {localizer['match']:.2f}"]
+    parts.append(f"{localizer['particles']} particles")
+    if localizer["beacons"]:
+        parts.append(f"{localizer['beacons']} beacons")
+    if localizer["reason"]:
+        parts.append(localizer["reason"])
+    return " · ".join(parts)

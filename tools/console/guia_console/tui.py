@@ -29,7 +29,8 @@ from guia_console.teleop import KEYS, STOP, KeyRepeat
 
 HELP = (
     "teleop (user mode): q w e / a s d / z x c or arrows, s/space stop · "
-    "u user · m automatic · g guide · p presentation · o set pose · : command · ctrl+q quit"
+    "u user · m automatic · g guide · p presentation · o set pose · r relocalize · "
+    ": command · ctrl+q quit"
 )
 
 
@@ -48,7 +49,7 @@ class ConsoleApp(App[None]):
     """The remote console."""
 
     CSS = """
-    #status { width: 56; border: round $accent; padding: 0 1; }
+    #status { width: 60; border: round $accent; padding: 0 1; }
     #logs { width: 1fr; }
     #incidents { height: 1fr; border: round $warning; }
     #log { height: 1fr; border: round $primary; }
@@ -181,7 +182,8 @@ class ConsoleApp(App[None]):
         snap = self.client.status.to_dict(time.monotonic())
         lines = format_lines(snap)
         age = snap["age_s"]
-        # The base publishes its pose every 0.1 s: 2 s without any message is a lost link.
+        # The localizer publishes a pose for every odometry pose (0.1 s): 2 s without any
+        # message is a lost link.
         if age is None:
             link = "no data yet"
         elif age < LINK_LOST_S:
@@ -191,21 +193,19 @@ class ConsoleApp(App[None]):
         plain_link = "disconnected" if age is not None and age >= LINK_LOST_S else link
         self.sub_title = f"{self._endpoint} · link {plain_link} · {self.client.console_id}"
         teleop = commands.describe(commands.teleop(self.teleop.move)).removeprefix("teleop ")
-        status.update(
-            "\n".join(
-                [
-                    f"[b]state[/]    {lines['state']}",
-                    f"[b]goal[/]     {lines['goal']}",
-                    f"[b]pose[/]     {lines['pose']}",
-                    f"[b]battery[/]  {lines['battery']}",
-                    f"[b]sound[/]    {lines['sound']}",
-                    f"[b]planner[/]  {lines['local']}",
-                    f"[b]teleop[/]   {teleop}",
-                    f"[b]link[/]     {link}",
-                    f"[b]alive[/]    {lines['alive']}",
-                ]
-            )
-        )
+        rows = [
+            ("state", lines["state"]),
+            ("goal", lines["goal"]),
+            ("pose", lines["pose"]),
+            ("localizer", lines["localizer"]),
+            ("battery", lines["battery"]),
+            ("sound", lines["sound"]),
+            ("planner", lines["local"]),
+            ("teleop", teleop),
+            ("link", link),
+            ("alive", lines["alive"]),
+        ]
+        status.update("\n".join(f"[b]{label:<10}[/]{text}" for label, text in rows))
         incidents = snap["incidents"]
         log = self.query_one("#incidents", RichLog)
         # The status keeps the last N; show those not shown yet.
@@ -237,7 +237,13 @@ class ConsoleApp(App[None]):
                 self.send(commands.teleop(move), quiet_if_ok=True)
             event.stop()
             return
-        words = {"u": ["user"], "m": ["auto"], "g": ["guide"], "p": ["presentation"]}.get(key)
+        words = {
+            "u": ["user"],
+            "m": ["auto"],
+            "g": ["guide"],
+            "p": ["presentation"],
+            "r": ["relocalize"],
+        }.get(key)
         if words is not None:
             self.send(commands.parse_command(words))
             event.stop()

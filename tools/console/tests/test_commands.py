@@ -62,3 +62,11 @@ def test_describe():
     assert describe(parse_command(["teleop", "back-left"])) == "teleop back-left"
     assert describe(parse_command(["pose", "1", "2", "45"])) == "pose 1.00 2.00 45°"
     assert describe(parse_command(["auto"])) == "mode automatic"
+
+
+def test_relocalize_is_a_brain_command_without_arguments():
+    cmd = parse_command(["relocalize"])
+    assert cmd.WhichOneof("command") == "relocalize"
+    assert describe(cmd) == "relocalize"
+    with pytest.raises(CommandError, match="'relocalize' takes 0 argument"):
+        parse_command(["relocalize", "now"])

@@ -6,6 +6,7 @@ import math
 from guia.base.v1 import base_pb2
 from guia.brain.v1 import brain_pb2
 from guia.common.v1 import common_pb2
+from guia.localizer.v1 import localizer_pb2
 from guia.sound.v1 import sound_pb2
 from guia_console.status import RobotStatus, format_lines
 
@@ -20,7 +21,14 @@ def test_empty_status_says_so():
 
 def test_messages_fill_the_snapshot():
     s = RobotStatus(max_incidents=2)
-    s.on_pose(common_pb2.Pose2D(x_m=1.0, y_m=2.0, yaw_rad=math.pi / 2), 1.0)
+    s.on_localized_pose(
+        localizer_pb2.LocalizedPose(
+            pose=common_pb2.Pose2D(x_m=1.0, y_m=2.0, yaw_rad=math.pi / 2, frame="map"),
+            odom=common_pb2.Pose2D(x_m=0.5, y_m=2.0, frame="odom"),
+            mode=localizer_pb2.LOCALIZER_MODE_TRACKING,
+        ),
+        1.0,
+    )
     state = brain_pb2.BrainState(
         state="guide", mode=brain_pb2.MODE_AUTOMATIC, tour_id="t", current_goal_id="Vitrina1",
         goal_index=1, goal_count=3,
@@ -37,7 +45,8 @@ def test_messages_fill_the_snapshot():
     assert [i["kind"] for i in snap["incidents"]] == ["k1", "k2"]
     assert snap["incidents_seen"] == 3
     lines = format_lines(snap)
-    assert lines["pose"] == "x 1.00 m  y 2.00 m  heading 90°"
+    assert lines["pose"] == "x 1.00 m  y 2.00 m  heading 90°"  # no covariance: no spread
+    assert snap["pose"]["mode"] == "tracking"
     assert lines["goal"] == "Vitrina1 (2/3) · tour t"
     assert lines["battery"] == "80 %  12.1 V  charging"
     assert lines["sound"] == "v1"
@@ -49,3 +58,34 @@ def test_unknown_enum_value_does_not_crash():
     s = RobotStatus()
     s.on_brain_state(brain_pb2.BrainState(state="x", mode=7), 0.0)  # type: ignore[arg-type]
     assert s.to_dict()["brain"]["mode"] == "unknown(7)"
+
+
+def test_localizer_state_and_the_pose_spread_are_shown():
+    s = RobotStatus()
+    assert format_lines(s.to_dict())["localizer"] == "no localizer state yet"
+    s.on_localized_pose(
+        localizer_pb2.LocalizedPose(
+            pose=common_pb2.Pose2D(x_m=3.0, y_m=4.0, yaw_rad=0.0),
+            covariance=[0.0016, 0, 0, 0, 0.0009, 0, 0, 0, math.radians(2.0) ** 2],
+            mode=localizer_pb2.LOCALIZER_MODE_RELOCALIZING,
+        ),
+        1.0,
+    )
+    s.on_localizer_state(
+        localizer_pb2.LocalizerState(
+            mode=localizer_pb2.LOCALIZER_MODE_LOST, reason="readings do not match the map",
+            particles=500, match=0.214, used_beams=9, skipped_beams=7, beacons=2,
+        ),
+        2.0,
+    )  # fmt: skip
+    s.on_brain_state(
+        brain_pb2.BrainState(state="lost", localization=localizer_pb2.LOCALIZER_MODE_LOST), 2.0
+    )
+    snap = s.to_dict(2.0)
+    json.dumps(snap)
+    assert snap["localizer"]["skipped_beams"] == 7 and snap["brain"]["localization"] == "lost"
+    lines = format_lines(snap)
+    assert lines["pose"] == "x 3.00 m  y 4.00 m  heading 0°  ±5 cm ±2°"
+    assert lines["localizer"] == (
+        "lost · match 0.21 · 500 particles · 2 beacons · readings do not match the map"
+    )
