@@ -157,6 +157,13 @@ def parser() -> argparse.ArgumentParser:
         "--kidnap-m", type=_positive, default=5.0, help="how far it is carried (default 5 m)"
     )
     p.add_argument(
+        "--trace-localization",
+        type=Path,
+        metavar="FILE",
+        help="write the odometry, range scans and true poses here, one JSON object a line"
+        " (for `just bench localizer`)",
+    )
+    p.add_argument(
         "--demo",
         action="store_true",
         help="the museum floor with 5 visitors, real time, recorded to out/demo.rrd, told as it"
@@ -205,7 +212,7 @@ def main(argv: list[str] | None = None) -> None:
         if _has_display() and not args.no_viewer:
             args.set.append("viewer.spawn=true")
     if args.perfect:
-        args.set.insert(0, "base.perfect=true")
+        args.set[:0] = ["base.perfect=true", "localizer.see_glass=true"]
     if args.localizer:
         args.set.insert(0, f'localizer.method="{args.localizer}"')
     if args.record:
@@ -234,6 +241,7 @@ def main(argv: list[str] | None = None) -> None:
         kidnap_after_goal=args.kidnap_after_goal,
         kidnap_m=args.kidnap_m,
         kidnap_seed=args.seed if args.seed is not None else 1,
+        trace_localization=args.trace_localization,
     )
     if args.line_faults is not None:
         options.line_faults = args.line_faults

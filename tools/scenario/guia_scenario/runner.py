@@ -13,8 +13,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from guia.map.v1 import map_pb2
 from guia_launcher.main import open_router
-from guia_mesh import MeshOptions
+from guia_mesh import MeshOptions, keys
 
 from .manifest import (
     REPO,
@@ -29,6 +30,7 @@ from .narrate import Narrator
 from .observe import Observer
 from .report import build_report
 from .stack import Stack
+from .trace import LocalizationTrace, map_header
 
 # The services a run waits for (liveliness names) when the manifest has them.
 _ALIVE = {
@@ -67,6 +69,8 @@ class ScenarioOptions:
     kidnap_after_goal: int | None = None
     kidnap_m: float = 5.0
     kidnap_seed: int = 1
+    # Write what the localizer sees (odometry, scans, truth) here (trace.py).
+    trace_localization: Path | None = None
 
 
 @dataclass
@@ -139,6 +143,22 @@ def measure_takeover(intervals: list[tuple[float, float, float]], t_cmd: float) 
     return Takeover(v0, react, stop)
 
 
+def start_trace(obs: Observer, manifest: dict[str, Any], path: Path) -> LocalizationTrace:
+    """The localization trace of this run, headed by the map the ring sees."""
+    reply = obs.node.query(
+        keys.MAP_OBSTACLES, map_pb2.ObstaclesRequest(), map_pb2.ObstaclesReply, timeout_s=5.0
+    )
+    here = obs.true_pose()
+    params = manifest["services"]["base"]["params"]
+    start = (float(params.get("start_x_m", 0.0)), float(params.get("start_y_m", 0.0)))
+    initial = (start[0], start[1], float(params.get("start_yaw_rad", 0.0)))
+    if here is not None:
+        initial = (here[1], here[2], initial[2])
+    trace = LocalizationTrace(obs.node, path, float(params.get("robot_radius_m", 0.2)))
+    trace.start(map_header(reply, initial))
+    return trace
+
+
 def kidnap(obs: Observer, options: ScenarioOptions) -> str:
     """Carry the robot `kidnap_m` away in a seeded direction, to the first of
     72 directions the simulator accepts (free space). "" when done."""
@@ -190,6 +210,7 @@ def run_scenario(options: ScenarioOptions) -> ScenarioResult:
     # shut-down nor the wait for the last sim/stats.
     wall_end: float | None = None
     obs: Observer | None = None
+    trace: LocalizationTrace | None = None
     error = ""
     takeover: Takeover | None = None
     try:
@@ -239,6 +260,8 @@ def run_scenario(options: ScenarioOptions) -> ScenarioResult:
                     "no sim/true_pose, sim/stats or fresh localizer/pose within 30 s of the clock"
                 )
         time.sleep(0.3)
+        if options.trace_localization is not None:
+            trace = start_trace(obs, manifest, options.trace_localization)
         if narrator is not None:
             narrator.line(
                 f"[{clock.now():7.1f} s] every service up after {time.monotonic() - wall0:.0f} s:"
@@ -308,6 +331,8 @@ def run_scenario(options: ScenarioOptions) -> ScenarioResult:
         if options.narrator is not None:
             options.narrator.end()
         stack.stop()
+        if trace is not None:
+            trace.close()
         if obs is not None:
             obs.close()
         router.close()

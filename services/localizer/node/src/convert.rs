@@ -21,8 +21,9 @@ pub struct SensedMap {
     pub version: u64,
 }
 
-/// `map.v1.ObstaclesReply` -> the walls and the obstacles the sensors see.
-pub fn sensed_map(reply: &map::ObstaclesReply) -> Result<SensedMap, String> {
+/// `map.v1.ObstaclesReply` -> the walls and the obstacles the sensors see
+/// (glass only with `see_glass`: the simulator's perfect world).
+pub fn sensed_map(reply: &map::ObstaclesReply, see_glass: bool) -> Result<SensedMap, String> {
     if let Some(e) = reply.error.as_ref().filter(|e| e.code != 0) {
         return Err(format!(
             "map/obstacles answered error {}: {}",
@@ -39,7 +40,7 @@ pub fn sensed_map(reply: &map::ObstaclesReply) -> Result<SensedMap, String> {
         if o.kind() == map::ObstacleKind::Local {
             continue;
         }
-        if o.glass {
+        if o.glass && !see_glass {
             glass += 1;
             continue;
         }
@@ -231,8 +232,9 @@ mod tests {
                 position: Some(common::Point2 { x_m: 0.3, y_m: 0.3 }),
             }],
         };
-        let m = sensed_map(&reply).unwrap();
+        let m = sensed_map(&reply, false).unwrap();
         assert_eq!((m.geometry.polygons.len(), m.glass, m.version), (1, 1, 3));
+        assert_eq!(sensed_map(&reply, true).unwrap().geometry.polygons.len(), 2);
         assert_eq!(m.beacons["b1"], [0.3, 0.3]);
         let refused = map::ObstaclesReply {
             error: Some(common::Error {
@@ -241,7 +243,7 @@ mod tests {
             }),
             ..reply
         };
-        assert!(sensed_map(&refused).unwrap_err().contains("no map loaded"));
+        assert!(sensed_map(&refused, false).unwrap_err().contains("no map loaded"));
     }
 
     #[test]

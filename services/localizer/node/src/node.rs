@@ -72,6 +72,9 @@ pub struct Args {
     /// `localizer/state` goes out on every change and at this period (wall seconds).
     #[arg(long, default_value_t = 1.0)]
     pub state_period_s: f64,
+    /// The range sensors see glass cases too (the simulator's perfect world).
+    #[arg(long, default_value_t = false, action = clap::ArgAction::Set)]
+    pub see_glass: bool,
     /// Fuse `sensors/beacons` where the map declares beacons (false: ignore them).
     #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
     pub beacons: bool,
@@ -98,7 +101,7 @@ enum Event {
     Scan(RangeScan),
     Beacons(BeaconRanges),
     Init(Initialize),
-    Map(Result<ObstaclesReply, String>),
+    Map(Result<SensedMap, String>),
 }
 
 struct Ports {
@@ -197,15 +200,15 @@ pub fn run(args: Args) -> Result<(), String> {
     {
         // Only a reload changes the map's own obstacles; local obstacles and
         // safety changes are not the localizer's business.
-        let (tx, fetch_node) = (tx.clone(), node.clone());
+        let (tx, fetch_node, see_glass) = (tx.clone(), node.clone(), args.see_glass);
         node.subscribe_with::<MapChanged, _>(keys::MAP_CHANGED, move |m| {
             if m.reason == "reload" {
-                fetch_map(&fetch_node, &tx);
+                fetch_map(&fetch_node, &tx, see_glass);
             }
         })
         .map_err(mesh_err)?;
     }
-    let map = wait_for_map(&node, args.map_wait_s)?;
+    let map = wait_for_map(&node, args.map_wait_s, args.see_glass)?;
     tracing::info!(
         polygons = map.geometry.polygons.len(),
         glass = map.glass,
@@ -260,22 +263,23 @@ fn ask_map(node: &Node) -> Result<ObstaclesReply, String> {
     .map_err(mesh_err)
 }
 
-fn fetch_map(node: &Arc<Node>, tx: &flume::Sender<Event>) {
+fn fetch_map(node: &Arc<Node>, tx: &flume::Sender<Event>, see_glass: bool) {
     let (node, tx) = (node.clone(), tx.clone());
     let spawned = std::thread::Builder::new()
         .name("map".into())
         .spawn(move || {
-            let _ = tx.send(Event::Map(ask_map(&node)));
+            let map = ask_map(&node).and_then(|r| convert::sensed_map(&r, see_glass));
+            let _ = tx.send(Event::Map(map));
         });
     if let Err(e) = spawned {
         tracing::warn!(error = %e, "cannot start a map query thread");
     }
 }
 
-fn wait_for_map(node: &Node, wait_s: f64) -> Result<SensedMap, String> {
+fn wait_for_map(node: &Node, wait_s: f64, see_glass: bool) -> Result<SensedMap, String> {
     let start = Instant::now();
     loop {
-        let error = match ask_map(node).and_then(|r| convert::sensed_map(&r)) {
+        let error = match ask_map(node).and_then(|r| convert::sensed_map(&r, see_glass)) {
             Ok(map) => return Ok(map),
             Err(e) => e,
         };
@@ -354,7 +358,7 @@ impl Service {
             },
             Event::Beacons(msg) => self.on_beacons(&msg, now, ports),
             Event::Init(msg) => self.on_init(msg, now, ports),
-            Event::Map(reply) => match reply.and_then(|r| convert::sensed_map(&r)) {
+            Event::Map(reply) => match reply {
                 Ok(map) => {
                     if let Filter::Mcl(localizer) = &mut self.filter {
                         if let Err(e) = localizer.set_map(&map.geometry) {
