@@ -62,9 +62,11 @@ pub struct Estimate {
 /// What one sensor update did.
 #[derive(Debug, Clone, PartialEq)]
 pub struct UpdateReport {
-    /// Mean per-reading likelihood of the used readings at the estimate, in
-    /// [0, 1] (1: every reading exactly as the map predicts). 0 when none
-    /// was used.
+    /// Mean per-reading likelihood at the estimate, in [0, 1] (1: every
+    /// reading exactly as the map predicts). For ranges, over the
+    /// informative beams (an echo, or one predicted by the map), skipped
+    /// ones included; 1 when no beam is informative (nothing in range); 0
+    /// when no reading was valid.
     pub match_score: f64,
     /// Readings used (beams, or beacon ranges).
     pub used_beams: u32,
@@ -91,6 +93,8 @@ impl UpdateReport {
 struct Health {
     bad_since_s: Option<f64>,
     good_since_s: Option<f64>,
+    /// The match score smoothed over updates (exponential, `match_smoothing`).
+    smoothed: Option<f64>,
 }
 
 /// The main cluster of the particles.
@@ -269,17 +273,19 @@ impl Localizer {
         };
         let model = BeamModel::new(&self.params, 1.0);
         let est = self.estimate_pose();
-        let score =
-            sensor::match_at(&self.field, cast, &model, &est, &prepared, &skip).unwrap_or(0.0);
+        let score = sensor::match_at(&self.field, cast, &model, &est, &prepared);
         let skipped = skip.iter().filter(|&&s| s).count() as u32;
-        let mut report = UpdateReport {
-            match_score: score,
+        let mode_changed = match score {
+            Some(score) => self.judge(Sensor::Ranges, score, now_s),
+            // Nothing within range: no evidence either way.
+            None => None,
+        };
+        UpdateReport {
+            match_score: score.unwrap_or(1.0),
             used_beams: prepared.len() as u32 - skipped,
             skipped_beams: skipped,
-            mode_changed: None,
-        };
-        report.mode_changed = self.judge(Sensor::Ranges, score, now_s);
-        report
+            mode_changed,
+        }
     }
 
     /// Beacon ranges taken at odom pose `odom`, at `now_s`; fused as their
@@ -473,12 +479,19 @@ impl Localizer {
             sensor::choose_skips(beams, &self.expected, &weights, &self.params)
         };
         let scale = if searching {
-            self.params.relocalize_sigma_scale
+            // Annealing: a wider likelihood while the particles are spread.
+            let cov = self.cluster.covariance;
+            let spread = cov[0].max(cov[4]).max(0.0).sqrt();
+            self.params.relocalize_sigma_scale * (spread / 0.1).clamp(1.0, 4.0)
         } else {
             1.0
         };
         let model = BeamModel::new(&self.params, scale);
-        let exponent = self.params.beam_exponent;
+        let exponent = if searching {
+            self.params.relocalize_beam_exponent
+        } else {
+            self.params.beam_exponent
+        };
         let log_l: Vec<f64> = (0..self.particles.len())
             .map(|i| {
                 let row = &self.expected[i * nb..(i + 1) * nb];
@@ -574,11 +587,14 @@ impl Localizer {
     /// below the long-term one (augmented MCL).
     fn resample(&mut self, searching: bool) {
         let target = self.kld_count(searching);
-        let inject = if self.w_slow > 0.0 {
+        let mut inject = if self.w_slow > 0.0 {
             (1.0 - self.w_fast / self.w_slow).clamp(0.0, self.params.max_inject_fraction)
         } else {
             0.0
         };
+        if searching {
+            inject = inject.max(self.params.search_inject_fraction);
+        }
         let n_random = (inject * target as f64).round() as usize;
         let n_drawn = target - n_random.min(target);
         let mut out = Vec::with_capacity(target);
@@ -688,6 +704,12 @@ impl Localizer {
             Sensor::Ranges => &mut self.ranges_health,
             Sensor::Beacons => &mut self.beacons_health,
         };
+        let a = p.match_smoothing;
+        let score = match health.smoothed {
+            Some(prev) => prev + a * (score - prev),
+            None => score,
+        };
+        health.smoothed = Some(score);
         let since = |slot: &mut Option<f64>| -> f64 {
             let t0 = match *slot {
                 Some(t) if t <= now_s => t,

@@ -85,6 +85,11 @@ pub struct Params {
     /// summing, so the ring of correlated beams does not make the weights
     /// over-confident (1/16 is a geometric mean, 1 the raw product).
     pub beam_exponent: f64,
+    /// The tempering exponent while relocalizing or lost, lower: a robot
+    /// standing still sees the same scene scan after scan, and treating each
+    /// as new evidence would collapse the particles on the first plausible
+    /// place before the right one is found.
+    pub relocalize_beam_exponent: f64,
     /// Cone width of the wide (ultrasonic) beams, radians.
     pub cone_width_rad: f64,
     /// Beams whose `max_range_m` is at least this are wide cones (their echo
@@ -123,9 +128,15 @@ pub struct Params {
     pub alpha_fast: f64,
     /// Most of the particles replaced by random ones in one resampling.
     pub max_inject_fraction: f64,
+    /// While relocalizing or lost, at least this fraction of each resampling
+    /// is random free-space particles (new places keep being tried).
+    pub search_inject_fraction: f64,
 
     // --- modes
-    /// Tracking is lost when the match score stays below this...
+    /// Weight of a new match score in the smoothed one the modes are judged
+    /// on (1: no smoothing).
+    pub match_smoothing: f64,
+    /// Tracking is lost when the smoothed match score stays below this...
     pub lost_match: f64,
     /// ...for this long (caller's clock), seconds.
     pub lost_after_s: f64,
@@ -139,7 +150,7 @@ pub struct Params {
     pub converged_std_yaw_rad: f64,
     /// ...it holds at least this fraction of the weight...
     pub converged_cluster_weight: f64,
-    /// ...and the match score has been at least `good_match`...
+    /// ...and the smoothed match score has been at least this...
     pub good_match: f64,
     /// ...for this long, seconds.
     pub converge_after_s: f64,
@@ -180,6 +191,7 @@ impl Default for Params {
             lambda_short: 1.0,
             miss_likelihood: 0.05,
             beam_exponent: 0.3,
+            relocalize_beam_exponent: 0.1,
             cone_width_rad: 0.35,
             cone_min_max_range_m: 1.2,
             cone_rays: 3,
@@ -194,14 +206,16 @@ impl Default for Params {
             alpha_slow: 0.001,
             alpha_fast: 0.1,
             max_inject_fraction: 0.1,
+            search_inject_fraction: 0.03,
+            match_smoothing: 0.3,
             lost_match: 0.35,
             lost_after_s: 1.5,
             lost_std_xy_m: 1.0,
             converged_std_xy_m: 0.15,
             converged_std_yaw_rad: 0.2,
-            converged_cluster_weight: 0.8,
-            good_match: 0.5,
-            converge_after_s: 1.0,
+            converged_cluster_weight: 0.9,
+            good_match: 0.45,
+            converge_after_s: 3.0,
             relocalize_timeout_s: 60.0,
             cluster_radius_m: 0.5,
         }
@@ -220,6 +234,7 @@ impl Params {
             ("sigma_hit_m", self.sigma_hit_m),
             ("lambda_short", self.lambda_short),
             ("beam_exponent", self.beam_exponent),
+            ("relocalize_beam_exponent", self.relocalize_beam_exponent),
             ("relocalize_sigma_scale", self.relocalize_sigma_scale),
             ("sigma_beacon_m", self.sigma_beacon_m),
             ("beacon_max_range_m", self.beacon_max_range_m),
@@ -273,7 +288,9 @@ impl Params {
             ("alpha_slow", self.alpha_slow),
             ("alpha_fast", self.alpha_fast),
             ("max_inject_fraction", self.max_inject_fraction),
+            ("search_inject_fraction", self.search_inject_fraction),
             ("converged_cluster_weight", self.converged_cluster_weight),
+            ("match_smoothing", self.match_smoothing),
         ];
         for (name, v) in fractions {
             if !(v.is_finite() && (0.0..=1.0).contains(&v)) {

@@ -215,24 +215,27 @@ pub(crate) fn choose_skips(
     skip
 }
 
-/// Mean likelihood of the used beams of a scan at one pose (the match
-/// score); `None` when no beam is used.
+/// The match of a scan at one pose: the mean likelihood of its informative
+/// beams (those with an echo, or where the map predicts one), skipped ones
+/// included, so a scan that only agrees by skipping does not look good.
+/// Beams with no echo where the map has nothing say little about being
+/// lost (open floor looks the same everywhere) and are left out. `None`
+/// when no beam is informative.
 pub(crate) fn match_at(
     field: &DistanceField,
     cast: RayCast,
     model: &BeamModel,
     pose: &Pose,
     beams: &[PreparedBeam],
-    skip: &[bool],
 ) -> Option<f64> {
     let (s, c) = pose.yaw.sin_cos();
     let mut sum = 0.0;
     let mut n = 0usize;
-    for (j, b) in beams.iter().enumerate() {
-        if skip.get(j).copied().unwrap_or(false) {
+    for b in beams {
+        let r = expected_range(field, cast, pose.x, pose.y, s, c, b);
+        if !b.hit && r >= b.max_m {
             continue;
         }
-        let r = expected_range(field, cast, pose.x, pose.y, s, c, b);
         sum += model.likelihood(b, r);
         n += 1;
     }

@@ -42,6 +42,12 @@ fn tour(seed: u64, realism: Realism, distance_m: f64) -> TourStats {
         if k % 2 == 0 {
             let beams = sim.scan();
             let rep = loc.update_ranges(sim.odom, &beams, sim.t_s);
+            if std::env::var("LOC_DEBUG").is_ok() && k % 20 == 0 {
+                eprintln!(
+                    "  t {:.1} match {:.2} used {} skipped {}",
+                    sim.t_s, rep.match_score, rep.used_beams, rep.skipped_beams
+                );
+            }
             stats.skipped += rep.skipped_beams as u64;
             if let Some((m, why)) = rep.mode_changed {
                 eprintln!("seed {seed} t {:.1}: {m:?} {why}", sim.t_s);
@@ -91,4 +97,123 @@ fn tracking_holds_over_a_long_drive() {
             "seed {seed}: left Tracking"
         );
     }
+}
+
+#[test]
+fn visitors_are_skipped_and_tracking_holds() {
+    for seed in [4, 5] {
+        let realism = Realism {
+            visitors: 2,
+            ..Realism::default()
+        };
+        let s = tour(seed, realism, 60.0);
+        let (p95, max) = summary(seed, &s);
+        assert!(
+            s.skipped > 20,
+            "seed {seed}: only {} beams skipped",
+            s.skipped
+        );
+        assert!(p95 < 0.06, "seed {seed}: p95 {p95}");
+        assert!(max < 0.15, "seed {seed}: max {max}");
+    }
+}
+
+/// Result of one kidnapping: seconds to leave Tracking, seconds to be
+/// tracking again, final error.
+#[derive(Debug)]
+struct Kidnap {
+    detected_s: Option<f64>,
+    recovered_s: Option<f64>,
+    error_m: f64,
+}
+
+fn kidnap(seed: u64) -> Kidnap {
+    let world = World::hall();
+    let start = Pose::new(1.2, 1.2, 0.0);
+    let mut sim = Sim::new(
+        world.clone(),
+        start,
+        World::hall_loop(),
+        Realism::default(),
+        seed,
+    );
+    let mut loc = Localizer::new(&world.map, Params::default(), seed).unwrap();
+    loc.predict(sim.odom);
+    loc.init_pose(start, 0.05, 0.05);
+    let mut k = 0u64;
+    // Track for a while, at a seed-dependent place on the loop.
+    let drive_m = 8.0 + 2.5 * seed as f64;
+    while sim.travelled_m < drive_m {
+        sim.step(DT_S, true);
+        k += 1;
+        if k % 2 == 0 {
+            let beams = sim.scan();
+            loc.update_ranges(sim.odom, &beams, sim.t_s);
+        } else {
+            loc.predict(sim.odom);
+        }
+    }
+    assert_eq!(loc.mode(), Mode::Tracking);
+    // Jump 3-5 m to a place with map structure within sensor range (2 m) of
+    // most of the ring (at least 6 of the 16 sensors).
+    let from = sim.truth;
+    let to = loop {
+        let p = sim.random_free_pose(0.35);
+        let d = p.distance(&from);
+        if (3.0..=5.0).contains(&d) && sim.structure_count(&p) >= 6 {
+            break p;
+        }
+    };
+    sim.truth = to;
+    let t0 = sim.t_s;
+    let mut out = Kidnap {
+        detected_s: None,
+        recovered_s: None,
+        error_m: f64::NAN,
+    };
+    for _ in 0..150 {
+        sim.step(0.1, false);
+        let beams = sim.scan();
+        let rep = loc.update_ranges(sim.odom, &beams, sim.t_s);
+        if std::env::var("LOC_DEBUG").is_ok() {
+            let e = loc.estimate();
+            eprintln!("  +{:.1} match {:.2} used {} skipped {} mode {:?} err {:.2} std {:.3} {:.3} {:.3} n {}", sim.t_s - t0, rep.match_score, rep.used_beams, rep.skipped_beams, loc.mode(), e.pose.distance(&sim.truth), e.covariance[0].sqrt(), e.covariance[4].sqrt(), e.covariance[8].sqrt(), loc.particles().len());
+        }
+        if let Some((m, why)) = &rep.mode_changed {
+            eprintln!("seed {seed} +{:.1} s: {m:?} {why}", sim.t_s - t0);
+        }
+        if out.detected_s.is_none() && loc.mode() != Mode::Tracking {
+            out.detected_s = Some(sim.t_s - t0);
+        }
+        if out.detected_s.is_some() && loc.mode() == Mode::Tracking {
+            out.recovered_s = Some(sim.t_s - t0);
+            break;
+        }
+    }
+    out.error_m = loc.estimate().pose.distance(&sim.truth);
+    eprintln!(
+        "seed {seed}: kidnapped {:.1} m to {to:?}: {out:?} est {:?}",
+        from.distance(&to),
+        loc.estimate().pose
+    );
+    out
+}
+
+#[test]
+fn kidnapping_is_detected_and_recovered() {
+    let seeds: Vec<u64> = match std::env::var("LOC_SEED") {
+        Ok(s) => vec![s.parse().unwrap()],
+        Err(_) => (1..=10).collect(),
+    };
+    let results: Vec<Kidnap> = seeds.into_iter().map(kidnap).collect();
+    let ok = results
+        .iter()
+        .filter(|r| r.detected_s.is_some() && r.recovered_s.is_some() && r.error_m < 0.15)
+        .count();
+    eprintln!("kidnap: {ok} of 10 recovered");
+    assert!(
+        results.iter().all(|r| r.detected_s.is_some()),
+        "{results:?}"
+    );
+    assert!(ok >= 9, "{ok} of 10 recovered: {results:?}");
 }

@@ -64,7 +64,7 @@ impl World {
     }
 
     /// The tests' hall: 12 x 8 m, nine cases of different sizes and angles
-    /// about a loop 1 m from the walls.
+    /// about a loop 1 m from the walls, and a small thing by each corner.
     pub fn hall() -> Self {
         let polygons = vec![
             rect(3.0, 2.5, 1.0, 0.5, 0.35),
@@ -76,6 +76,12 @@ impl World {
             rect(2.9, 5.4, 0.7, 0.7, 0.3),
             rect(2.3, 4.0, 0.4, 0.9, -0.5),
             rect(6.0, 4.0, 0.9, 0.9, 0.0),
+            // Something different in each corner (a bench, a pillar, a
+            // plinth, a bin), so the corners do not all look alike.
+            rect(0.45, 2.2, 0.5, 1.0, 0.0),
+            rect(11.45, 0.55, 0.3, 0.3, 0.0),
+            vec![[11.8, 6.7], [11.8, 7.8], [10.9, 7.8]],
+            rect(2.4, 7.55, 0.25, 0.25, 0.6),
         ];
         World::new(MapGeometry {
             width_m: 12.0,
@@ -379,6 +385,22 @@ impl Sim {
             }
         }
         self.rng = rng;
+    }
+
+    /// How many sensors of the ring would see map structure (noise-free,
+    /// no visitors) from `pose`.
+    pub fn structure_count(&self, pose: &Pose) -> usize {
+        self.ring
+            .iter()
+            .filter(|s| {
+                let (sb, cb) = s.bearing_rad.sin_cos();
+                let m = pose.transform_point([RADIUS_M * cb, RADIUS_M * sb]);
+                let a = pose.yaw + s.bearing_rad;
+                self.world
+                    .cast(m[0], m[1], a.cos(), a.sin(), s.max_range_m, &[])
+                    < s.max_range_m
+            })
+            .count()
     }
 
     /// One scan of the ring at the true pose.
