@@ -1,6 +1,9 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!-- map_beacons.xml: map.xml with six range beacons (<balizas>, at the end), for
-     the localizer's beacon tests; the tours use map.xml, which has none.
+     the localizer's beacon runs; the tours use map.xml, which has none. The beacons
+     stand 10 cm inside the wall band: at the floor's four corners (b1 sala 1,
+     b2 sala 2, b3 sala 3, b4 hall) and either side of the central wall junction
+     (b5 hall, b6 sala 2).
      Museum floor for guia (see README.md): 30 m x 20 m, pxcm="1" (map units are
      centimetres), 20 cm wall band. Four rooms joined by 2 m doors; exhibit cases
      are objetivos (the tour refers to their ids); three of them, standing in open
@@ -160,9 +163,6 @@
       <punto x="800" y="1860"/>
     </obstaculo>
   </obstaculos>
-  <!-- range beacons 10 cm inside the wall band, at the floor's four corners
-       (sala 1, sala 2, sala 3, hall) and either side of the central wall
-       junction (hall, sala 2) -->
   <balizas>
     <baliza id="b1" x="30" y="30"/>
     <baliza id="b2" x="2970" y="30"/>

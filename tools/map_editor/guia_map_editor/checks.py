@@ -25,7 +25,7 @@ class Issue:
     level: str
     code: str
     message: str
-    # "map", "case", "obstacle" or "goal", and the index in its list (None for "map").
+    # "map", "case", "obstacle", "beacon" or "goal", and the index in its list (None for "map").
     kind: str
     index: int | None = None
     # Places to mark on the canvas, in map units.
@@ -157,6 +157,40 @@ def check_map(doc: MapDoc) -> list[Issue]:
     for i, obstacle in enumerate(doc.obstacles):
         name = f"obstacle {i + 1}" + (f" '{obstacle.id}'" if obstacle.id else "")
         issues.extend(_polygon_issues(obstacle.points, doc, name, "obstacle", i))
+    issues.extend(_beacon_issues(doc))
+    return issues
+
+
+def _named_polygons(doc: MapDoc) -> list[tuple[str, list[Point]]]:
+    return [(f"case '{c.id}'", c.points) for c in doc.cases] + [
+        (f"obstacle {i + 1}" + (f" '{o.id}'" if o.id else ""), o.points)
+        for i, o in enumerate(doc.obstacles)
+    ]
+
+
+def _beacon_issues(doc: MapDoc) -> list[Issue]:
+    """What the map service refuses of a beacon: no id, a repeated id, outside the map,
+    inside a case or an obstacle."""
+    issues: list[Issue] = []
+    ids = Counter(b.id for b in doc.beacons)
+    polygons = [(name, pts) for name, pts in _named_polygons(doc) if len(pts) >= 3]
+    for i, beacon in enumerate(doc.beacons):
+        p = (beacon.x, beacon.y)
+        name = f"beacon '{beacon.id}'" if beacon.id.strip() else f"beacon {i + 1}"
+
+        def add(code: str, message: str, name: str = name, i: int = i, p: Point = p) -> None:
+            issues.append(Issue(ERROR, code, f"{name}: {message}", "beacon", i, [p]))
+
+        if not beacon.id.strip():
+            add("empty_id", "has no id")
+        elif ids[beacon.id] > 1:
+            add("duplicate_id", f"the id is used by {ids[beacon.id]} beacons")
+        if not (0 <= beacon.x <= doc.ancho and 0 <= beacon.y <= doc.alto):
+            add("beacon_outside_map", f"{_xy(p)} is outside the map")
+            continue
+        for poly_name, points in polygons:
+            if locate(p, points) is Where.INSIDE:
+                add("beacon_in_obstacle", f"{_xy(p)} is inside {poly_name}")
     return issues
 
 
@@ -166,10 +200,7 @@ def check_tour(tour: Tour, doc: MapDoc, *, sound_ids: list[str] | None = None) -
     case_ids = {c.id for c in doc.cases}
     goal_ids = Counter(g.id for g in tour.goals)
     wall = doc.wall_units()
-    named = [(f"case '{c.id}'", c.points) for c in doc.cases] + [
-        (f"obstacle {i + 1}" + (f" '{o.id}'" if o.id else ""), o.points)
-        for i, o in enumerate(doc.obstacles)
-    ]
+    named = _named_polygons(doc)
     # Bounding boxes first: a goal is tested exactly only against the few that hold it.
     polygons = [
         (name, pts, min(x for x, _ in pts), min(y for _, y in pts),

@@ -38,7 +38,7 @@ function onKey(event) {
   if (event.key === "Enter" && S.draft.length) { finishDraft(); return; }
   if (event.key === "Backspace" && S.draft.length) { S.draft.pop(); redraw(); return; }
   if ((event.key === "Delete" || event.key === "Backspace") && S.selection) { deleteItem(S.selection); return; }
-  const tools = { v: "select", o: "obstacle", c: "case", g: "goal", d: "delete" };
+  const tools = { v: "select", o: "obstacle", c: "case", g: "goal", b: "beacon", d: "delete" };
   if (tools[event.key]) { setTool(tools[event.key]); return; }
   if (event.key === "f") fit();
   if (event.key === "+" || event.key === "=") zoomAt(1.25, svg.clientWidth / 2, svg.clientHeight / 2);

@@ -93,9 +93,11 @@ function drawScaleBar(svg, S, view, height) {
   t.textContent = metres >= 1 ? `${metres} m` : `${Math.round(metres * 100)} cm`;
 }
 
-function drawPolygon(svg, S, view, kind, index, points, bad) {
+function drawPolygon(svg, S, view, kind, index, item, bad) {
+  const points = item.points;
   const selected = S.selection && S.selection.kind === kind && S.selection.index === index;
-  const cls = [kind, bad ? "invalid" : "", selected ? "selected-shape" : ""].join(" ").trim();
+  const cls = [kind, item.glass ? "glass" : "", bad ? "invalid" : "", selected ? "selected-shape" : ""]
+    .filter(Boolean).join(" ");
   const shape = points.length >= 3
     ? el("polygon", { points: pointsAttr(view, points), class: cls }, svg)
     : el("polyline", { points: pointsAttr(view, points), class: cls, fill: "none" }, svg);
@@ -148,9 +150,26 @@ function drawTour(svg, S, view, badGoals) {
   });
 }
 
+// Range beacons: a diamond with the id beside it.
+function drawBeacons(svg, S, view, badBeacons) {
+  S.map.beacons.forEach((b, i) => {
+    const [sx, sy] = worldToScreen(view, [b.x, b.y]);
+    const selected = S.selection && S.selection.kind === "beacon" && S.selection.index === i;
+    const d = 7;
+    const shape = el("polygon", {
+      points: `${sx},${sy - d} ${sx + d},${sy} ${sx},${sy + d} ${sx - d},${sy}`,
+      class: `beacon${badBeacons.has(i) ? " bad" : ""}${selected ? " selected" : ""}`,
+    }, svg);
+    shape.dataset.kind = "beacon";
+    shape.dataset.index = String(i);
+    const t = el("text", { x: sx + 9, y: sy + 4, class: "beacon-label" }, svg);
+    t.textContent = b.id;
+  });
+}
+
 function drawHandles(svg, S, view) {
   const sel = S.selection;
-  if (!sel || sel.kind === "goal") return;
+  if (!sel || sel.kind === "goal" || sel.kind === "beacon") return;
   const list = sel.kind === "case" ? S.map.cases : S.map.obstacles;
   const poly = list[sel.index];
   if (!poly) return;
@@ -185,20 +204,23 @@ export function render(svg, S, view) {
   const rect = svg.getBoundingClientRect();
   const badPolys = new Set();
   const badGoals = new Set();
+  const badBeacons = new Set();
   for (const issue of S.issues) {
     if (issue.level !== "error") continue;
     if (issue.kind === "goal") badGoals.add(issue.index);
+    else if (issue.kind === "beacon") badBeacons.add(issue.index);
     else if (issue.kind !== "map") badPolys.add(`${issue.kind}:${issue.index}`);
   }
   drawFloor(svg, S, view);
-  S.map.obstacles.forEach((o, i) => drawPolygon(svg, S, view, "obstacle", i, o.points, badPolys.has(`obstacle:${i}`)));
-  S.map.cases.forEach((c, i) => drawPolygon(svg, S, view, "case", i, c.points, badPolys.has(`case:${i}`)));
+  S.map.obstacles.forEach((o, i) => drawPolygon(svg, S, view, "obstacle", i, o, badPolys.has(`obstacle:${i}`)));
+  S.map.cases.forEach((c, i) => drawPolygon(svg, S, view, "case", i, c, badPolys.has(`case:${i}`)));
   S.map.cases.forEach((c) => {
     if (!c.points.length) return;
     const [sx, sy] = worldToScreen(view, centroid(c.points));
     const t = el("text", { x: sx, y: sy + 4, class: "label", "text-anchor": "middle" }, svg);
     t.textContent = c.id;
   });
+  drawBeacons(svg, S, view, badBeacons);
   drawTour(svg, S, view, badGoals);
   drawMarks(svg, S, view);
   drawHandles(svg, S, view);

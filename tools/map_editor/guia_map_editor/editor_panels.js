@@ -2,7 +2,7 @@
 // reachability and typed vertices. Inputs apply on "change" (one undo step each) and
 // are never overwritten while the person is typing in them.
 
-import { S, edit, redraw, isDirty } from "./editor_state.js";
+import { S, edit, redraw, isDirty, itemAt } from "./editor_state.js";
 import { worldToScreen } from "./editor_draw.js";
 import { setMessage } from "./editor_messages.js";
 import { scheduleReach } from "./editor_checks.js";
@@ -56,7 +56,8 @@ function renderMap() {
   const u = m.pxcm * 100;
   $("map-size").textContent = u > 0
     ? `${(m.ancho / u).toFixed(2)} m × ${(m.alto / u).toFixed(2)} m, wall ${(m.pared / 100).toFixed(2)} m, ` +
-      `${m.cases.length} cases, ${m.obstacles.length} obstacles`
+      `${m.cases.length} cases (${m.cases.filter((c) => c.glass).length} glass), ` +
+      `${m.obstacles.length} obstacles, ${m.beacons.length} beacons`
     : "pxcm must be > 0";
   setValue($("map-path"), S.mapPath);
 }
@@ -66,10 +67,7 @@ function renderMap() {
 let selectionKey = "";
 
 function selectionItem() {
-  const sel = S.selection;
-  if (!sel) return null;
-  if (sel.kind === "goal") return S.tour && S.tour.goals[sel.index];
-  return (sel.kind === "case" ? S.map.cases : S.map.obstacles)[sel.index];
+  return S.selection ? itemAt(S.selection) : null;
 }
 
 function polygonArea(points) {
@@ -132,6 +130,12 @@ function buildPolygonPanel(body, sel) {
     const v = idInput.value.trim();
     edit(() => { selectionItem().id = v; });
   });
+  const glassLabel = document.createElement("label");
+  glassLabel.title = 'vidrio="true": a glass case; the planners keep clear of it as of any obstacle, the range sensors see through it';
+  const glass = Object.assign(document.createElement("input"), { type: "checkbox", id: "sel-glass" });
+  glass.addEventListener("change", () => edit(() => { selectionItem().glass = glass.checked; }));
+  glassLabel.append(glass, " glass (vidrio)");
+  grid.appendChild(glassLabel);
   const ta = document.createElement("textarea");
   ta.id = "sel-points";
   ta.rows = 6;
@@ -153,11 +157,11 @@ function buildPolygonPanel(body, sel) {
         const item = selectionItem();
         if (s.kind === "case") {
           S.map.cases.splice(s.index, 1);
-          S.map.obstacles.push({ id: "", points: item.points, comments: item.comments || [] });
+          S.map.obstacles.push({ id: "", points: item.points, comments: item.comments || [], glass: !!item.glass });
           S.selection = { kind: "obstacle", index: S.map.obstacles.length - 1 };
         } else {
           S.map.obstacles.splice(s.index, 1);
-          S.map.cases.push({ id: item.id || `Vitrina${S.map.cases.length + 1}`, points: item.points, comments: item.comments || [] });
+          S.map.cases.push({ id: item.id || `Vitrina${S.map.cases.length + 1}`, points: item.points, comments: item.comments || [], glass: !!item.glass });
           S.selection = { kind: "case", index: S.map.cases.length - 1 };
         }
       });
@@ -202,6 +206,29 @@ function buildGoalPanel(body) {
   body.appendChild(row);
 }
 
+const BEACON_FIELDS = [["id", "text"], ["x", "number"], ["y", "number"]];
+
+function buildBeaconPanel(body) {
+  summaryAndComments(body);
+  const grid = document.createElement("div");
+  grid.className = "grid2";
+  for (const [name, type] of BEACON_FIELDS) {
+    const f = field(name, `sel-beacon-${name}`, type === "number" ? { type: "number", step: "any" } : {});
+    const input = f.querySelector("input");
+    input.addEventListener("change", () => {
+      const value = type === "number" ? number(input) : input.value.trim();
+      if (value === null) return;
+      edit(() => { selectionItem()[name] = value; });
+    });
+    grid.appendChild(f);
+  }
+  body.appendChild(grid);
+  const row = document.createElement("div");
+  row.className = "row";
+  row.append(button("Delete", "sel-delete", () => deleteItem(S.selection)));
+  body.appendChild(row);
+}
+
 function renderSelection() {
   const body = $("selection-body");
   const sel = S.selection;
@@ -211,8 +238,9 @@ function renderSelection() {
     selectionKey = key;
     body.replaceChildren();
     body.className = key ? "" : "note";
-    if (!key) body.textContent = "Nothing selected. Click an obstacle, case or goal.";
+    if (!key) body.textContent = "Nothing selected. Click an obstacle, case, goal or beacon.";
     else if (sel.kind === "goal") buildGoalPanel(body);
+    else if (sel.kind === "beacon") buildBeaconPanel(body);
     else buildPolygonPanel(body, sel);
   }
   if (!key) return;
@@ -223,11 +251,16 @@ function renderSelection() {
     $("sel-summary").textContent = `Tour goal ${sel.index + 1} of ${S.tour.goals.length}` +
       (u > 0 ? ` at (${(item.x / u).toFixed(2)} m, ${(item.y / u).toFixed(2)} m)` : "");
     for (const [name, type] of GOAL_FIELDS) setValue($(`sel-goal-${name}`), type === "number" ? fmt(item[name]) : item[name]);
+  } else if (sel.kind === "beacon") {
+    $("sel-summary").textContent = `Beacon ${sel.index + 1} of ${S.map.beacons.length}` +
+      (u > 0 ? ` at (${(item.x / u).toFixed(2)} m, ${(item.y / u).toFixed(2)} m)` : "");
+    for (const [name, type] of BEACON_FIELDS) setValue($(`sel-beacon-${name}`), type === "number" ? fmt(item[name]) : item[name]);
   } else {
     const what = sel.kind === "case" ? `Case '${item.id}'` : `Obstacle ${sel.index + 1}${item.id ? ` '${item.id}'` : ""}`;
     const area = u > 0 ? `, ${(polygonArea(item.points) / (u * u)).toFixed(2)} m²` : "";
     $("sel-summary").textContent = `${what}: ${item.points.length} vertices${area}`;
     setValue($("sel-poly-id"), item.id || "");
+    $("sel-glass").checked = !!item.glass;
     setValue($("sel-points"), item.points.map((p) => `${fmt(p[0])}, ${fmt(p[1])}`).join("\n"));
   }
 }

@@ -14,7 +14,7 @@ export const S = {
   tourDigest: null,
   soundIds: null,
   warnings: [],
-  selection: null, // {kind: "case" | "obstacle" | "goal", index}
+  selection: null, // {kind: "case" | "obstacle" | "goal" | "beacon", index}
   tool: "select",
   draft: [], // vertices of the polygon being inserted
   cursor: null, // snapped world position under the mouse while inserting
@@ -29,7 +29,7 @@ export const S = {
 };
 
 export function defaultMap() {
-  return { id: "mapa", ruta: "", ancho: 8000, alto: 5000, pxcm: 10, pared: 20, doctype: null, comments: [], cases: [], obstacles: [] };
+  return { id: "mapa", ruta: "", ancho: 8000, alto: 5000, pxcm: 10, pared: 20, doctype: null, comments: [], cases: [], obstacles: [], beacons: [] };
 }
 
 // ---- server ---------------------------------------------------------------------------
@@ -103,8 +103,14 @@ function restore(text) {
   if (sel && !itemAt(sel)) S.selection = null;
 }
 
+// Goals and beacons are points (x, y); cases and obstacles are polygons.
+export function isPointKind(kind) {
+  return kind === "goal" || kind === "beacon";
+}
+
 export function itemAt(sel) {
   if (sel.kind === "goal") return S.tour && S.tour.goals[sel.index];
+  if (sel.kind === "beacon") return S.map.beacons[sel.index];
   return (sel.kind === "case" ? S.map.cases : S.map.obstacles)[sel.index];
 }
 

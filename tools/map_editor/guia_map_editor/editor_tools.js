@@ -1,7 +1,7 @@
 // The mouse tools on the canvas (select and move, insert an obstacle or a case, add a
 // goal, delete) and the tool buttons' hints. Each finished gesture is one undo step.
 
-import { S, edit, commit, itemAt, redraw, redrawCanvas, snapshot } from "./editor_state.js";
+import { S, edit, commit, isPointKind, itemAt, redraw, redrawCanvas, snapshot } from "./editor_state.js";
 import { screenToWorld, worldToScreen } from "./editor_draw.js";
 import { setMessage } from "./editor_messages.js";
 import { HIT_PX, hit, hitVertex, localPoint, nearSelectedEdge, snapped, zoomAt } from "./editor_view.js";
@@ -22,6 +22,13 @@ function nextGoalId() {
   let n = (S.tour ? S.tour.goals.length : 0) + 1;
   while (ids.has(`objetivo${n}`)) n++;
   return `objetivo${n}`;
+}
+
+function nextBeaconId() {
+  const ids = new Set(S.map.beacons.map((b) => b.id));
+  let n = S.map.beacons.length + 1;
+  while (ids.has(`b${n}`)) n++;
+  return `b${n}`;
 }
 
 export function finishDraft() {
@@ -54,6 +61,7 @@ export function cancelDraft() {
 export function deleteItem(sel) {
   edit(() => {
     if (sel.kind === "goal") S.tour.goals.splice(sel.index, 1);
+    else if (sel.kind === "beacon") S.map.beacons.splice(sel.index, 1);
     else (sel.kind === "case" ? S.map.cases : S.map.obstacles).splice(sel.index, 1);
     S.selection = null;
   });
@@ -65,6 +73,13 @@ export function addGoal(p) {
     if (!S.tour) S.tour = { id: "recorrido1", goals: [] };
     S.tour.goals.push({ id: nextGoalId(), x: p[0], y: p[1], sonido: "", tipo: "paso", tiempo_accion: 0, tiempo_salida: 0 });
     S.selection = { kind: "goal", index: S.tour.goals.length - 1 };
+  });
+}
+
+export function addBeacon(p) {
+  edit(() => {
+    S.map.beacons.push({ id: nextBeaconId(), x: p[0], y: p[1], comments: [] });
+    S.selection = { kind: "beacon", index: S.map.beacons.length - 1 };
   });
 }
 
@@ -98,13 +113,14 @@ function onPointerDown(event) {
     return;
   }
   if (tool === "goal") return addGoal(snapped(event, screen));
+  if (tool === "beacon") return addBeacon(snapped(event, screen));
   let target = hit(screen);
   // A click just outside the selected polygon, on its outline, keeps it selected (to
   // double-click its edges).
   if (!target && tool === "select" && nearSelectedEdge(screen) !== null) target = S.selection;
   if (tool === "delete") {
     if (target) deleteItem(target);
-    else setMessage("nothing there to delete: click inside an obstacle or case, or on a goal");
+    else setMessage("nothing there to delete: click inside an obstacle or case, or on a goal or beacon");
     return;
   }
   const vertex = hitVertex(screen);
@@ -120,8 +136,9 @@ function onPointerDown(event) {
   }
   const world = screenToWorld(S.view, screen);
   const item = itemAt(target);
-  const orig = target.kind === "goal" ? [[item.x, item.y]] : item.points.map((p) => [p[0], p[1]]);
-  drag = { mode: target.kind === "goal" ? "goal" : "move", start: screen, world, orig, before: snapshot(), moved: false };
+  const point = isPointKind(target.kind);
+  const orig = point ? [[item.x, item.y]] : item.points.map((p) => [p[0], p[1]]);
+  drag = { mode: point ? "point" : "move", start: screen, world, orig, before: snapshot(), moved: false };
 }
 
 function onPointerMove(event) {
@@ -155,7 +172,7 @@ function onPointerMove(event) {
     const p = snapped(event, worldToScreen(S.view, target), sel);
     const dx = p[0] - drag.orig[0][0], dy = p[1] - drag.orig[0][1];
     const item = itemAt(sel);
-    if (drag.mode === "goal") { item.x = drag.orig[0][0] + dx; item.y = drag.orig[0][1] + dy; }
+    if (drag.mode === "point") { item.x = drag.orig[0][0] + dx; item.y = drag.orig[0][1] + dy; }
     else item.points = drag.orig.map((q) => [q[0] + dx, q[1] + dy]);
   }
   redrawCanvas();
@@ -175,7 +192,7 @@ function onWheel(event) {
 // Select tool: double-click a vertex of the selected polygon to remove it, an edge to add one.
 function onDoubleClick(event, screen) {
   if ((S.tool === "obstacle" || S.tool === "case") && S.draft.length >= 3) return finishDraft();
-  if (S.tool !== "select" || !S.selection || S.selection.kind === "goal") return;
+  if (S.tool !== "select" || !S.selection || isPointKind(S.selection.kind)) return;
   const poly = itemAt(S.selection);
   const vertex = hitVertex(screen);
   if (vertex !== null) {
@@ -202,7 +219,8 @@ export function setTool(tool) {
     obstacle: "Click the vertices; click the first (yellow) one, double-click or Enter to finish; Backspace removes the last, Esc cancels.",
     case: "Click the vertices of the exhibit case; click the first one, double-click or Enter to finish. Set its id on the right.",
     goal: "Click where the robot should stop; goals are visited in list order.",
-    delete: "Click inside an obstacle or case, or on a goal, to delete it.",
+    beacon: "Click where a range beacon hangs (on a wall, outside every obstacle); set its id on the right.",
+    delete: "Click inside an obstacle or case, or on a goal or beacon, to delete it.",
   };
   document.getElementById("hint").textContent = hints[tool];
 }

@@ -1,7 +1,7 @@
 // The view and what is under the pointer: fit, zoom and pan, snapping a point to a
 // vertex or the grid, and hit tests of goals, polygons, vertices and edges.
 
-import { S, itemAt, redraw } from "./editor_state.js";
+import { S, isPointKind, itemAt, redraw } from "./editor_state.js";
 import { screenToWorld, worldToScreen } from "./editor_draw.js";
 
 export const HIT_PX = 8;
@@ -84,6 +84,11 @@ export function hit(screen) {
       if (Math.hypot(sx - screen[0], sy - screen[1]) <= HIT_PX) return { kind: "goal", index: i };
     }
   }
+  for (let i = S.map.beacons.length - 1; i >= 0; i--) {
+    const b = S.map.beacons[i];
+    const [sx, sy] = worldToScreen(S.view, [b.x, b.y]);
+    if (Math.hypot(sx - screen[0], sy - screen[1]) <= HIT_PX) return { kind: "beacon", index: i };
+  }
   const world = screenToWorld(S.view, screen);
   for (let i = S.map.cases.length - 1; i >= 0; i--) if (inside(world, S.map.cases[i].points)) return { kind: "case", index: i };
   for (let i = S.map.obstacles.length - 1; i >= 0; i--) if (inside(world, S.map.obstacles[i].points)) return { kind: "obstacle", index: i };
@@ -92,7 +97,7 @@ export function hit(screen) {
 
 export function hitVertex(screen) {
   const sel = S.selection;
-  if (!sel || sel.kind === "goal") return null;
+  if (!sel || isPointKind(sel.kind)) return null;
   const poly = itemAt(sel);
   if (!poly) return null;
   for (let i = 0; i < poly.points.length; i++) {
@@ -112,7 +117,7 @@ function segmentDistance(p, a, b) {
 // Index of the selected polygon's edge within a few pixels of `screen`, or null.
 export function nearSelectedEdge(screen) {
   const sel = S.selection;
-  if (!sel || sel.kind === "goal") return null;
+  if (!sel || isPointKind(sel.kind)) return null;
   const poly = itemAt(sel);
   if (!poly) return null;
   const n = poly.points.length;

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 
-from .model import Case, MapDoc, Obstacle, Point, Tour, TourGoal
+from .model import Beacon, Case, MapDoc, Obstacle, Point, Tour, TourGoal
 from .xmltree import (
     COMMENT,
     Element,
@@ -27,6 +27,10 @@ from .xmltree import (
 )
 
 MAP_ATTRS = ("id", "ruta", "ancho", "alto", "pxcm", "pared")
+BEACON_ATTRS = ("id", "x", "y")
+# `vidrio` as the map service and the simulator read it (any case).
+_TRUE = ("true", "1", "si", "sí")
+_FALSE = ("false", "0", "no")
 GOAL_ATTRS = ("id", "x", "y", "sonido", "tipo", "tiempo_accion", "tiempo_salida")
 
 
@@ -68,6 +72,17 @@ class _Reader:
         if not math.isfinite(value):
             raise self.fail(element, f'attribute {name}="{raw}" is not a finite number')
         return value
+
+    def flag(self, element: Element, name: str) -> bool:
+        """An optional yes/no attribute (absent: no); anything but true/false, 1/0, si/no
+        (any case) is an error, never a silent no."""
+        raw = element.attrs.get(name)
+        if raw is None:
+            return False
+        word = raw.strip().lower()
+        if word in _TRUE or word in _FALSE:
+            return word in _TRUE
+        raise self.fail(element, f'attribute {name}="{raw}" is not true/false (1/0, si/no)')
 
     def orphan(self, comment: Element, where: str) -> None:
         self.warnings.append(f"{self.path}:{comment.line}: a comment {where} is not kept on save")
@@ -142,20 +157,38 @@ def parse_map(data: bytes, path: str) -> tuple[MapDoc, list[str]]:
         if section.tag == "objetivos":
             reader.known_attrs(section, ())
             for child, comments in reader.items(section, "objetivo"):
-                reader.known_attrs(child, ("id",))
+                reader.known_attrs(child, ("id", "vidrio"))
                 doc.cases.append(
                     Case(
-                        id=reader.text(child, "id"), points=reader.points(child), comments=comments
+                        id=reader.text(child, "id"),
+                        points=reader.points(child),
+                        comments=comments,
+                        glass=reader.flag(child, "vidrio"),
                     )
                 )
         elif section.tag == "obstaculos":
             reader.known_attrs(section, ())
             for child, comments in reader.items(section, "obstaculo"):
-                reader.known_attrs(child, ("id",))
+                reader.known_attrs(child, ("id", "vidrio"))
                 doc.obstacles.append(
                     Obstacle(
                         points=reader.points(child),
                         id=reader.text(child, "id", ""),
+                        comments=comments,
+                        glass=reader.flag(child, "vidrio"),
+                    )
+                )
+        elif section.tag == "balizas":
+            reader.known_attrs(section, ())
+            for child, comments in reader.items(section, "baliza"):
+                reader.known_attrs(child, BEACON_ATTRS)
+                for c in child.children:
+                    reader.warn(c, "unknown element inside <baliza> is not kept on save")
+                doc.beacons.append(
+                    Beacon(
+                        id=reader.text(child, "id"),
+                        x=reader.number(child, "x"),
+                        y=reader.number(child, "y"),
                         comments=comments,
                     )
                 )
@@ -231,18 +264,29 @@ def write_map(doc: MapDoc) -> bytes:
     lines.append("  <objetivos>")
     for case in doc.cases:
         lines.extend(_comments_xml(case.comments, "    "))
-        lines.append(f'    <objetivo id="{escape_attr(case.id)}">')
+        glass = ' vidrio="true"' if case.glass else ""
+        lines.append(f'    <objetivo id="{escape_attr(case.id)}"{glass}>')
         lines.extend(_points_xml(case.points, "      "))
         lines.append("    </objetivo>")
     lines.append("  </objetivos>")
     lines.append("  <obstaculos>")
     for obstacle in doc.obstacles:
         lines.extend(_comments_xml(obstacle.comments, "    "))
-        open_tag = f'<obstaculo id="{escape_attr(obstacle.id)}">' if obstacle.id else "<obstaculo>"
-        lines.append(f"    {open_tag}")
+        attrs = f' id="{escape_attr(obstacle.id)}"' if obstacle.id else ""
+        attrs += ' vidrio="true"' if obstacle.glass else ""
+        lines.append(f"    <obstaculo{attrs}>")
         lines.extend(_points_xml(obstacle.points, "      "))
         lines.append("    </obstaculo>")
     lines.append("  </obstaculos>")
+    if doc.beacons:  # ours, additive: a map without beacons stays the seed's layout
+        lines.append("  <balizas>")
+        for b in doc.beacons:
+            lines.extend(_comments_xml(b.comments, "    "))
+            lines.append(
+                f'    <baliza id="{escape_attr(b.id)}" x="{format_number(b.x)}" '
+                f'y="{format_number(b.y)}"/>'
+            )
+        lines.append("  </balizas>")
     lines.append("</mapa>")
     return ("\n".join(lines) + "\n").encode("utf-8")
 

@@ -27,6 +27,8 @@ class Case:
     points: list[Point]
     # Comments just before it in the file, kept with it.
     comments: list[str] = field(default_factory=list)
+    # A glass case (``vidrio="true"``): the range sensors see through it.
+    glass: bool = False
 
 
 @dataclass
@@ -35,6 +37,17 @@ class Obstacle:
 
     points: list[Point]
     id: str = ""
+    comments: list[str] = field(default_factory=list)
+    glass: bool = False
+
+
+@dataclass
+class Beacon:
+    """A range beacon (``<baliza id x y/>`` in ``<balizas>``), in map units."""
+
+    id: str
+    x: float
+    y: float
     comments: list[str] = field(default_factory=list)
 
 
@@ -50,6 +63,7 @@ class MapDoc:
     pared: float = 20.0
     cases: list[Case] = field(default_factory=list)
     obstacles: list[Obstacle] = field(default_factory=list)
+    beacons: list[Beacon] = field(default_factory=list)
     # System id of a `<!DOCTYPE mapa SYSTEM "...">` line, kept so a round trip keeps it.
     doctype: str | None = None
     # The file's header comments (before <mapa>).
@@ -131,14 +145,33 @@ def map_to_json(doc: MapDoc) -> dict[str, Any]:
         "doctype": doc.doctype,
         "comments": list(doc.comments),
         "cases": [
-            {"id": c.id, "points": [list(p) for p in c.points], "comments": list(c.comments)}
+            {
+                "id": c.id,
+                "points": [list(p) for p in c.points],
+                "comments": list(c.comments),
+                "glass": c.glass,
+            }
             for c in doc.cases
         ],
         "obstacles": [
-            {"id": o.id, "points": [list(p) for p in o.points], "comments": list(o.comments)}
+            {
+                "id": o.id,
+                "points": [list(p) for p in o.points],
+                "comments": list(o.comments),
+                "glass": o.glass,
+            }
             for o in doc.obstacles
         ],
+        "beacons": [
+            {"id": b.id, "x": b.x, "y": b.y, "comments": list(b.comments)} for b in doc.beacons
+        ],
     }
+
+
+def _flag(value: Any, where: str) -> bool:
+    if not isinstance(value, bool):
+        raise DocumentError(f"{where}: expected true or false, got {value!r}")
+    return value
 
 
 def _comments(value: Any, where: str) -> list[str]:
@@ -157,6 +190,7 @@ def map_from_json(value: Any) -> MapDoc:
                 id=_text(c.get("id"), f"{where}.id"),
                 points=_points(c.get("points"), f"{where}.points"),
                 comments=_comments(c.get("comments", []), f"{where}.comments"),
+                glass=_flag(c.get("glass", False), f"{where}.glass"),
             )
         )
     obstacles = []
@@ -168,6 +202,19 @@ def map_from_json(value: Any) -> MapDoc:
                 points=_points(o.get("points"), f"{where}.points"),
                 id=_text(o.get("id", ""), f"{where}.id"),
                 comments=_comments(o.get("comments", []), f"{where}.comments"),
+                glass=_flag(o.get("glass", False), f"{where}.glass"),
+            )
+        )
+    beacons = []
+    for i, b in enumerate(_list(obj.get("beacons", []), "map.beacons")):
+        where = f"map.beacons[{i}]"
+        b = _object(b, where)
+        beacons.append(
+            Beacon(
+                id=_text(b.get("id"), f"{where}.id"),
+                x=_number(b.get("x"), f"{where}.x"),
+                y=_number(b.get("y"), f"{where}.y"),
+                comments=_comments(b.get("comments", []), f"{where}.comments"),
             )
         )
     return MapDoc(
@@ -179,6 +226,7 @@ def map_from_json(value: Any) -> MapDoc:
         pared=_number(obj.get("pared"), "map.pared"),
         cases=cases,
         obstacles=obstacles,
+        beacons=beacons,
         doctype=None if doctype is None else _text(doctype, "map.doctype"),
         comments=_comments(obj.get("comments", []), "map.comments"),
     )

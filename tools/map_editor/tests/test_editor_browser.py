@@ -443,3 +443,48 @@ def test_reachability_paths_are_drawn_and_a_blocked_leg_is_flagged(editor):
     assert page.locator("#canvas polyline.path-bad").count() == 1
     assert "no path for the robot" in page.text_content("#issues")
     assert page.locator("#canvas circle.goal.bad").count() == 1
+
+
+def test_glass_toggle_and_beacons_are_edited_and_saved(editor, tmp_path):
+    """The museum with beacons: unglaze a case and glaze another from the panel, place a
+    beacon with its tool, delete one, move one; the saved XML says so, the rest is kept."""
+    folder = tmp_path / "museo"
+    folder.mkdir()
+    shutil.copy(REPO / "maps" / "museo" / "map_beacons.xml", folder / "map.xml")
+    shutil.copy(REPO / "maps" / "museo" / "tour.xml", folder / "tour.xml")
+    page, _ = editor(map_path=str(folder / "map.xml"))
+    page.wait_for_function("() => guiaEditor.S.map.beacons.length === 6")
+    assert page.locator("#canvas polygon.case.glass").count() == 3
+    assert page.locator("#canvas polygon.beacon").count() == 6
+    # Select the univac case (glass) by a click inside it: the box is ticked; untick it.
+    click_world(page, 2100, 450)
+    assert state(page, "guiaEditor.S.selection.kind") == "case"
+    assert page.is_checked("#sel-glass")
+    page.uncheck("#sel-glass")
+    # The abaco case becomes glass.
+    click_world(page, 160, 130)
+    assert not page.is_checked("#sel-glass")
+    page.check("#sel-glass")
+    # A seventh beacon by the tool, renamed in the panel.
+    page.click("#tool-beacon")
+    click_world(page, 600, 1500)
+    assert state(page, "guiaEditor.S.selection.kind") == "beacon"
+    page.fill("#sel-beacon-id", "hall_norte")
+    page.press("#sel-beacon-id", "Tab")
+    # b5 deleted with the delete tool; b6 moved by its typed x.
+    page.click("#tool-delete")
+    click_world(page, 1170, 1030)
+    page.click("#tool-select")
+    click_world(page, 1230, 970)
+    assert state(page, "guiaEditor.S.selection.kind") == "beacon"
+    page.fill("#sel-beacon-x", "1250")
+    page.press("#sel-beacon-x", "Tab")
+    page.click("#save")
+    wait_message(page, "saved")
+    root = ET.parse(folder / "map.xml").getroot()
+    glass = sorted(o.get("id") for o in root.iter("objetivo") if o.get("vidrio") == "true")
+    assert glass == ["abaco", "altair_8800", "maquina_diferencial"]
+    beacons = {b.get("id"): (float(b.get("x")), float(b.get("y"))) for b in root.iter("baliza")}
+    assert set(beacons) == {"b1", "b2", "b3", "b4", "b6", "hall_norte"}
+    assert beacons["b6"] == (1250.0, 970.0)
+    assert len(list(root.iter("objetivo"))) == 13 and len(list(root.iter("obstaculo"))) == 10

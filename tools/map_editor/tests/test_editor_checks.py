@@ -226,3 +226,40 @@ def test_random_star_polygons_are_simple():
             for a, r in zip(angles, radii, strict=True)
         ]
         assert self_crossings(poly) == [], n
+
+
+def test_beacons_are_checked_as_the_map_service_refuses_them():
+    from guia_map_editor.model import Beacon
+
+    doc = doc_with(SQUARE, cases=[("V1", [(500, 500), (600, 500), (600, 600)])])
+    doc.beacons = [
+        Beacon("b1", 15, 15),  # fine: in the wall band, on the wall
+        Beacon("b2", 200, 200),  # inside the obstacle
+        Beacon("b3", 590, 520),  # inside the case
+        Beacon("b1", 1200, 10),  # outside, and a repeated id
+        Beacon(" ", 20, 20),  # no id
+    ]
+    issues = [i for i in check_map(doc) if i.kind == "beacon"]
+    by_index = {}
+    for issue in issues:
+        by_index.setdefault(issue.index, []).append(issue.code)
+    assert by_index == {
+        0: ["duplicate_id"],
+        1: ["beacon_in_obstacle"],
+        2: ["beacon_in_obstacle"],
+        3: ["duplicate_id", "beacon_outside_map"],
+        4: ["empty_id"],
+    }
+    assert all(i.level == "error" for i in issues)
+    assert "inside case 'V1'" in next(i.message for i in issues if i.index == 2)
+    assert issues[0].marks == [(15, 15)]
+
+
+def test_shipped_museum_maps_check_clean():
+    repo = Path(__file__).resolve().parents[3]
+    for name in ("map.xml", "map_beacons.xml"):
+        path = repo / "maps" / "museo" / name
+        doc, _ = parse_map(path.read_bytes(), str(path))
+        assert [i.message for i in check_map(doc) if i.level == "error"] == [], name
+        assert sum(c.glass for c in doc.cases) == 3
+    assert len(doc.beacons) == 6

@@ -248,3 +248,108 @@ def test_declared_latin1_encoding_is_read_and_written_back_as_utf8():
     doc, _ = parse_map(text.encode("latin-1"), "l.xml")
     assert doc.id == "Salón"
     assert 'id="Salón"'.encode() in write_map(doc)
+
+
+GLASS_AND_BEACONS = b"""<?xml version="1.0" encoding="UTF-8"?>
+<mapa id="sala" ruta="" ancho="1000" alto="800" pxcm="1" pared="10">
+  <objetivos>
+    <objetivo id="V1" vidrio="Si">
+      <punto x="100" y="100"/> <punto x="200" y="100"/> <punto x="200" y="200"/>
+    </objetivo>
+    <objetivo id="V2" vidrio="FALSE">
+      <punto x="300" y="100"/> <punto x="400" y="100"/> <punto x="400" y="200"/>
+    </objetivo>
+  </objetivos>
+  <obstaculos>
+    <obstaculo id="columna" vidrio="1">
+      <punto x="500" y="500"/> <punto x="600" y="500"/> <punto x="600" y="600"/>
+    </obstaculo>
+  </obstaculos>
+  <balizas>
+    <!-- over the door -->
+    <baliza id="b1" x="15" y="15"/>
+    <baliza id="b2" x="985.5" y="400"/>
+  </balizas>
+</mapa>
+"""
+
+
+def test_glass_and_beacons_load_and_round_trip_without_loss():
+    doc, warnings = parse_map(GLASS_AND_BEACONS, "sala.xml")
+    assert warnings == []
+    assert [c.glass for c in doc.cases] == [True, False]
+    assert doc.obstacles[0].glass and doc.obstacles[0].id == "columna"
+    assert [(b.id, b.x, b.y) for b in doc.beacons] == [("b1", 15, 15), ("b2", 985.5, 400)]
+    assert doc.beacons[0].comments == [" over the door "]
+    written = write_map(doc)
+    again, warnings = parse_map(written, "written.xml")
+    assert warnings == []
+    _equivalent(doc, again)
+    assert write_map(again) == written
+    # Through the page's JSON too (what the browser edits and sends back).
+    _equivalent(doc, map_from_json(map_to_json(doc)))
+    # Written as the map service reads it: vidrio only where true, <balizas> after the rest.
+    root = ET.fromstring(written)
+    assert [o.get("vidrio") for o in root.iter("objetivo")] == ["true", None]
+    assert root.find("obstaculos/obstaculo").get("vidrio") == "true"
+    assert [b.get("id") for b in root.find("balizas")] == ["b1", "b2"]
+    assert [child.tag for child in root] == ["objetivos", "obstaculos", "balizas"]
+
+
+def test_a_map_without_beacons_is_written_without_a_balizas_section():
+    doc, _ = parse_map((DATA / "fig37.xml").read_bytes(), "fig37.xml")
+    text = write_map(doc).decode()
+    assert "balizas" not in text and "vidrio" not in text
+
+
+@pytest.mark.parametrize(
+    ("text", "line", "needle"),
+    [
+        (
+            '<mapa id="m" ancho="10" alto="10" pxcm="1">\n<obstaculos>\n<obstaculo vidrio="yes">'
+            "</obstaculo></obstaculos></mapa>",
+            3,
+            'vidrio="yes" is not true/false',
+        ),
+        (
+            '<mapa id="m" ancho="10" alto="10" pxcm="1">\n<balizas>\n<baliza id="b1" x="uno" y="2"/>'
+            "</balizas></mapa>",
+            3,
+            'x="uno" is not a number',
+        ),
+        (
+            '<mapa id="m" ancho="10" alto="10" pxcm="1">\n<balizas>\n\n<baliza x="1" y="2"/>'
+            "</balizas></mapa>",
+            4,
+            "missing attribute id",
+        ),
+    ],
+)
+def test_bad_glass_flags_and_beacons_name_the_line(text, line, needle):
+    with pytest.raises(XmlFileError) as err:
+        parse_map(text.encode(), "m.xml")
+    assert err.value.line == line and needle in str(err.value), str(err.value)
+
+
+def test_unknown_beacon_attributes_and_elements_are_warnings():
+    text = (
+        b'<mapa id="m" ancho="10" alto="10" pxcm="1" pared="0">\n<balizas>\n'
+        b'<baliza id="b1" x="1" y="2" canal="5"/>\n<faro/>\n</balizas></mapa>'
+    )
+    doc, warnings = parse_map(text, "m.xml")
+    assert [b.id for b in doc.beacons] == ["b1"]
+    assert len(warnings) == 2, warnings
+    assert "m.xml:4: <faro>" in warnings[0] and 'canal="5"' in warnings[1]
+
+
+def test_page_json_with_a_bad_glass_flag_names_the_field():
+    from guia_map_editor.model import DocumentError
+
+    bad = map_to_json(parse_map(GLASS_AND_BEACONS, "sala.xml")[0])
+    bad["cases"][0]["glass"] = "yes"
+    with pytest.raises(DocumentError, match=r"map.cases\[0\].glass: expected true or false"):
+        map_from_json(bad)
+    bad["cases"][0]["glass"] = True
+    bad["beacons"][1]["x"] = "far"
+    with pytest.raises(DocumentError, match=r"map.beacons\[1\].x: expected a number"):
+        map_from_json(bad)
