@@ -4,10 +4,13 @@ A real pty pair (socat) with the emulated PIC on its far end at 115200 baud,
 the bridge's host link (`PicLink`) on the near end. Baselines from the
 line itself, in the same units: the frames per second 115200 baud can carry
 for one command frame plus its ACK, and the time those bytes take on the
-wire. The fault run: 10 000 commands with 5 % of bytes corrupted and 2 %
-dropped (both ways); every command must be delivered or reported, and none
-acted on that was not sent (checked against the PIC's log of what it did).
-Needs socat.
+wire. The telemetry: what an idle PIC sends (odometry, progress and ACK
+state at 20 Hz, obstacles and the raw range ring at 10 Hz, battery and
+bumpers at 1 Hz), measured against the line and the worst case (30
+obstacles a scan) worked out from the frame sizes. The fault run: 10 000
+commands with 5 % of bytes corrupted and 2 % dropped (both ways); every
+command must be delivered or reported, and none acted on that was not sent
+(checked against the PIC's log of what it did). Needs socat.
 """
 
 from __future__ import annotations
@@ -33,9 +36,14 @@ class _Counter:
         self.cond = threading.Condition()
         self.delivered: dict[Any, float] = {}
         self.failed: dict[Any, str] = {}
+        self.telemetry: dict[str, int] = {}
 
     def callbacks(self) -> LinkCallbacks:
-        return LinkCallbacks(delivered=self._ok, failed=self._bad)
+        return LinkCallbacks(delivered=self._ok, failed=self._bad, telemetry=self._telemetry)
+
+    def _telemetry(self, msg: Any, _t: float) -> None:
+        name = type(msg).__name__
+        self.telemetry[name] = self.telemetry.get(name, 0) + 1
 
     def _ok(self, token: Any) -> None:
         with self.cond:
@@ -105,6 +113,41 @@ def latency(tmp: Path, n: int) -> list[float]:
     return samples
 
 
+def telemetry_budget(ring_sensors: int = 16, ranges_per_frame: int = 4) -> dict[str, float]:
+    """Bytes/s the PIC sends at its periods, from the frame sizes (proto/SERIAL.md)."""
+
+    def frame(msg: Any) -> int:
+        return OVERHEAD + len(msg.pack())
+
+    parts = -(-ring_sensors // ranges_per_frame)
+    ranges = sum(
+        frame(p.Ranges(0, i, parts, 0, 0, 0, 0, (1.0,) * min(ranges_per_frame, ring_sensors)))
+        for i in range(parts)
+    )
+    at_20_hz = frame(p.Odometry(0, 0, 0, 0)) + frame(p.Progress(0, 0, 0, False)) + frame(p.Ack(0))
+    obstacle = frame(p.Obstacles(0, 0, 1, (p.Obstacle(0, 0, 0),)))
+    at_1_hz = frame(p.BatteryState(1, 12, False)) + frame(p.BumperState((False,) * 4))
+    base = 20 * at_20_hz + at_1_hz
+    return {
+        "ranges_b_s": 10 * ranges,
+        "typical_b_s": base + 10 * 8 * obstacle + 10 * ranges,  # 8 obstacles a scan
+        "worst_b_s": base + 10 * p.MAX_OBSTACLES_PER_SCAN * obstacle + 10 * ranges,
+    }
+
+
+def telemetry(tmp: Path, seconds: float) -> dict[str, Any]:
+    """What an idle PIC in an empty room sends (one empty OBSTACLES frame a scan)."""
+    pair, pic, link, counter = _session(tmp)
+    in0, t0 = link.stats.bytes_in, time.monotonic()
+    counts0 = dict(counter.telemetry)
+    time.sleep(seconds)
+    wall = time.monotonic() - t0
+    got = {k: (v - counts0.get(k, 0)) / wall for k, v in counter.telemetry.items()}
+    bytes_in = link.stats.bytes_in - in0
+    _close(pair, pic, link)
+    return {"bytes_per_s": bytes_in / wall, "frames_per_s": got}
+
+
 def fault_run(tmp: Path, n: int) -> dict[str, Any]:
     pair, pic, link, counter = _session(tmp, "--corrupt", "0.05", "--drop", "0.02")
     sent = [
@@ -150,11 +193,13 @@ def run(args: Any) -> dict[str, Any]:
     wire_ms = 1000 * (cmd_frame + ack_frame) / bytes_per_s
     with tempfile.TemporaryDirectory() as tmp_s:
         tmp = Path(tmp_s)
-        for sub in ("a", "b", "c"):
+        for sub in ("a", "b", "c", "d"):
             (tmp / sub).mkdir()
         thr = throughput(tmp / "a", 3000)
         lat = latency(tmp / "b", 300)
+        tel = telemetry(tmp / "d", 3.0)
         faults = fault_run(tmp / "c", n)
+    budget = telemetry_budget()
     utilisation = thr["bytes_out"] / (thr["wall_s"] * bytes_per_s)
     p50 = 1000 * statistics.median(lat)
     p99 = 1000 * sorted(lat)[int(0.99 * (len(lat) - 1))]
@@ -168,6 +213,14 @@ def run(args: Any) -> dict[str, Any]:
     for name, limit, value, fmt in rows:
         print(f"{name:<44}" + fmt.format(limit) + fmt.format(value) + f"{value / limit:>8.2f}")
     print(f"line utilisation (host to PIC, clean run): {100 * utilisation:.0f} %")
+    ranges_fps = tel["frames_per_s"].get("Ranges", 0.0)
+    print(
+        f"telemetry (PIC to host, idle, empty room): {tel['bytes_per_s']:.0f} B/s measured, "
+        f"{ranges_fps:.0f} RANGES frames/s ({budget['ranges_b_s']:.0f} B/s); from the frame "
+        f"sizes {budget['typical_b_s']:.0f} B/s with 8 obstacles a scan, "
+        f"{budget['worst_b_s']:.0f} B/s with 30 "
+        f"({100 * budget['worst_b_s'] / bytes_per_s:.0f} % of the line)"
+    )
     print(
         f"fault run: {n} commands, 5 % bytes corrupted + 2 % dropped both ways, "
         f"{faults['wall_s']:.0f} s: {faults['delivered']} delivered, "
@@ -188,6 +241,10 @@ def run(args: Any) -> dict[str, Any]:
         "fault_delivered": faults["delivered"],
         "fault_reported": faults["reported"],
         "fault_wall_s": round(faults["wall_s"], 1),
+        "telemetry_b_s": round(tel["bytes_per_s"], 1),
+        "ranges_frames_per_s": round(ranges_fps, 1),
+        "telemetry_typical_b_s": round(budget["typical_b_s"]),
+        "telemetry_worst_b_s": round(budget["worst_b_s"]),
     }
 
 
