@@ -30,11 +30,19 @@ from pathlib import Path
 
 import pytest
 from guia.brain.v1.brain_pb2 import Command, StartGuide
-from guia.common.v1.common_pb2 import Point2, Pose2D
-from guia.map.v1.map_pb2 import SafetyRequest, SafetyState, TourReply, TourRequest
+from guia.common.v1.common_pb2 import Point2
+from guia.map.v1.map_pb2 import (
+    ObstaclesReply,
+    ObstaclesRequest,
+    SafetyRequest,
+    SafetyState,
+    TourReply,
+    TourRequest,
+)
 from guia.nav.v1.nav_pb2 import PLAN_STATUS_NO_PATH, NavGoal, PlanRequest, PlanResult
 from guia.timer.v1.timer_pb2 import TimerRequest
 from guia_mesh import DECLARED_KEYS_ENV, STREAM, MeshError, Node, keys
+from guia_testing.messages import localized
 from guia_testing.paths import REPO, resolve_command
 
 sys.path.insert(0, str(REPO / "proto"))
@@ -85,7 +93,7 @@ def _drive_brain(probe) -> None:  # type: ignore[no-untyped-def]
     probe.queryable(keys.MAP_TOUR, TourRequest, TourReply, tour)
     probe.queryable(keys.GLOBAL_PLANNER_PLAN, PlanRequest, PlanResult, plan)
     probe.queryable(keys.MAP_SAFETY, SafetyRequest, SafetyState, safety)
-    probe.publish(keys.BASE_POSE, Pose2D(x_m=0.0, y_m=0.0), qos=STREAM)
+    probe.publish(keys.LOCALIZER_POSE, localized(0.0, 0.0), qos=STREAM)
     time.sleep(0.2)
     command = Command(console_id="keys", seq=1, start_guide=StartGuide())
     probe.publish(keys.BRAIN_COMMAND, command)
@@ -96,12 +104,22 @@ def _drive_brain(probe) -> None:  # type: ignore[no-untyped-def]
 
 def _drive_local_planner(probe) -> None:  # type: ignore[no-untyped-def]
     # A goal with the sensors on: the planner asks map/grid for its window.
-    probe.publish(keys.BASE_POSE, Pose2D(x_m=1.0, y_m=1.0), qos=STREAM)
+    probe.publish(keys.LOCALIZER_POSE, localized(1.0, 1.0), qos=STREAM)
     time.sleep(0.2)
     goal = NavGoal(goal_id=1, goal=Point2(x_m=3.0, y_m=1.0), use_sensors=True)
     probe.publish(keys.LOCAL_PLANNER_GOAL, goal)
-    probe.publish(keys.BASE_POSE, Pose2D(x_m=1.0, y_m=1.0), qos=STREAM)
+    probe.publish(keys.LOCALIZER_POSE, localized(1.0, 1.0), qos=STREAM)
     time.sleep(0.5)
+
+
+def _serve_map(probe) -> None:  # type: ignore[no-untyped-def]
+    # The localizer comes up once it has the map's obstacles: an empty 4 x 3 m room.
+    def obstacles(_req):  # type: ignore[no-untyped-def]
+        reply = ObstaclesReply()
+        reply.info.width_m, reply.info.height_m, reply.info.wall_m = 4.0, 3.0, 0.1
+        return reply
+
+    probe.queryable(keys.MAP_OBSTACLES, ObstaclesRequest, ObstaclesReply, obstacles)
 
 
 # KEYS.md's name -> (command, params, alive name, a nudge down a lazy path)
@@ -120,7 +138,10 @@ SERVICES: dict[str, tuple[str, list[str], str | None, Callable[..., None] | None
     ),
     "pic_bridge": ("guia-pic-bridge", ["--port=/nonexistent/guia-keys-tty"], "pic_bridge", None),
     "viewer": ("guia-viewer", ["--record={tmp}/viewer.rrd"], None, None),
+    "localizer": ("guia-localizer", [], None, None),
 }
+#: What a service needs on the mesh before it comes up at all.
+BEFORE: dict[str, Callable[..., None]] = {"localizer": _serve_map}
 # Tools run once and exit: the subcommands, each with its flags.
 TOOLS: dict[str, list[list[str]]] = {
     "console": [
@@ -231,6 +252,8 @@ def test_service_declares(name, service, probe, tmp_path):
     out = tmp_path / "declared"
     out.mkdir()
     params = [p.format(tmp=tmp_path) for p in params]
+    if name in BEFORE:
+        BEFORE[name](probe)
     svc = service(command, *params, alive_name=alive, env={DECLARED_KEYS_ENV: str(out)})
     if nudge is not None:
         nudge(probe)
@@ -258,12 +281,15 @@ def test_tool_declares(name, mesh, tmp_path):
     assert not drift, f"{name} and proto/KEYS.md differ:\n" + "\n".join(drift)
 
 
-def test_scenario_runner_declares(mesh):
-    """The scenario runner's observer (in this process: the runner is a whole stack)."""
+def test_scenario_runner_declares(mesh, tmp_path):
+    """The scenario runner's observer and its localization trace (in this process:
+    the runner is a whole stack)."""
     from guia_scenario.observe import Observer
+    from guia_scenario.trace import LocalizationTrace
 
     observer = Observer(mesh.options(), narrator=object())  # type: ignore[arg-type]
     try:
+        LocalizationTrace(observer.node, tmp_path / "trace.jsonl", 0.2)
         entries = [vars(d) for d in observer.node.declared]
     finally:
         observer.node.close()
@@ -326,7 +352,10 @@ def test_a_planted_drift_fails(tmp_path):
     declared = _consistent(real)
     assert compare(real, declared) == []
     text = keytable.KEYS_MD.read_text()
-    row = "| `map/changed` | map.v1.MapChanged | event | map | global_planner, local_planner, viewer |"
+    row = (
+        "| `map/changed` | map.v1.MapChanged | event | map"
+        " | global_planner, local_planner, localizer, viewer |"
+    )
     assert row in text
     planted = text.replace(
         row, row.replace("| map |", "| brain |").replace("MapChanged", "MapInfo")

@@ -47,6 +47,7 @@ class LocalizationTrace:
         self._file: IO[str] | None = None
         self._truth: tuple[float, float, float] | None = None
         self.lines = 0
+        node.asks(keys.MAP_OBSTACLES, map_pb2.ObstaclesRequest, map_pb2.ObstaclesReply)
         node.subscribe(keys.SIM_TRUE_POSE, common_pb2.Pose2D, self._on_truth, qos=STREAM)
         node.subscribe(keys.SENSORS_RANGE, base_pb2.RangeScan, self._on_scan, qos=STREAM)
 
