@@ -119,6 +119,8 @@ pub fn run(args: Args) -> Result<(), String> {
     tracing::info!(
         map = %state.map.source_path,
         obstacles = state.map.obstacles.len(),
+        glass = state.features.glass.iter().filter(|g| **g).count(),
+        beacons = state.features.beacons.len(),
         width_m = state.map.width_m,
         height_m = state.map.height_m,
         "map loaded"
