@@ -39,6 +39,13 @@ parity: setup system-deps build
         {{py}} -m pytest -q -n 2 -m scenario tests/scenarios/test_parity.py || status=$?; \
         {{py}} tests/scenarios/parity_table.py out/parity.jsonl; exit ${status:-0}
 
+# Localization, full: museo and mapaEjemplo tours on 10 seeds (and odometry only, for comparison), the kidnapped robot on 10 seeds
+localization: setup system-deps build
+    mkdir -p out && rm -f out/localization.jsonl
+    GUIA_LOCALIZATION_FULL=1 GUIA_LOCALIZATION_REPORT={{justfile_directory()}}/out/localization.jsonl \
+        {{py}} -m pytest -q -n 2 -m scenario tests/scenarios/test_localization.py || status=$?; \
+        {{py}} tests/scenarios/localization_table.py out/localization.jsonl; exit ${status:-0}
+
 # Lints: rustfmt, clippy -D warnings, ruff, mypy, no path that leaves the repository, no algorithm module importing the transport (tools/lint/layers.toml), key constants as proto/KEYS.md gives them
 lint: setup
     cargo fmt --all --check

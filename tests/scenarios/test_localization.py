@@ -1,0 +1,112 @@
+"""Localization on whole tours: the realistic simulated robot (wheel slip, a
+systematic wheel error, range noise, missed echoes, glass cases the ring does
+not see), 5 visitors, the localizer's pose driving everything.
+
+Each tour must complete with no collision, reach every reachable goal, and
+keep the published pose near the true one (p95 < 0.05 m, max < 0.15 m). The
+kidnapped robot, carried 5 m while stopped at an exhibit, must find itself
+within 15 s of sim time and not drive meanwhile.
+
+`just test` runs seed 1 of each; `just localization` runs seeds 1 to 10 of
+each, the kidnap on 10 seeds, and the same tours with the localizer off
+(odometry only, the seed's way) for comparison, then prints the table
+(`GUIA_LOCALIZATION_FULL=1`, rows to `GUIA_LOCALIZATION_REPORT`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import pytest
+from guia_scenario.manifest import Overrides
+from guia_scenario.runner import ScenarioOptions, ScenarioResult, run_scenario
+
+REPO = Path(__file__).resolve().parents[2]
+FULL = os.environ.get("GUIA_LOCALIZATION_FULL") == "1"
+SEEDS = range(1, 11) if FULL else range(1, 2)
+MAPS = ["museo", "mapaEjemplo"]
+SPEEDUP = 10.0
+P95_M, MAX_M = 0.05, 0.15
+FOUND_S = 15.0
+
+
+def run(world: str, seed: int, log_dir: Path, *, method: str = "mcl", kidnap: bool = False):
+    d = REPO / "maps" / world
+    overrides = Overrides(
+        map=str(d / "map.xml"),
+        tour=str(d / "tour.xml"),
+        sounds=str(d / "sounds.xml"),
+        seed=seed,
+        visitors=0 if kidnap else 5,
+        speedup=SPEEDUP,
+        settings=[f'localizer.method="{method}"', f"localizer.seed={seed}"],
+    )
+    result = run_scenario(
+        ScenarioOptions(
+            overrides=overrides,
+            timeout_s=900.0,
+            keep_logs=log_dir,
+            kidnap_after_goal=2 if kidnap else None,
+            kidnap_seed=seed,
+        )
+    )
+    record(world, seed, method, kidnap, result)
+    return result
+
+
+def record(world: str, seed: int, method: str, kidnap: bool, result: ScenarioResult) -> None:
+    r = result.report
+    row = {
+        "world": world,
+        "seed": seed,
+        "method": method,
+        "kidnap": r.get("kidnap") if kidnap else None,
+        "completed": r["completed"],
+        "collisions": r["collisions"],
+        "reached": sum(g["status"] == "reached" for g in r["goals"]),
+        "unreachable": sum(g["status"] == "unreachable" for g in r["goals"]),
+        "goals": len(r["goals"]),
+        "sim_time_s": r["sim_time_s"],
+        "pose_error_p95_m": r["pose_error_p95_m"],
+        "pose_error_max_m": r["pose_error_max_m"],
+        "localizer_changes": len(r["localizer"]),
+        "error": result.error,
+    }
+    print(json.dumps(row))
+    out = os.environ.get("GUIA_LOCALIZATION_REPORT")
+    if out:
+        with open(out, "a", encoding="utf-8") as f:
+            f.write(json.dumps(row) + "\n")
+
+
+def check_tour(result: ScenarioResult) -> None:
+    r = result.report
+    statuses = [(g["id"], g["status"]) for g in r["goals"]]
+    assert not result.error, result.error
+    assert r["completed"] and r["collisions"] == 0, statuses
+    assert all(s in ("reached", "skipped") for _, s in statuses), statuses
+    assert r["pose_error_p95_m"] is not None and r["pose_error_p95_m"] < P95_M, r
+    assert r["pose_error_max_m"] < MAX_M, r
+
+
+@pytest.mark.scenario
+@pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.parametrize("world", MAPS)
+def test_a_tour_on_the_realistic_robot_stays_localized(world, seed, tmp_path):
+    if FULL:  # the seed's way on the same tour, for the table: recorded, not judged
+        run(world, seed, tmp_path / "odometry", method="odometry")
+    check_tour(run(world, seed, tmp_path / "mcl"))
+
+
+@pytest.mark.scenario
+@pytest.mark.parametrize("seed", SEEDS)
+def test_the_kidnapped_robot_finds_itself_and_does_not_drive_while_lost(seed, tmp_path):
+    result = run("museo", seed, tmp_path, kidnap=True)
+    k = result.report["kidnap"]
+    assert k is not None, result.error
+    assert k["detected_after_s"] is not None, k
+    assert k["found_after_s"] is not None and k["found_after_s"] <= FOUND_S, k
+    assert k["moved_while_lost_m"] < 0.05, k
+    assert result.report["collisions"] == 0
