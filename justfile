@@ -63,7 +63,7 @@ fmt: setup
     {{py}} -m ruff format .
     {{py}} -m ruff check --fix .
 
-# Benchmarks: `just bench NAME` (mesh, idle, planner, local, sim, sound, serial) or all
+# Benchmarks: `just bench NAME` (mesh, idle, planner, local, localizer, sim, sound, serial, viewer) or all
 bench *names: setup
     cargo build --workspace --release --quiet
     GUIA_PROFILE=release {{py}} -m guia_bench "$@"
