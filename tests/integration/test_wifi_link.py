@@ -37,7 +37,7 @@ GATEWAY = f"tls/{ROBOT_IP}:7448"
 PY = sys.executable
 TELEOP_TIMEOUT_S = 0.5  # the base's own (deploy/sim.toml [services.base.params])
 ROBOT_RADIUS_M = 0.19  # the simulator's (how far a turn moves the rim)
-# The test manifest's rate limit for base/pose on the wifi (the simulator sends 10 Hz).
+# The test manifest's rate limit for base/odom on the wifi (the simulator sends 10 Hz).
 POSE_LIMIT_HZ = 4.0
 
 
@@ -64,7 +64,7 @@ RECORDER = textwrap.dedent("""
     from guia.common.v1 import common_pb2
     KEYS = {"brain/command": brain_pb2.Command, "brain/command_ack": brain_pb2.CommandAck,
             "brain/state": brain_pb2.BrainState, "base/teleop": base_pb2.TeleopCommand,
-            "base/velocity": base_pb2.VelocityCommand, "base/pose": common_pb2.Pose2D}
+            "base/velocity": base_pb2.VelocityCommand, "base/odom": common_pb2.Pose2D}
     conf = zenoh.Config()
     conf.insert_json5("mode", '"client"')
     conf.insert_json5("connect/endpoints", '["tcp/127.0.0.1:7447"]')
@@ -154,7 +154,8 @@ HOSTILE = textwrap.dedent("""
         key = str(sample.key_expr).removeprefix("guia/guia/")
         counts[key] = counts.get(key, 0) + 1
     def run(session):
-        for k in ("base/pose", "brain/state", "brain/command_ack", "incidents", "sensors/range"):
+        for k in ("localizer/pose", "base/odom", "brain/state", "brain/command_ack", "incidents",
+                  "sensors/range"):
             session.declare_subscriber("guia/guia/" + k, count)
         alive = [str(r.ok.key_expr) for r in session.liveliness().get("guia/guia/alive/*", timeout=1.0)
                  if r.ok]
@@ -252,7 +253,7 @@ class Recorder:
         return out
 
     def last_pose(self) -> dict:
-        poses = self.samples("base/pose")
+        poses = self.samples("base/odom")
         assert poses, "the robot publishes no pose"
         return poses[-1]["msg"]
 
@@ -300,7 +301,7 @@ def write_manifest(tmp: Path, secrets: Path) -> Path:
         certificate = "{secrets / "robot.pem"}"
         private_key = "{secrets / "robot.key"}"
         [hosts.robot.rate_limits]
-        "base/pose" = {POSE_LIMIT_HZ}
+        "base/odom" = {POSE_LIMIT_HZ}
         [hosts.laptop.wifi]
         credentials = "{secrets / "operator.credentials"}"
         root_ca = "{secrets / "ca.pem"}"
@@ -447,7 +448,7 @@ def link(tmp_path_factory):
         procs.append(recorder_proc)
         assert recorder_proc.stdout is not None and "recording" in recorder_proc.stdout.readline()
         recorder = Recorder(record)
-        wait_for(lambda: recorder.samples("base/pose"), 20, "the simulator's pose on the robot")
+        wait_for(lambda: recorder.samples("base/odom"), 20, "the simulator's pose on the robot")
         yield Link(hosts, tmp, secrets, rogue, recorder, manifest)
     finally:
         for proc in reversed(procs):
@@ -543,11 +544,11 @@ def test_the_laptop_launcher_gives_its_services_and_the_console_their_login(link
 
 
 def test_the_streams_are_thinned_on_the_wifi_and_the_events_are_not(link):
-    """base/pose leaves the gateway at the manifest's rate; the sim sends it at 10 Hz."""
+    """base/odom leaves the gateway at the manifest's rate; the sim sends it at 10 Hz."""
     got = link.hostile(link.config("counter"), "counter", listen_s=3.0)
-    sent = len(link.recorder.samples("base/pose", since=got["since"], until=got["until"]))
-    received = got["counts"].get("base/pose", 0)
-    print(f"base/pose in 3 s: {sent} published on the robot, {received} crossed the wifi "
+    sent = len(link.recorder.samples("base/odom", since=got["since"], until=got["until"]))
+    received = got["counts"].get("base/odom", 0)
+    print(f"base/odom in 3 s: {sent} published on the robot, {received} crossed the wifi "
           f"(limit {POSE_LIMIT_HZ:g} Hz)")  # fmt: skip
     assert sent >= 25, f"the simulator sent {sent} poses in 3 s"
     assert received <= POSE_LIMIT_HZ * 3 + 2, (
@@ -631,7 +632,7 @@ def test_a_read_only_client_cannot_move_the_robot(link):
     assert got["robot_saw"]["evil_replies"] == 0, "a fake map service answered on the robot"
     assert got["robot_saw"]["tour_replies"] == 1, got["robot_saw"]
     assert not [a for a in got["robot_saw"]["alive"] if "fake" in a], got["robot_saw"]["alive"]
-    assert got["counts"].get("base/pose", 0) > 0
+    assert got["counts"].get("localizer/pose", 0) > 0
     assert "sensors/range" not in got["counts"] and "incidents" not in got["counts"]
     # Even the operator's login cannot bypass the brain and drive the base directly.
     got_op = link.hostile(link.config("operator"), "hostile-operator", listen_s=0.5)
@@ -717,7 +718,7 @@ def test_cutting_the_link_stops_teleop_and_the_tour_goes_on(link):
         # the link while the key is still held.
         tui.send("hold a 12")
         wait_for(
-            lambda: moving_at(rec.samples("base/pose"), time.monotonic()) > 0.03,
+            lambda: moving_at(rec.samples("base/odom"), time.monotonic()) > 0.03,
             10,
             "teleop moving",
         )
@@ -730,7 +731,7 @@ def test_cutting_the_link_stops_teleop_and_the_tour_goes_on(link):
         ]
         last_teleop = max(s["t"] for s in teleop)
         assert last_teleop - t_cut < 0.5, "teleop went on reaching the base after the cut"
-        poses = rec.samples("base/pose")
+        poses = rec.samples("base/odom")
         # The base holds a move for teleop_timeout_s, then brakes (0.8 rad/s at 3 rad/s2: 0.27 s).
         assert moving_at(poses, t_cut) > 0.03, "the robot was moving when the link dropped"
         at_rest = last_teleop + TELEOP_TIMEOUT_S + 0.27 + 0.2
@@ -763,7 +764,7 @@ def test_cutting_the_link_stops_teleop_and_the_tour_goes_on(link):
             period_s=0.2,
         )
         wait_for(
-            lambda: moving_at(rec.samples("base/pose"), time.monotonic(), 0.5) > 0.05, 10, "touring"
+            lambda: moving_at(rec.samples("base/odom"), time.monotonic(), 0.5) > 0.05, 10, "touring"
         )
         t_cut = time.monotonic()
         link.hosts.cut()
@@ -772,7 +773,7 @@ def test_cutting_the_link_stops_teleop_and_the_tour_goes_on(link):
         wait_for(lambda: "disconnected" in tui.last()["status"], 6, "the TUI shows the link lost")
         time.sleep(max(0.0, t_cut + 5.0 - time.monotonic()))
         t_up = time.monotonic()
-        during = rec.samples("base/pose", since=t_cut, until=t_up)
+        during = rec.samples("base/odom", since=t_cut, until=t_up)
         # The robot's own traffic is not held up by the dead link (the gateway drops the laptop).
         gap_s = max(b["t"] - a["t"] for a, b in zip(during, during[1:], strict=False))
         assert gap_s < 0.6, f"the robot's poses stalled {gap_s:.2f} s while the link was down"
@@ -788,7 +789,7 @@ def test_cutting_the_link_stops_teleop_and_the_tour_goes_on(link):
             pose = (frame["snap"] or {}).get("pose")
             if frame["t"] < t_up + 0.3 or "disconnected" in frame["status"] or not pose:
                 return False
-            robot = [p for p in rec.samples("base/pose") if p["t"] <= frame["t"]][-1]["msg"]
+            robot = [p for p in rec.samples("base/odom") if p["t"] <= frame["t"]][-1]["msg"]
             return math.hypot(pose["x_m"] - robot["x_m"], pose["y_m"] - robot.get("y_m", 0)) < 0.15
 
         wait_for(

@@ -87,9 +87,9 @@ def test_certs_rejects_bad_names_and_addresses(tmp_path):
 
 
 def test_rate_limits_become_downsampling_of_stream_keys_only():
-    ds = wifi.downsampling({"base/pose": 10, "sensors/range": 5.0}, "guia", "m.toml")
+    ds = wifi.downsampling({"base/odom": 10, "sensors/range": 5.0}, "guia", "m.toml")
     assert ds == [{"id": "wifi_egress", "link_protocols": ["tls"], "flows": ["egress"], "messages": ["put"],
-                   "rules": [{"key_expr": "guia/guia/base/pose", "freq": 10.0},
+                   "rules": [{"key_expr": "guia/guia/base/odom", "freq": 10.0},
                              {"key_expr": "guia/guia/sensors/range", "freq": 5.0}]}]  # fmt: skip
     with pytest.raises(wifi.WifiError, match="'brain/command' is an event"):
         wifi.downsampling({"brain/command": 1.0}, "guia", "m.toml")
@@ -98,7 +98,7 @@ def test_rate_limits_become_downsampling_of_stream_keys_only():
     with pytest.raises(wifi.WifiError, match="'base/nope' is not in proto/KEYS.md"):
         wifi.downsampling({"base/nope": 1.0}, "guia", "m.toml")
     with pytest.raises(wifi.WifiError, match="must be a positive number"):
-        wifi.downsampling({"base/pose": 0}, "guia", "m.toml")
+        wifi.downsampling({"base/odom": 0}, "guia", "m.toml")
     assert wifi.downsampling({}, "guia", "m.toml") == []
 
 
@@ -106,7 +106,7 @@ def test_the_gateway_config_holds_the_manifest_files_and_rates(secrets):
     server = wifi.WifiServer(REPO / "deploy/zenoh/robot-wifi.json5", "tls/0.0.0.0:7448", secrets / "users.txt",
                              secrets / "ca.pem", secrets / "robot.pem", secrets / "robot.key")  # fmt: skip
     conf = json.loads(str(wifi.gateway_config(server, local_router="tcp/0.0.0.0:7447",
-                                              rate_limits={"base/pose": 10.0}, robot_id="guia", where="m")))  # fmt: skip
+                                              rate_limits={"base/odom": 10.0}, robot_id="guia", where="m")))  # fmt: skip
     assert conf["mode"] == "router"
     assert conf["listen"]["endpoints"] == ["tls/0.0.0.0:7448"]
     assert conf["connect"]["endpoints"] == ["tcp/127.0.0.1:7447"]
@@ -114,7 +114,7 @@ def test_the_gateway_config_holds_the_manifest_files_and_rates(secrets):
     assert conf["transport"]["link"]["tls"]["enable_mtls"] is True
     assert conf["access_control"]["enabled"] is True
     assert conf["access_control"]["default_permission"] == "deny"
-    assert conf["downsampling"][0]["rules"] == [{"key_expr": "guia/guia/base/pose", "freq": 10.0}]
+    assert conf["downsampling"][0]["rules"] == [{"key_expr": "guia/guia/base/odom", "freq": 10.0}]
 
 
 def test_the_laptop_config_is_written_private_with_its_login(secrets):
