@@ -33,9 +33,11 @@ from typing import Any
 
 from guia.base.v1 import base_pb2
 from guia.common.v1 import common_pb2
+from guia.localizer.v1 import localizer_pb2
 from guia.nav.v1 import nav_pb2
 from guia_mesh import EVENT, STREAM, Node, keys
 from guia_testing.mesh import Mesh, Service
+from guia_testing.messages import localized
 from guia_testing.paths import MOVINGAI, REPO, resolve_command
 
 GOAL_300_MS = 2.0
@@ -144,19 +146,19 @@ def _reaction(trials: int, seed: int) -> dict[str, Any]:
         statuses: list[nav_pb2.LocalStatus] = []
         node.subscribe(keys.BASE_SETPOINTS, base_pb2.SetpointBatch, batches.feed)
         node.subscribe(keys.LOCAL_PLANNER_STATUS, nav_pb2.LocalStatus, statuses.append)
-        pose_pub = node.publisher(keys.BASE_POSE, common_pb2.Pose2D, STREAM)
+        pose_pub = node.publisher(keys.LOCALIZER_POSE, localizer_pb2.LocalizedPose, STREAM)
         obst_pub = node.publisher(keys.SENSORS_OBSTACLES, base_pb2.SensedObstacles, STREAM)
         # Clearing goes as an event, so it cannot be dropped or overtaken by the goal.
         clear_pub = node.publisher(keys.SENSORS_OBSTACLES, base_pb2.SensedObstacles, EVENT)
         # So is the move to a trial's lane: it must be in before the goal.
-        lane_pub = node.publisher(keys.BASE_POSE, common_pb2.Pose2D, EVENT)
+        lane_pub = node.publisher(keys.LOCALIZER_POSE, localizer_pb2.LocalizedPose, EVENT)
         goal_pub = node.publisher(keys.LOCAL_PLANNER_GOAL, nav_pb2.NavGoal, EVENT)
         deadline = time.monotonic() + 30
         while not goal_pub.matching or not obst_pub.matching:
             if time.monotonic() > deadline or not planner.running:
                 raise RuntimeError(f"guia-local-planner did not come up; log: {log}")
             time.sleep(0.05)
-        pose_pub.put(common_pb2.Pose2D(x_m=1.0, y_m=1.0, frame="map"))
+        pose_pub.put(localized(1.0, 1.0))
         time.sleep(0.2)
         rng = random.Random(seed)
         reactions: list[float] = []
@@ -166,7 +168,7 @@ def _reaction(trials: int, seed: int) -> dict[str, Any]:
             # open the way), so each trial has a lane of its own, 5 m from the last:
             # the earlier trials' obstacles are out of its sensor range.
             lane = 1.0 + 5.0 * trial
-            lane_pub.put(common_pb2.Pose2D(x_m=1.0, y_m=lane, frame="map"))
+            lane_pub.put(localized(1.0, lane))
             clear_pub.put(_obstacles())
             batches.arm(
                 lambda b, lane=lane: (
