@@ -19,23 +19,23 @@ from guia_testing.mesh import wait_until
 
 def test_publish_subscribe_roundtrip(mesh, probe):
     with Node("a", mesh.options()) as a:
-        got = probe.collect("base/pose", Pose2D)
-        pub = a.publisher("base/pose", Pose2D, EVENT)
+        got = probe.collect("base/odom", Pose2D)
+        pub = a.publisher("base/odom", Pose2D, EVENT)
         probe._wait_matching(pub._pub, 5)
         pub.put(Pose2D(x_m=1.5, y_m=-2.0, yaw_rad=0.25, stamp_s=3.0, frame="map"))
         msg = got.wait(timeout_s=5)
         assert (msg.x_m, msg.y_m, msg.yaw_rad, msg.frame) == (1.5, -2.0, 0.25, "map")
-        assert got.keys[0] == f"guia/{mesh.robot_id}/base/pose"
+        assert got.keys[0] == f"guia/{mesh.robot_id}/base/odom"
 
 
 def test_wrong_type_and_garbage_are_dropped_and_counted(mesh, probe):
     with Node("a", mesh.options()) as a:
         seen: list[Pose2D] = []
-        a.subscribe("base/pose", Pose2D, seen.append)
+        a.subscribe("base/odom", Pose2D, seen.append)
         a.ready()
-        probe.publish("base/pose", Clock(sim_time_s=1.0))  # a message of the wrong type
-        probe.publish_raw("base/pose", b"\xff\xff\xff\xff")  # bytes that do not decode
-        probe.publish("base/pose", Pose2D(x_m=7.0))
+        probe.publish("base/odom", Clock(sim_time_s=1.0))  # a message of the wrong type
+        probe.publish_raw("base/odom", b"\xff\xff\xff\xff")  # bytes that do not decode
+        probe.publish("base/odom", Pose2D(x_m=7.0))
         assert wait_until(lambda: len(seen) >= 1, 5.0)
         assert [m.x_m for m in seen] == [7.0]
         assert a.malformed == 2
