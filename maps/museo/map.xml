@@ -35,7 +35,7 @@
       <punto x="1700" y="80"/>
       <punto x="1400" y="80"/>
     </objetivo>
-    <objetivo id="univac" vidrio="true">
+    <objetivo id="univac">
       <punto x="2000" y="400"/>
       <punto x="2200" y="400"/>
       <punto x="2200" y="550"/>
@@ -71,7 +71,7 @@
       <punto x="2420" y="1360"/>
       <punto x="2300" y="1360"/>
     </objetivo>
-    <objetivo id="ibm_pc">
+    <objetivo id="ibm_pc" vidrio="true">
       <punto x="2600" y="1700"/>
       <punto x="2720" y="1700"/>
       <punto x="2720" y="1760"/>

@@ -215,13 +215,13 @@ def test_glass_cases_and_beacons_are_served(service, probe):
     reply = probe.query_until("map/obstacles", pm.ObstaclesRequest(), pm.ObstaclesReply)
     assert not reply.error.code
     glass = sorted(o.polygon.id for o in reply.obstacles if o.glass)
-    assert glass == ["altair_8800", "maquina_diferencial", "univac"]
+    assert glass == ["altair_8800", "ibm_pc", "maquina_diferencial"]
     beacons = {b.id: (b.position.x_m, b.position.y_m) for b in reply.beacons}
     assert beacons["b1"] == (0.3, 0.3) and beacons["b3"] == (29.7, 19.7)
     assert len(beacons) == 6
     # Glass is for the sensors only: the inflation keeps clear of a glass case as before.
     inflated = probe.query("map/inflated", pm.InflatedRequest(), pm.InflatedReply)
-    assert any(p.id == "univac" for p in inflated.polygons)
+    assert any(p.id == "ibm_pc" for p in inflated.polygons)
 
 
 def test_the_default_museum_map_has_glass_cases_and_no_beacons(service, probe):
@@ -240,7 +240,7 @@ def test_a_reload_with_a_bad_beacon_keeps_the_old_map_whole(service, probe, tmp_
     good = path.read_text()
     time.sleep(0.05)
     # Unglaze a case and put a beacon inside univac: nothing of it may apply.
-    bad = good.replace('id="univac" vidrio="true"', 'id="univac" vidrio="no"').replace(
+    bad = good.replace('id="ibm_pc" vidrio="true"', 'id="ibm_pc" vidrio="no"').replace(
         '<baliza id="b6" x="1230" y="970"/>', '<baliza id="b6" x="2100" y="450"/>'
     )
     path.write_text(bad)
@@ -249,7 +249,7 @@ def test_a_reload_with_a_bad_beacon_keeps_the_old_map_whole(service, probe, tmp_
     reply = probe.query("map/obstacles", pm.ObstaclesRequest(), pm.ObstaclesReply)
     assert sorted(o.polygon.id for o in reply.obstacles if o.glass) == [
         "altair_8800",
+        "ibm_pc",
         "maquina_diferencial",
-        "univac",
     ]
     assert {b.id: (b.position.x_m, b.position.y_m) for b in reply.beacons}["b6"] == (12.3, 9.7)

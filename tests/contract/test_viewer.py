@@ -314,4 +314,4 @@ def test_with_the_real_map_service_the_museum_beacons_and_glass_are_drawn(servic
     labels = component_rows(rrd, "world/map/obstacles", "LineStrips2D:labels")[-1]
     colors = component_rows(rrd, "world/map/obstacles", "LineStrips2D:colors")[-1]
     glass = sorted(label for label, c in zip(labels, colors, strict=True) if c == 0x50C8E6FF)
-    assert glass == ["altair_8800", "maquina_diferencial", "univac"]
+    assert glass == ["altair_8800", "ibm_pc", "maquina_diferencial"]

@@ -456,8 +456,8 @@ def test_glass_toggle_and_beacons_are_edited_and_saved(editor, tmp_path):
     page.wait_for_function("() => guiaEditor.S.map.beacons.length === 6")
     assert page.locator("#canvas polygon.case.glass").count() == 3
     assert page.locator("#canvas polygon.beacon").count() == 6
-    # Select the univac case (glass) by a click inside it: the box is ticked; untick it.
-    click_world(page, 2100, 450)
+    # Select the ibm_pc case (glass) by a click inside it: the box is ticked; untick it.
+    click_world(page, 2660, 1730)
     assert state(page, "guiaEditor.S.selection.kind") == "case"
     assert page.is_checked("#sel-glass")
     page.uncheck("#sel-glass")
