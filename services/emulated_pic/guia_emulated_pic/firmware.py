@@ -90,8 +90,13 @@ class PicFirmware:
 
     # ----- host -> PIC ----------------------------------------------------
     def receive(self, data: bytes, now_s: float) -> list[bytes]:
-        """Bytes read from the line; returns the frames to write back (ACKs)."""
-        out = []
+        """Bytes read from the line; returns the frames to write back: one ACK for the
+        sequenced frames that came together. An ACK is the whole state (cumulative,
+        plus what is held), so the last one says all the others would: a burst of
+        commands costs one ACK, not one each, on a line the telemetry shares (one
+        each, a flood of commands filled the line back with ACKs, their round trip
+        grew and the resends fed the flood)."""
+        answer: p.Ack | None = None
         for frame in self.decoder.feed(data):
             if self.host_lost:
                 self.host_lost = False
@@ -104,8 +109,10 @@ class PicFirmware:
             for command in acted:
                 self._act(command)
             if ack is not None:
-                out.append(Frame(seq=0, type=p.ACK, payload=ack.pack()).encode())
-        return out
+                answer = ack
+        if answer is None:
+            return []
+        return [Frame(seq=0, type=p.ACK, payload=answer.pack()).encode()]
 
     def _act(self, command: p.Payload) -> None:
         robot = self.world.robot
