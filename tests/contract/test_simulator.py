@@ -198,7 +198,7 @@ def stepped_pose_log(service, probe, map_path) -> dict[float, tuple[float, float
         assert not reply.HasField("error") or reply.error.code == 0, reply.error
         assert reply.clock.paused, "a step keeps a paused clock paused"
     final_time = reply.clock.sim_time_s
-    # base/pose is a stream: under load the very last ones may be dropped.
+    # base/odom is a stream: under load the very last ones may be dropped.
     poses.wait(lambda p: p.stamp_s >= final_time - 0.5 - 1e-6, timeout_s=5)
     svc.stop()
     return {round(p.stamp_s, 6): (p.x_m, p.y_m, p.yaw_rad) for p in poses.messages}
@@ -207,7 +207,7 @@ def stepped_pose_log(service, probe, map_path) -> dict[float, tuple[float, float
 def test_same_seed_same_pose_log(service, probe, map_path):
     first = stepped_pose_log(service, probe, map_path)
     second = stepped_pose_log(service, probe, map_path)
-    # base/pose is a stream (it may drop under load): compare every stamp both runs have.
+    # base/odom is a stream (it may drop under load): compare every stamp both runs have.
     common = sorted(set(first) & set(second))
     assert len(common) >= 0.9 * max(len(first), len(second)) and len(common) > 100
     assert common[-1] >= 20.0 - 1e-6
