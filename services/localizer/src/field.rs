@@ -109,6 +109,9 @@ pub struct DistanceField {
     /// Approximate distance to the nearest obstacle surface, metres; 0 on
     /// occupied cells.
     dist: Vec<f32>,
+    /// The same in half cells, rounded down, saturated at 255: a compact
+    /// copy (a quarter of the memory, so it stays in cache) for ray casts.
+    steps: Vec<u8>,
     occupied: Vec<bool>,
     width_m: f64,
     height_m: f64,
@@ -150,6 +153,7 @@ impl DistanceField {
             nx,
             ny,
             dist: Vec::new(),
+            steps: Vec::new(),
             occupied,
             width_m: w,
             height_m: h,
@@ -260,6 +264,17 @@ impl DistanceField {
                 }
             })
             .collect();
+        self.steps = sq
+            .iter()
+            .zip(&self.occupied)
+            .map(|(&d2, &occ)| {
+                if occ {
+                    0
+                } else {
+                    (2.0 * d2.sqrt() - 1.0).floor().clamp(1.0, 255.0) as u8
+                }
+            })
+            .collect();
     }
 
     /// Cell size, metres.
@@ -299,18 +314,100 @@ impl DistanceField {
     /// obstacle gives 0.
     #[inline]
     pub fn sphere_trace(&self, ox: f64, oy: f64, dx: f64, dy: f64, max_m: f64) -> f64 {
-        let half = 0.5 * self.cell_m;
+        // In grid units (cells); `steps` holds the distance in half cells,
+        // at least 1 on free cells and 0 on occupied ones.
+        let gx = (ox - self.origin[0]) * self.inv_cell;
+        let gy = (oy - self.origin[1]) * self.inv_cell;
+        let max = max_m * self.inv_cell;
+        let (fnx, fny) = (self.nx as f64, self.ny as f64);
         let mut t = 0.0;
         loop {
-            let d = self.distance(ox + t * dx, oy + t * dy);
-            if d <= 0.0 && self.is_occupied(ox + t * dx, oy + t * dy) {
-                return (t - 0.5 * half).max(0.0).min(max_m);
+            let (fx, fy) = (gx + t * dx, gy + t * dy);
+            // Outside the grid (or NaN): as good as a wall.
+            if !(fx >= 0.0 && fy >= 0.0 && fx < fnx && fy < fny) {
+                return (t * self.cell_m).min(max_m);
             }
-            t += (d - half).max(half);
-            if t >= max_m {
+            let q = self
+                .steps
+                .get(fy as usize * self.nx + fx as usize)
+                .copied()
+                .unwrap_or(0);
+            if q == 0 {
+                return ((t - 0.25) * self.cell_m).clamp(0.0, max_m);
+            }
+            // The distance less half a cell for the grid's quantization, and
+            // at least half a cell.
+            t += 0.5 * (q.max(2) - 1) as f64;
+            if t >= max {
                 return max_m;
             }
         }
+    }
+
+    /// [`DistanceField::sphere_trace`] of several rays at once, interleaved
+    /// step by step so that their memory loads overlap (one ray's steps
+    /// depend on each other, different rays' do not). `rays[k]` is
+    /// `[ox, oy, dx, dy, max_m, t0_m]`, traced from `t0_m` along the ray
+    /// (a start the caller knows to be free, or 0); the range goes to
+    /// `out[k]`.
+    pub fn sphere_trace_batch(&self, rays: &[[f64; 6]], out: &mut [f64]) {
+        const LANES: usize = 32;
+        let (fnx, fny) = (self.nx as f64, self.ny as f64);
+        for (chunk, out) in rays.chunks(LANES).zip(out.chunks_mut(LANES)) {
+            let n = chunk.len().min(out.len());
+            let mut gx = [0.0; LANES];
+            let mut gy = [0.0; LANES];
+            let mut max = [0.0; LANES];
+            let mut t = [0.0; LANES];
+            let mut done = [false; LANES];
+            for k in 0..n {
+                let r = &chunk[k];
+                gx[k] = (r[0] - self.origin[0]) * self.inv_cell;
+                gy[k] = (r[1] - self.origin[1]) * self.inv_cell;
+                max[k] = r[4] * self.inv_cell;
+                t[k] = r[5] * self.inv_cell;
+            }
+            let mut remaining = n;
+            while remaining > 0 {
+                for k in 0..n {
+                    if done[k] {
+                        continue;
+                    }
+                    let (dx, dy) = (chunk[k][2], chunk[k][3]);
+                    let (fx, fy) = (gx[k] + t[k] * dx, gy[k] + t[k] * dy);
+                    let finished = if !(fx >= 0.0 && fy >= 0.0 && fx < fnx && fy < fny) {
+                        Some(t[k].min(max[k]))
+                    } else {
+                        let q = self
+                            .steps
+                            .get(fy as usize * self.nx + fx as usize)
+                            .copied()
+                            .unwrap_or(0);
+                        if q == 0 {
+                            Some((t[k] - 0.25).clamp(0.0, max[k]))
+                        } else {
+                            t[k] += 0.5 * (q.max(2) - 1) as f64;
+                            (t[k] >= max[k]).then_some(max[k])
+                        }
+                    };
+                    if let Some(r) = finished {
+                        out[k] = r * self.cell_m;
+                        done[k] = true;
+                        remaining -= 1;
+                    }
+                }
+            }
+        }
+    }
+
+    /// How far a ray from (x, y) may safely advance in any direction before
+    /// it needs another look (the sphere trace's first step), metres; `None`
+    /// when (x, y) is in an obstacle or off the map.
+    #[inline]
+    pub fn free_step(&self, x: f64, y: f64) -> Option<f64> {
+        let c = self.cell_of(x, y)?;
+        let q = self.steps.get(c).copied().unwrap_or(0);
+        (q > 0).then(|| 0.5 * (q.max(2) - 1) as f64 * self.cell_m)
     }
 
     /// The same range by plain fixed-step marching on the occupancy grid (one

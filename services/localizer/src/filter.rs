@@ -13,14 +13,13 @@
 
 use crate::beacons::{BeaconModel, BeaconReading};
 use crate::field::{DistanceField, MapGeometry};
-use crate::motion::{gaussian, sample_motion, MotionNoise, OdomStep};
+use crate::motion::{gaussian, sample_motion, MotionNoise, Normal, OdomStep};
 use crate::params::Params;
 use crate::pose::{angle_diff, normalize_angle, Pose};
 use crate::sensor::{self, Beam, BeamModel, PreparedBeam};
 use crate::LocalizerError;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use std::collections::{HashMap, HashSet};
 use std::f64::consts::PI;
 
 /// What the filter believes about its pose.
@@ -95,6 +94,10 @@ struct Health {
     good_since_s: Option<f64>,
     /// The match score smoothed over updates (exponential, `match_smoothing`).
     smoothed: Option<f64>,
+    /// The map-from-odom transform when the estimate began to look
+    /// converged: convergence also asks that it stays (a cluster still
+    /// drifting along a wall has not found its place).
+    anchor: Option<Pose>,
 }
 
 /// The main cluster of the particles.
@@ -127,6 +130,8 @@ pub struct Localizer {
     w_fast: f64,
     ranges_health: Health,
     beacons_health: Health,
+    /// Scans still to update with after converging, moving or not.
+    settle_scans: usize,
     /// Scratch: expected ranges, particle-major.
     expected: Vec<f32>,
 }
@@ -167,6 +172,7 @@ impl Localizer {
             ranges_health: Health::default(),
             beacons_health: Health::default(),
             expected: Vec::new(),
+            settle_scans: 0,
         };
         loc.spread_global(Mode::Lost);
         Ok(loc)
@@ -257,9 +263,13 @@ impl Localizer {
         }
         let searching = self.mode != Mode::Tracking;
         let cast = self.params.ray_cast;
-        let skip = if searching || self.due_ranges {
+        let settling = self.settle_scans > 0;
+        let skip = if searching || self.due_ranges || settling {
             let skip = self.weigh_ranges(&prepared, searching);
             self.due_ranges = false;
+            if !searching {
+                self.settle_scans = self.settle_scans.saturating_sub(1);
+            }
             skip
         } else {
             // No update due: judge the scan at the estimate alone.
@@ -376,6 +386,7 @@ impl Localizer {
 
     fn reset_search_state(&mut self, mode: Mode) {
         self.mode = mode;
+        self.settle_scans = 0;
         self.search_since_s = None;
         self.w_slow = 0.0;
         self.w_fast = 0.0;
@@ -444,10 +455,11 @@ impl Localizer {
             }
         }
         let (sxy, syaw) = (self.params.roughen_xy_m, self.params.roughen_yaw_rad);
+        let mut normal = Normal::default();
         for p in &mut self.particles {
-            p.pose.x += sxy * gaussian(&mut self.rng);
-            p.pose.y += sxy * gaussian(&mut self.rng);
-            p.pose.yaw = normalize_angle(p.pose.yaw + syaw * gaussian(&mut self.rng));
+            p.pose.x += sxy * normal.sample(&mut self.rng);
+            p.pose.y += sxy * normal.sample(&mut self.rng);
+            p.pose.yaw = normalize_angle(p.pose.yaw + syaw * normal.sample(&mut self.rng));
         }
     }
 
@@ -458,19 +470,18 @@ impl Localizer {
         let cast = self.params.ray_cast;
         self.expected.clear();
         self.expected.reserve(self.particles.len() * nb);
+        let (mut rays, mut ranges) = (Vec::new(), Vec::new());
         for p in &self.particles {
             let (s, c) = p.pose.yaw.sin_cos();
-            for b in beams {
-                self.expected.push(sensor::expected_range(
-                    &self.field,
-                    cast,
-                    p.pose.x,
-                    p.pose.y,
-                    s,
-                    c,
-                    b,
-                ) as f32);
-            }
+            sensor::expected_ranges(
+                &self.field,
+                cast,
+                (p.pose.x, p.pose.y, s, c),
+                beams,
+                &mut rays,
+                &mut ranges,
+                &mut self.expected,
+            );
         }
         let skip = if searching {
             vec![false; nb]
@@ -495,14 +506,20 @@ impl Localizer {
         let log_l: Vec<f64> = (0..self.particles.len())
             .map(|i| {
                 let row = &self.expected[i * nb..(i + 1) * nb];
-                let sum: f64 = beams
-                    .iter()
-                    .zip(row)
-                    .zip(&skip)
-                    .filter(|(_, &s)| !s)
-                    .map(|((b, &r), _)| model.likelihood(b, r as f64).ln())
-                    .sum();
-                exponent * sum
+                // A product of likelihoods (each at least 1e-12) and one log,
+                // folded into the log before it could underflow.
+                let (mut prod, mut log_sum) = (1.0f64, 0.0f64);
+                for ((b, &r), &s) in beams.iter().zip(row).zip(&skip) {
+                    if s {
+                        continue;
+                    }
+                    prod *= model.likelihood(b, r as f64);
+                    if prod < 1e-200 {
+                        log_sum += prod.ln();
+                        prod = 1.0;
+                    }
+                }
+                exponent * (log_sum + prod.ln())
             })
             .collect();
         self.apply_weights(&log_l, searching);
@@ -544,9 +561,13 @@ impl Localizer {
                 .map(|p| p.weight * p.weight)
                 .sum::<f64>();
         if searching || ess < self.params.resample_ess_fraction * self.particles.len() as f64 {
+            // The estimate is the weighted posterior's, before resampling
+            // adds random particles.
+            self.cluster = self.compute_cluster();
             self.resample(searching);
+        } else {
+            self.cluster = self.compute_cluster();
         }
-        self.cluster = self.compute_cluster();
     }
 
     /// KLD-sampling: the particle count for the number of histogram bins the
@@ -555,7 +576,7 @@ impl Localizer {
         let p = &self.params;
         let n = self.particles.len();
         let floor = 0.1 / n as f64;
-        let bins: HashSet<(i64, i64, i64)> = self
+        let mut bins: Vec<(i64, i64, i64)> = self
             .particles
             .iter()
             .filter(|q| q.weight >= floor)
@@ -567,6 +588,8 @@ impl Localizer {
                 )
             })
             .collect();
+        bins.sort_unstable();
+        bins.dedup();
         let k = bins.len();
         let max = if searching {
             p.max_particles_global
@@ -612,8 +635,27 @@ impl Localizer {
                 u += step;
             }
         }
+        // While searching, every other random particle is drawn about the
+        // main cluster instead (a local search: the particles only diffuse
+        // by roughening, too slowly to cross a few decimetres).
+        let centre = self.cluster.pose;
+        let (lxy, lyaw) = (
+            self.params.local_inject_xy_m,
+            self.params.local_inject_yaw_rad,
+        );
+        let mut normal = Normal::default();
+        let mut local = false;
         while out.len() < target {
-            let p = self.random_free_pose();
+            local = searching && !local;
+            let p = if local {
+                Pose {
+                    x: centre.x + lxy * normal.sample(&mut self.rng),
+                    y: centre.y + lxy * normal.sample(&mut self.rng),
+                    yaw: normalize_angle(centre.yaw + lyaw * normal.sample(&mut self.rng)),
+                }
+            } else {
+                self.random_free_pose()
+            };
             out.push(p);
         }
         let w = 1.0 / out.len() as f64;
@@ -627,16 +669,28 @@ impl Localizer {
     /// the particles within `cluster_radius_m` of its weighted mean.
     fn compute_cluster(&self) -> Cluster {
         let r = self.params.cluster_radius_m;
-        let mut cells: HashMap<(i64, i64), f64> = HashMap::new();
-        for p in &self.particles {
-            *cells
-                .entry(((p.pose.x / r).floor() as i64, (p.pose.y / r).floor() as i64))
-                .or_insert(0.0) += p.weight;
-        }
-        let Some((&(cx, cy), _)) = cells
+        let cell_of = |p: &Particle| ((p.pose.x / r).floor() as i64, (p.pose.y / r).floor() as i64);
+        let mut cells: Vec<((i64, i64), f64)> = self
+            .particles
             .iter()
-            .max_by(|a, b| a.1.total_cmp(b.1).then(b.0.cmp(a.0)))
-        else {
+            .map(|p| (cell_of(p), p.weight))
+            .collect();
+        cells.sort_unstable_by_key(|c| c.0);
+        // The heaviest cell (the first of equals, in key order).
+        let mut heaviest: Option<((i64, i64), f64)> = None;
+        let mut i = 0;
+        while i < cells.len() {
+            let key = cells[i].0;
+            let mut w = 0.0;
+            while i < cells.len() && cells[i].0 == key {
+                w += cells[i].1;
+                i += 1;
+            }
+            if heaviest.is_none_or(|(_, best)| w > best) {
+                heaviest = Some((key, w));
+            }
+        }
+        let Some(((cx, cy), _)) = heaviest else {
             return self.cluster;
         };
         // Start from the 3 x 3 cells about the heaviest one, then twice
@@ -652,7 +706,7 @@ impl Localizer {
             let near = self
                 .particles
                 .iter()
-                .filter(|p| p.pose.distance(&centre) <= r);
+                .filter(|p| within(&p.pose, &centre, r));
             if let Some((pose, w)) = weighted_mean(near) {
                 centre = pose;
                 weight = w;
@@ -663,7 +717,7 @@ impl Localizer {
             for p in self
                 .particles
                 .iter()
-                .filter(|p| p.pose.distance(&centre) <= r)
+                .filter(|p| within(&p.pose, &centre, r))
             {
                 let d = [
                     p.pose.x - centre.x,
@@ -700,6 +754,8 @@ impl Localizer {
             cov[4].max(0.0).sqrt(),
             cov[8].max(0.0).sqrt(),
         );
+        let est = self.estimate_pose();
+        let odom = self.latest_odom.unwrap_or_default();
         let health = match sensor {
             Sensor::Ranges => &mut self.ranges_health,
             Sensor::Beacons => &mut self.beacons_health,
@@ -756,10 +812,15 @@ impl Localizer {
                     && std_x.max(std_y) < p.converged_std_xy_m
                     && std_yaw < p.converged_std_yaw_rad
                     && score >= p.good_match;
-                if converged {
+                let drifted = health
+                    .anchor
+                    .is_some_and(|a| a.compose(&odom).distance(&est) > 0.5 * p.converged_std_xy_m);
+                if converged && !drifted {
+                    health.anchor.get_or_insert(est.compose(&odom.inverse()));
                     let good_s = since(&mut health.good_since_s);
                     if good_s >= p.converge_after_s {
                         self.reset_search_state(Mode::Tracking);
+                        self.settle_scans = p.settle_scans;
                         return Some((
                             Mode::Tracking,
                             format!(
@@ -769,6 +830,7 @@ impl Localizer {
                     }
                 } else {
                     health.good_since_s = None;
+                    health.anchor = None;
                 }
                 let searched_s = since(&mut self.search_since_s);
                 if searched_s >= p.relocalize_timeout_s {
@@ -785,6 +847,13 @@ impl Localizer {
             }
         }
     }
+}
+
+/// True when `a` is within `r` of `b` (positions).
+#[inline]
+fn within(a: &Pose, b: &Pose, r: f64) -> bool {
+    let (dx, dy) = (a.x - b.x, a.y - b.y);
+    dx * dx + dy * dy <= r * r
 }
 
 /// Weighted mean pose (circular mean in yaw) and total weight of some

@@ -62,11 +62,35 @@ impl OdomStep {
     }
 }
 
-/// A standard normal sample (Box-Muller; one of the pair).
+/// Standard normal samples by Marsaglia's polar method, which makes them
+/// in pairs (no trigonometry); the second of a pair is kept for the next.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct Normal {
+    spare: Option<f64>,
+}
+
+impl Normal {
+    /// One standard normal sample.
+    pub fn sample<R: Rng>(&mut self, rng: &mut R) -> f64 {
+        if let Some(s) = self.spare.take() {
+            return s;
+        }
+        loop {
+            let u = 2.0 * rng.gen::<f64>() - 1.0;
+            let v = 2.0 * rng.gen::<f64>() - 1.0;
+            let s = u * u + v * v;
+            if s > 0.0 && s < 1.0 {
+                let m = (-2.0 * s.ln() / s).sqrt();
+                self.spare = Some(v * m);
+                return u * m;
+            }
+        }
+    }
+}
+
+/// A standard normal sample.
 pub(crate) fn gaussian<R: Rng>(rng: &mut R) -> f64 {
-    let u1: f64 = rng.gen::<f64>().max(1e-300);
-    let u2: f64 = rng.gen();
-    (-2.0 * u1.ln()).sqrt() * (2.0 * PI * u2).cos()
+    Normal::default().sample(rng)
 }
 
 /// Moves `pose` by a noisy copy of `step`.
@@ -80,13 +104,15 @@ pub fn sample_motion<R: Rng>(
     let var_r1 = noise.alpha1 * r1 * r1 + noise.alpha2 * t * t;
     let var_t = noise.alpha3 * t * t + noise.alpha4 * (r1 * r1 + r2 * r2);
     let var_r2 = noise.alpha1 * r2 * r2 + noise.alpha2 * t * t;
-    let r1h = r1 + var_r1.sqrt() * gaussian(rng);
-    let th = t + var_t.sqrt() * gaussian(rng);
-    let r2h = r2 + var_r2.sqrt() * gaussian(rng);
+    let mut normal = Normal::default();
+    let r1h = r1 + var_r1.sqrt() * normal.sample(rng);
+    let th = t + var_t.sqrt() * normal.sample(rng);
+    let r2h = r2 + var_r2.sqrt() * normal.sample(rng);
     let heading = pose.yaw + r1h;
+    let (sh, ch) = heading.sin_cos();
     Pose {
-        x: pose.x + th * heading.cos(),
-        y: pose.y + th * heading.sin(),
+        x: pose.x + th * ch,
+        y: pose.y + th * sh,
         yaw: normalize_angle(heading + r2h),
     }
 }
@@ -132,8 +158,12 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(2);
         let step = OdomStep::between(&Pose::default(), &Pose::new(1.0, 0.0, 0.0));
         let n = 4000;
+        // Distance travelled: 1 m, standard deviation sqrt(alpha3) m.
         let xs: Vec<f64> = (0..n)
-            .map(|_| sample_motion(&Pose::default(), &step, &noise, &mut rng).x)
+            .map(|_| {
+                let q = sample_motion(&Pose::default(), &step, &noise, &mut rng);
+                q.x.hypot(q.y)
+            })
             .collect();
         let mean = xs.iter().sum::<f64>() / n as f64;
         let std = (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64).sqrt();

@@ -131,6 +131,11 @@ pub struct Params {
     /// While relocalizing or lost, at least this fraction of each resampling
     /// is random free-space particles (new places keep being tried).
     pub search_inject_fraction: f64,
+    /// Half of those are drawn about the main cluster with this spread in
+    /// x and y (metres)...
+    pub local_inject_xy_m: f64,
+    /// ...and this one in yaw (radians).
+    pub local_inject_yaw_rad: f64,
 
     // --- modes
     /// Weight of a new match score in the smoothed one the modes are judged
@@ -154,6 +159,9 @@ pub struct Params {
     pub good_match: f64,
     /// ...for this long, seconds.
     pub converge_after_s: f64,
+    /// After converging, this many scans update the filter (at the tracking
+    /// sharpness) even with the robot standing still, to settle the estimate.
+    pub settle_scans: usize,
     /// A relocalization that has not converged after this long starts over
     /// (mode Lost), seconds.
     pub relocalize_timeout_s: f64,
@@ -168,8 +176,8 @@ impl Default for Params {
             robot_radius_m: 0.20,
             min_particles: 200,
             max_particles: 2000,
-            global_particles: 8000,
-            max_particles_global: 10000,
+            global_particles: 12000,
+            max_particles_global: 12000,
             init_particles: 1000,
             kld_err: 0.01,
             kld_z: 2.326,
@@ -206,7 +214,9 @@ impl Default for Params {
             alpha_slow: 0.001,
             alpha_fast: 0.1,
             max_inject_fraction: 0.1,
-            search_inject_fraction: 0.03,
+            search_inject_fraction: 0.05,
+            local_inject_xy_m: 0.25,
+            local_inject_yaw_rad: 0.25,
             match_smoothing: 0.3,
             lost_match: 0.35,
             lost_after_s: 1.5,
@@ -216,6 +226,7 @@ impl Default for Params {
             converged_cluster_weight: 0.9,
             good_match: 0.45,
             converge_after_s: 3.0,
+            settle_scans: 10,
             relocalize_timeout_s: 60.0,
             cluster_radius_m: 0.5,
         }
@@ -253,6 +264,8 @@ impl Params {
         }
         let non_negative = [
             ("robot_radius_m", self.robot_radius_m),
+            ("local_inject_xy_m", self.local_inject_xy_m),
+            ("local_inject_yaw_rad", self.local_inject_yaw_rad),
             ("alpha1", self.alpha1),
             ("alpha2", self.alpha2),
             ("alpha3", self.alpha3),

@@ -67,6 +67,16 @@ impl Pose {
 
 /// An angle brought into (-π, π].
 pub fn normalize_angle(a: f64) -> f64 {
+    // Most angles are at most one turn out: no division for them.
+    if a > -PI && a <= PI {
+        return a;
+    }
+    if a > PI && a <= 3.0 * PI {
+        return a - 2.0 * PI;
+    }
+    if a <= -PI && a > -3.0 * PI {
+        return a + 2.0 * PI;
+    }
     if !a.is_finite() {
         return a;
     }

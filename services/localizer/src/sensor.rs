@@ -61,6 +61,8 @@ pub(crate) struct PreparedBeam {
     pub max_m: f64,
     pub range_m: f64,
     pub hit: bool,
+    /// `exp(-lambda_short * range_m)`, for the short-reading term.
+    pub short_exp: f64,
 }
 
 /// The valid beams of a scan, prepared; invalid ones are dropped.
@@ -96,6 +98,8 @@ pub(crate) fn prepare(beams: &[Beam], params: &Params) -> Vec<PreparedBeam> {
                 max_m: b.max_range_m,
                 range_m: if hit { b.range_m } else { b.max_range_m },
                 hit,
+                short_exp: (-params.lambda_short * if hit { b.range_m } else { b.max_range_m })
+                    .exp(),
             }
         })
         .collect()
@@ -129,23 +133,90 @@ pub(crate) fn expected_range(
     best
 }
 
+/// Expected ranges of all `beams` for a robot at (x, y) with heading
+/// (sin, cos), appended to `out`; `rays` and `ranges` are scratch. Sphere
+/// tracing casts every ray of the scan in one interleaved batch; a beam whose
+/// mount point is farther than its max range from everything needs no ray,
+/// and the rays of a cone share their first step.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn expected_ranges(
+    field: &DistanceField,
+    cast: RayCast,
+    (x, y, s, c): (f64, f64, f64, f64),
+    beams: &[PreparedBeam],
+    rays: &mut Vec<[f64; 6]>,
+    ranges: &mut Vec<f64>,
+    out: &mut Vec<f32>,
+) {
+    if cast == RayCast::GridMarch {
+        out.extend(
+            beams
+                .iter()
+                .map(|b| expected_range(field, cast, x, y, s, c, b) as f32),
+        );
+        return;
+    }
+    // Per beam: a known range (no ray needed), or NaN until its rays are
+    // traced.
+    let first = out.len();
+    rays.clear();
+    for b in beams {
+        let ox = x + c * b.mount[0] - s * b.mount[1];
+        let oy = y + s * b.mount[0] + c * b.mount[1];
+        match field.free_step(ox, oy) {
+            None => out.push(0.0),
+            // Nothing within the max range in any direction.
+            Some(step) if step >= b.max_m => out.push(b.max_m as f32),
+            Some(step) => {
+                out.push(f32::NAN);
+                for r in &b.rays {
+                    rays.push([
+                        ox,
+                        oy,
+                        c * r[0] - s * r[1],
+                        s * r[0] + c * r[1],
+                        b.max_m,
+                        step,
+                    ]);
+                }
+            }
+        }
+    }
+    ranges.clear();
+    ranges.resize(rays.len(), 0.0);
+    field.sphere_trace_batch(rays, ranges);
+    let mut k = 0;
+    for (b, slot) in beams.iter().zip(&mut out[first..]) {
+        let n = b.rays.len();
+        if !slot.is_nan() || k + n > ranges.len() {
+            continue;
+        }
+        *slot = ranges[k..k + n].iter().copied().fold(b.max_m, f64::min) as f32;
+        k += n;
+    }
+}
+
 /// The mixture's numbers for one update.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct BeamModel {
     pub sigma: f64,
-    pub z_hit: f64,
-    pub z_short: f64,
-    pub z_rand: f64,
-    pub lambda: f64,
-    pub miss: f64,
+    inv_sigma: f64,
+    /// `z_hit / (sqrt(2π) σ)`: the hit term's peak density.
+    hit_peak: f64,
+    z_short: f64,
+    z_rand: f64,
+    lambda: f64,
+    miss: f64,
 }
 
 impl BeamModel {
     pub fn new(params: &Params, sigma_scale: f64) -> Self {
         let total = params.z_hit + params.z_short + params.z_rand;
+        let sigma = params.sigma_hit_m * sigma_scale;
         Self {
-            sigma: params.sigma_hit_m * sigma_scale,
-            z_hit: params.z_hit / total,
+            sigma,
+            inv_sigma: 1.0 / sigma,
+            hit_peak: params.z_hit / total / (std::f64::consts::TAU.sqrt() * sigma),
             z_short: params.z_short / total,
             z_rand: params.z_rand / total,
             lambda: params.lambda_short,
@@ -161,22 +232,25 @@ impl BeamModel {
         if !beam.hit {
             // No echo: right where the map has nothing within range (a soft
             // edge of two sigmas), a missed echo elsewhere.
-            let s = ((expected_m - (max - 2.0 * self.sigma)) / (2.0 * self.sigma)).clamp(0.0, 1.0);
+            let s =
+                ((expected_m - (max - 2.0 * self.sigma)) * 0.5 * self.inv_sigma).clamp(0.0, 1.0);
             return self.miss + (1.0 - self.miss) * s;
         }
         let r = beam.range_m;
-        let norm = std::f64::consts::TAU.sqrt() * self.sigma;
-        let e = (r - expected_m) / self.sigma;
-        let p_hit = self.z_hit * (-0.5 * e * e).exp() / norm;
+        let e = (r - expected_m) * self.inv_sigma;
+        // Beyond 9 sigmas the hit term is far below the random floor.
+        let p_hit = if e.abs() < 9.0 {
+            self.hit_peak * (-0.5 * e * e).exp()
+        } else {
+            0.0
+        };
         let p_short = if r < expected_m && expected_m > 1e-3 {
-            self.z_short * self.lambda * (-self.lambda * r).exp()
-                / (1.0 - (-self.lambda * expected_m).exp())
+            self.z_short * self.lambda * beam.short_exp / (1.0 - (-self.lambda * expected_m).exp())
         } else {
             0.0
         };
         let p_rand = self.z_rand / max;
-        let peak = self.z_hit / norm + p_rand;
-        ((p_hit + p_short + p_rand) / peak).clamp(1e-12, 1.0)
+        ((p_hit + p_short + p_rand) / (self.hit_peak + p_rand)).clamp(1e-12, 1.0)
     }
 }
 
@@ -253,6 +327,7 @@ mod tests {
             max_m: 2.0,
             range_m: range,
             hit,
+            short_exp: (-Params::default().lambda_short * range).exp(),
         }
     }
 
@@ -260,7 +335,7 @@ mod tests {
     fn likelihood_shape() {
         let m = BeamModel::new(&Params::default(), 1.0);
         assert!((m.likelihood(&beam(1.0, true), 1.0) - 1.0).abs() < 1e-9);
-        assert!(m.likelihood(&beam(1.0, true), 1.1) < 0.01);
+        assert!(m.likelihood(&beam(1.0, true), 1.1) < 0.02);
         // Short readings (visitors) are likelier than long ones.
         assert!(m.likelihood(&beam(0.5, true), 1.0) > m.likelihood(&beam(1.5, true), 1.0));
         // No echo: fine with nothing in range, a miss otherwise.

@@ -171,6 +171,7 @@ fn kidnap(seed: u64) -> Kidnap {
         recovered_s: None,
         error_m: f64::NAN,
     };
+    let mut settled = 0;
     for _ in 0..150 {
         sim.step(0.1, false);
         let beams = sim.scan();
@@ -185,12 +186,36 @@ fn kidnap(seed: u64) -> Kidnap {
         if out.detected_s.is_none() && loc.mode() != Mode::Tracking {
             out.detected_s = Some(sim.t_s - t0);
         }
-        if out.detected_s.is_some() && loc.mode() == Mode::Tracking {
+        if out.detected_s.is_some() && loc.mode() == Mode::Tracking && out.recovered_s.is_none() {
             out.recovered_s = Some(sim.t_s - t0);
-            break;
+            settled = 0;
+        }
+        // The error is judged 1 s of scans after the recovery (the filter
+        // settles its estimate), within the 15 s.
+        if out.recovered_s.is_some() {
+            settled += 1;
+            if settled > 10 {
+                break;
+            }
         }
     }
     out.error_m = loc.estimate().pose.distance(&sim.truth);
+    if std::env::var("LOC_DEBUG").is_ok() {
+        let mut at_est = loc.clone();
+        let mut at_truth = loc.clone();
+        at_est.init_pose(loc.estimate().pose, 0.0, 0.0);
+        at_truth.init_pose(sim.truth, 0.0, 0.0);
+        let (mut a, mut b) = (0.0, 0.0);
+        for _ in 0..20 {
+            let beams = sim.scan();
+            a += at_est.update_ranges(sim.odom, &beams, sim.t_s).match_score / 20.0;
+            b += at_truth
+                .update_ranges(sim.odom, &beams, sim.t_s)
+                .match_score
+                / 20.0;
+        }
+        eprintln!("seed {seed}: match at the estimate {a:.2}, at the truth {b:.2}");
+    }
     eprintln!(
         "seed {seed}: kidnapped {:.1} m to {to:?}: {out:?} est {:?}",
         from.distance(&to),
@@ -201,8 +226,12 @@ fn kidnap(seed: u64) -> Kidnap {
 
 #[test]
 fn kidnapping_is_detected_and_recovered() {
+    // LOC_SEED=7 or LOC_SEED=11-20 to look at other seeds.
     let seeds: Vec<u64> = match std::env::var("LOC_SEED") {
-        Ok(s) => vec![s.parse().unwrap()],
+        Ok(s) => match s.split_once('-') {
+            Some((a, b)) => (a.parse().unwrap()..=b.parse().unwrap()).collect(),
+            None => vec![s.parse().unwrap()],
+        },
         Err(_) => (1..=10).collect(),
     };
     let results: Vec<Kidnap> = seeds.into_iter().map(kidnap).collect();
@@ -210,7 +239,7 @@ fn kidnapping_is_detected_and_recovered() {
         .iter()
         .filter(|r| r.detected_s.is_some() && r.recovered_s.is_some() && r.error_m < 0.15)
         .count();
-    eprintln!("kidnap: {ok} of 10 recovered");
+    eprintln!("kidnap: {ok} of {} recovered", results.len());
     assert!(
         results.iter().all(|r| r.detected_s.is_some()),
         "{results:?}"

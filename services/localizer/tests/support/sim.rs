@@ -483,3 +483,35 @@ pub fn quantile(values: &[f64], p: f64) -> f64 {
     }
     v[((v.len() - 1) as f64 * p).round() as usize]
 }
+
+/// A route of `n` waypoints through `world`, each straight leg keeping
+/// `clearance_m` from every obstacle (checked every 5 cm).
+pub fn random_route(world: &World, n: usize, clearance_m: f64, seed: u64) -> Vec<[f64; 2]> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (w, h) = (world.map.width_m, world.map.height_m);
+    let mut route: Vec<[f64; 2]> = Vec::new();
+    let mut tries = 0;
+    while route.len() < n && tries < 200_000 {
+        tries += 1;
+        let p = [rng.gen_range(0.0..w), rng.gen_range(0.0..h)];
+        if world.clearance(p) < clearance_m {
+            continue;
+        }
+        if let Some(q) = route.last() {
+            let d = (p[0] - q[0]).hypot(p[1] - q[1]);
+            if !(1.0..=6.0).contains(&d) {
+                continue;
+            }
+            let steps = (d / 0.05).ceil() as usize;
+            let clear = (0..=steps).all(|k| {
+                let t = k as f64 / steps as f64;
+                world.clearance([q[0] + t * (p[0] - q[0]), q[1] + t * (p[1] - q[1])]) >= clearance_m
+            });
+            if !clear {
+                continue;
+            }
+        }
+        route.push(p);
+    }
+    route
+}
