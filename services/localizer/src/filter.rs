@@ -71,7 +71,8 @@ pub struct UpdateReport {
     pub used_beams: u32,
     /// Beams left out as visitors (nearer than the map for most particles).
     pub skipped_beams: u32,
-    /// A change of mode made by this update, with a human reason.
+    /// A change of mode made by this update (or by `init_pose` /
+    /// `init_global` since the last report), with a human reason.
     pub mode_changed: Option<(Mode, String)>,
 }
 
@@ -130,6 +131,8 @@ pub struct Localizer {
     w_fast: f64,
     ranges_health: Health,
     beacons_health: Health,
+    /// A change made by `init_pose` / `init_global`, for the next report.
+    pending_change: Option<(Mode, String)>,
     /// Scans still to update with after converging, moving or not.
     settle_scans: usize,
     /// Scratch: expected ranges, particle-major.
@@ -173,6 +176,7 @@ impl Localizer {
             beacons_health: Health::default(),
             expected: Vec::new(),
             settle_scans: 0,
+            pending_change: None,
         };
         loc.spread_global(Mode::Lost);
         Ok(loc)
@@ -223,14 +227,21 @@ impl Localizer {
         self.particles_odom = self.latest_odom;
         self.reset_search_state(Mode::Tracking);
         self.cluster = self.compute_cluster();
+        self.pending_change = Some((
+            Mode::Tracking,
+            format!(
+                "pose set to ({:.2}, {:.2}, {:.2})",
+                pose.x, pose.y, pose.yaw
+            ),
+        ));
     }
 
     /// Global localization: `global_particles` particles uniform over the
-    /// free space, yaw uniform; mode Relocalizing. `reason` is for the
-    /// caller's log (the filter keeps no copy).
+    /// free space, yaw uniform; mode Relocalizing. The next update's report
+    /// carries the change with `reason`.
     pub fn init_global(&mut self, reason: &str) {
-        let _ = reason;
         self.spread_global(Mode::Relocalizing);
+        self.pending_change = Some((Mode::Relocalizing, format!("global localization: {reason}")));
     }
 
     /// Motion update from the latest odom pose to `odom` (the first call
@@ -290,6 +301,8 @@ impl Localizer {
             // Nothing within range: no evidence either way.
             None => None,
         };
+        // A change this update made supersedes one asked for before it.
+        let mode_changed = mode_changed.or(self.pending_change.take());
         UpdateReport {
             match_score: score.unwrap_or(1.0),
             used_beams: prepared.len() as u32 - skipped,
@@ -344,7 +357,9 @@ impl Localizer {
             skipped_beams: 0,
             mode_changed: None,
         };
-        report.mode_changed = self.judge(Sensor::Beacons, score, now_s);
+        report.mode_changed = self
+            .judge(Sensor::Beacons, score, now_s)
+            .or(self.pending_change.take());
         report
     }
 

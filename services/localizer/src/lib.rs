@@ -24,6 +24,7 @@
 //! Every number is a field of [`Params`]. The filter is deterministic for a
 //! given seed (ChaCha RNG) and input.
 
+#![warn(missing_docs)]
 // Tests may unwrap: a panic there is a failed test, which is the point.
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
 

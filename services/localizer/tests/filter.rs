@@ -340,3 +340,27 @@ fn bad_readings_are_ignored_never_panic() {
     assert!(rep.match_score.is_finite());
     assert!(loc.estimate().pose.is_finite());
 }
+
+#[test]
+fn init_calls_are_reported_once() {
+    let world = World::hall();
+    let mut sim = Sim::new(
+        world.clone(),
+        Pose::new(1.2, 1.2, 0.0),
+        vec![],
+        Realism::default(),
+        1,
+    );
+    let mut loc = Localizer::new(&world.map, Params::default(), 1).unwrap();
+    loc.predict(sim.odom);
+    loc.init_pose(Pose::new(1.2, 1.2, 0.0), 0.02, 0.02);
+    let beams = sim.scan();
+    let rep = loc.update_ranges(sim.odom, &beams, 0.1);
+    assert_eq!(rep.mode_changed.map(|c| c.0), Some(Mode::Tracking));
+    assert_eq!(loc.update_ranges(sim.odom, &beams, 0.2).mode_changed, None);
+    loc.init_global("operator asked");
+    let rep = loc.update_ranges(sim.odom, &beams, 0.3);
+    let (mode, why) = rep.mode_changed.unwrap();
+    assert_eq!(mode, Mode::Relocalizing);
+    assert!(why.contains("operator asked"), "{why}");
+}

@@ -446,7 +446,7 @@ impl Sim {
         for b in beacons {
             let (dx, dy) = (b[0] - self.truth.x, b[1] - self.truth.y);
             let d = dx.hypot(dy);
-            if d > 15.0 || d < 1e-6 {
+            if !(1e-6..=15.0).contains(&d) {
                 continue;
             }
             if self
