@@ -3,6 +3,9 @@
 
 use crate::LocalizerError;
 
+/// The most particles any count may ask for.
+pub const MAX_PARTICLES: usize = 1_000_000;
+
 /// How expected ranges are ray-cast.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum RayCast {
@@ -345,10 +348,19 @@ impl Params {
                 "global_particles and init_particles must be at least 1".into(),
             ));
         }
-        if self.cone_rays == 0 {
-            return Err(LocalizerError::BadParam(
-                "cone_rays must be at least 1".into(),
-            ));
+        for (name, v) in [
+            ("max_particles_global", self.max_particles_global),
+            ("global_particles", self.global_particles),
+            ("init_particles", self.init_particles),
+        ] {
+            if v > MAX_PARTICLES {
+                return Err(LocalizerError::BadParam(format!(
+                    "{name} {v} is above {MAX_PARTICLES}"
+                )));
+            }
+        }
+        if self.cone_rays == 0 || self.cone_rays > 64 {
+            return Err(LocalizerError::BadParam("cone_rays must be 1 to 64".into()));
         }
         if self.alpha_slow >= self.alpha_fast && self.alpha_fast > 0.0 {
             return Err(LocalizerError::BadParam(format!(
