@@ -294,13 +294,24 @@ impl Localizer {
         };
         let model = BeamModel::new(&self.params, 1.0);
         let est = self.estimate_pose();
-        let score = sensor::match_at(&self.field, cast, &model, &est, &prepared);
+        let score = sensor::match_at(
+            &self.field,
+            cast,
+            &model,
+            &est,
+            &prepared,
+            &skip,
+            (self.params.skip_credit, self.params.skip_credit_beams),
+        );
         let skipped = skip.iter().filter(|&&s| s).count() as u32;
         let mode_changed = match score {
-            Some(score) => self.judge(Sensor::Ranges, score, now_s),
-            // Nothing within range: no evidence either way.
-            None => None,
+            Some((score, n)) if n >= self.params.judge_min_beams => {
+                self.judge(Sensor::Ranges, score, now_s)
+            }
+            // (Almost) nothing within range: no evidence either way.
+            _ => None,
         };
+        let score = score.map(|(score, _)| score);
         // A change this update made supersedes one asked for before it.
         let mode_changed = mode_changed.or(self.pending_change.take());
         UpdateReport {

@@ -115,6 +115,12 @@ pub struct Params {
     pub skip_agree_fraction: f64,
     /// Never skip more than this fraction of the valid beams of a scan.
     pub max_skip_fraction: f64,
+    /// What a skipped beam counts for in the match score: neither
+    /// a match nor a mismatch.
+    pub skip_credit: f64,
+    /// At most this many skipped beams of a scan get `skip_credit`; the rest
+    /// count as they match.
+    pub skip_credit_beams: usize,
 
     // --- beacons
     /// Standard deviation of a beacon range, metres.
@@ -144,6 +150,11 @@ pub struct Params {
     /// Weight of a new match score in the smoothed one the modes are judged
     /// on (1: no smoothing).
     pub match_smoothing: f64,
+    /// A scan is judged (for Lost, and for converging) only when at least
+    /// this many of its beams are informative (an echo, or one the map
+    /// predicts) and not skipped: with one or two, a missed echo or a
+    /// visitor would look like a lost robot.
+    pub judge_min_beams: usize,
     /// Tracking is lost when the smoothed match score stays below this...
     pub lost_match: f64,
     /// ...for this long (caller's clock), seconds.
@@ -211,6 +222,8 @@ impl Default for Params {
             skip_margin_m: 0.15,
             skip_agree_fraction: 0.8,
             max_skip_fraction: 0.5,
+            skip_credit: 0.3,
+            skip_credit_beams: 4,
             sigma_beacon_m: 0.15,
             beacon_z_rand: 0.05,
             beacon_max_range_m: 15.0,
@@ -221,6 +234,7 @@ impl Default for Params {
             local_inject_xy_m: 0.25,
             local_inject_yaw_rad: 0.25,
             match_smoothing: 0.3,
+            judge_min_beams: 3,
             lost_match: 0.35,
             lost_after_s: 1.5,
             lost_std_xy_m: 1.0,
@@ -300,6 +314,7 @@ impl Params {
             ("miss_likelihood", self.miss_likelihood),
             ("skip_agree_fraction", self.skip_agree_fraction),
             ("max_skip_fraction", self.max_skip_fraction),
+            ("skip_credit", self.skip_credit),
             ("beacon_z_rand", self.beacon_z_rand),
             ("alpha_slow", self.alpha_slow),
             ("alpha_fast", self.alpha_fast),

@@ -290,30 +290,42 @@ pub(crate) fn choose_skips(
 }
 
 /// The match of a scan at one pose: the mean likelihood of its informative
-/// beams (those with an echo, or where the map predicts one), skipped ones
-/// included, so a scan that only agrees by skipping does not look good.
-/// Beams with no echo where the map has nothing say little about being
-/// lost (open floor looks the same everywhere) and are left out. `None`
-/// when no beam is informative.
+/// beams (those with an echo, or where the map predicts one). A skipped beam
+/// (a visitor, most likely) counts as `skip_credit`, neither good nor bad,
+/// so a visitor standing by the robot cannot make it look lost; only the
+/// first `credit_beams` of them (about what two visitors cover), so
+/// skipping cannot make a kidnapped robot's scan, nearer than the map all
+/// round, look good. Beams with no
+/// echo where the map has nothing say little about being lost (open floor
+/// looks the same everywhere) and are left out. The score and how many
+/// informative beams were not skipped; `None` when none was informative.
 pub(crate) fn match_at(
     field: &DistanceField,
     cast: RayCast,
     model: &BeamModel,
     pose: &Pose,
     beams: &[PreparedBeam],
-) -> Option<f64> {
+    skip: &[bool],
+    (skip_credit, credit_beams): (f64, usize),
+) -> Option<(f64, usize)> {
     let (s, c) = pose.yaw.sin_cos();
     let mut sum = 0.0;
-    let mut n = 0usize;
-    for b in beams {
+    let (mut n, mut unskipped, mut credited) = (0usize, 0usize, 0usize);
+    for (j, b) in beams.iter().enumerate() {
         let r = expected_range(field, cast, pose.x, pose.y, s, c, b);
         if !b.hit && r >= b.max_m {
             continue;
         }
-        sum += model.likelihood(b, r);
+        if skip.get(j).copied().unwrap_or(false) && credited < credit_beams {
+            sum += skip_credit;
+            credited += 1;
+        } else {
+            sum += model.likelihood(b, r);
+            unskipped += 1;
+        }
         n += 1;
     }
-    (n > 0).then(|| sum / n as f64)
+    (n > 0).then(|| (sum / n as f64, unskipped))
 }
 
 #[cfg(test)]

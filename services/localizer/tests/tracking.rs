@@ -246,3 +246,47 @@ fn kidnapping_is_detected_and_recovered() {
     );
     assert!(ok >= 9, "{ok} of 10 recovered: {results:?}");
 }
+
+#[test]
+fn open_floor_with_few_echoes_is_not_lost() {
+    // 20 x 20 m, one case in a corner: in the middle every beam but a
+    // visitor's is "no echo".
+    let map = guia_localizer::MapGeometry {
+        width_m: 20.0,
+        height_m: 20.0,
+        wall_m: 0.2,
+        polygons: vec![support::sim::rect(2.0, 2.0, 1.0, 0.5, 0.3)],
+    };
+    let world = World::new(map);
+    let route = vec![[8.0, 8.0], [12.0, 8.0], [12.0, 12.0], [8.0, 12.0]];
+    // A visitor's beams are skipped, and with fewer than judge_min_beams
+    // informative beams left the scan is not judged.
+    for seed in [41, 42, 43] {
+        let start = Pose::new(8.0, 8.0, 0.0);
+        let realism = Realism {
+            visitors: 2,
+            ..Realism::default()
+        };
+        let mut sim = Sim::new(world.clone(), start, route.clone(), realism, seed);
+        let mut loc = Localizer::new(&world.map, Params::default(), seed).unwrap();
+        loc.predict(sim.odom);
+        loc.init_pose(start, 0.02, 0.02);
+        let mut k = 0u64;
+        while sim.t_s < 60.0 {
+            sim.step(DT_S, true);
+            k += 1;
+            if k % 2 == 0 {
+                let beams = sim.scan();
+                let rep = loc.update_ranges(sim.odom, &beams, sim.t_s);
+                if let Some((m, why)) = rep.mode_changed {
+                    assert_eq!(m, Mode::Tracking, "seed {seed} t {:.1}: {why}", sim.t_s);
+                }
+            } else {
+                loc.predict(sim.odom);
+            }
+        }
+        let err = loc.estimate().pose.distance(&sim.truth);
+        eprintln!("open floor seed {seed}: still tracking, error {err:.2} m (odometry only)");
+        assert_eq!(loc.mode(), Mode::Tracking);
+    }
+}
