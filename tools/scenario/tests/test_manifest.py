@@ -124,6 +124,10 @@ def test_report_has_exactly_the_issue_fields():
         "replans",
         "safety_reductions",
         "charges",
+        "pose_error_p95_m",
+        "pose_error_max_m",
+        "localizer",
+        "kidnap",
     ]
     assert list(r["goals"][0]) == [
         "id",
@@ -140,6 +144,49 @@ def test_report_has_exactly_the_issue_fields():
     assert passed(r)
     assert not passed({**r, "collisions": 1}) and not passed({**r, "completed": False})
     assert build_report(Observed(min_clearance_m=math.inf))["min_clearance_m"] is None
+
+
+def test_pose_error_compares_with_the_truth_at_the_same_time():
+    from guia_scenario.report import pose_errors, truth_at
+
+    truths = [(0.0, 0.0, 0.0), (0.4, 1.0, 0.0), (0.8, 2.0, 0.0), (5.0, 2.0, 0.0)]
+    assert truth_at(truths, 0.2) == (0.5, 0.0)
+    assert truth_at(truths, 3.0) is None, "a gap of 4 s between true poses is no truth"
+    assert truth_at(truths, -1.0) is None and truth_at(truths, 6.0) is None
+    estimates = [
+        (0.2, 0.5, 0.1, "tracking"),  # 0.1 off
+        (0.6, 1.5, 0.0, "odometry"),  # exact
+        (0.7, 9.0, 9.0, "relocalizing"),  # not driven on: not counted
+        (3.0, 2.0, 0.0, "tracking"),  # no truth then: not counted
+    ]
+    assert pose_errors(estimates, truths) == [pytest.approx(0.1), 0.0]
+    o = Observed(truths=truths, estimates=estimates[:2])
+    r = build_report(o)
+    assert r["pose_error_max_m"] == 0.1 and r["pose_error_p95_m"] == 0.1
+
+
+def test_kidnap_figures_time_the_detection_and_the_recovery():
+    truths = [(t / 10, 0.0, 0.0) for t in range(100)]  # still at the origin, after the carry
+    truths[:20] = [(t / 10, -5.0, 0.0) for t in range(20)]  # before: 5 m away
+    o = Observed(
+        truths=truths,
+        estimates=[(2.5, -5.0, 0.0, "tracking")]  # still believes it is where it was
+        + [(t / 10, 1.0, 1.0, "relocalizing") for t in range(30, 60)]
+        + [(6.5, 0.3, 0.0, "tracking"), (7.0, 0.05, 0.0, "tracking")],
+        localizer=[
+            (0.0, "tracking", "start"),
+            (3.0, "relocalizing", "lost"),
+            (6.5, "tracking", "x"),
+        ],
+        kidnap=(2.0, (-5.0, 0.0), (0.0, 0.0)),
+    )
+    r = build_report(o)
+    k = r["kidnap"]
+    assert k["detected_after_s"] == 1.0
+    assert k["found_after_s"] == 5.0, "found when within 0.15 m of the truth, not at 6.5 s"
+    assert k["moved_while_lost_m"] == 0.0 and k["moved_before_detected_m"] == 0.0
+    # The stretch from the carry until found is the kidnap's: not in the pose error.
+    assert r["pose_error_max_m"] is None or r["pose_error_max_m"] <= 0.05
 
 
 def test_takeover_measure():
