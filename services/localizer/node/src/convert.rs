@@ -243,7 +243,9 @@ mod tests {
             }),
             ..reply
         };
-        assert!(sensed_map(&refused, false).unwrap_err().contains("no map loaded"));
+        assert!(sensed_map(&refused, false)
+            .unwrap_err()
+            .contains("no map loaded"));
     }
 
     #[test]

@@ -1,5 +1,7 @@
 //! `--param NAME=VALUE`: every number of the filter's [`Params`] from the
-//! command line (and so from a deploy manifest), by its field name.
+//! command line (and so from a deploy manifest), by its field name
+//! (`robot_radius_m` has its own flag; `ray_cast` stays the filter's own).
+//! A test checks that every numeric field of `Params` is here.
 
 use guia_localizer::Params;
 
@@ -21,19 +23,20 @@ macro_rules! fields {
 
 fields!(
     f64: [
-        cell_m, kld_err, kld_z, kld_bin_xy_m, kld_bin_yaw_rad, resample_ess_fraction,
-        alpha1, alpha2, alpha3, alpha4, update_min_d_m, update_min_a_rad, roughen_xy_m,
+        cell_m, kld_err, kld_z, kld_bin_xy_m, kld_bin_yaw_rad, resample_ess_fraction, alpha1,
+        alpha2, alpha3, alpha4, update_min_d_m, update_min_a_rad, roughen_xy_m,
         roughen_yaw_rad, sigma_hit_m, z_hit, z_short, z_rand, lambda_short, miss_likelihood,
-        beam_exponent, cone_width_rad, cone_min_max_range_m, relocalize_sigma_scale,
-        skip_margin_m, skip_agree_fraction, max_skip_fraction, sigma_beacon_m, beacon_z_rand,
-        beacon_max_range_m, alpha_slow, alpha_fast, max_inject_fraction, lost_match,
-        lost_after_s, lost_std_xy_m, converged_std_xy_m, converged_std_yaw_rad,
-        converged_cluster_weight, good_match, converge_after_s, relocalize_timeout_s,
-        cluster_radius_m,
+        beam_exponent, relocalize_beam_exponent, cone_width_rad, cone_min_max_range_m,
+        relocalize_sigma_scale, skip_margin_m, skip_agree_fraction, max_skip_fraction,
+        skip_credit, sigma_beacon_m, beacon_z_rand, beacon_max_range_m, alpha_slow, alpha_fast,
+        max_inject_fraction, search_inject_fraction, local_inject_xy_m, local_inject_yaw_rad,
+        match_smoothing, lost_match, lost_after_s, lost_std_xy_m, converged_std_xy_m,
+        converged_std_yaw_rad, converged_cluster_weight, good_match, converge_after_s,
+        relocalize_timeout_s, cluster_radius_m,
     ],
     usize: [
         min_particles, max_particles, global_particles, max_particles_global, init_particles,
-        cone_rays,
+        cone_rays, skip_credit_beams, judge_min_beams, settle_scans,
     ]
 );
 
@@ -51,6 +54,20 @@ pub fn apply(params: &mut Params, settings: &[String]) -> Result<(), String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_number_of_params_can_be_set() {
+        let debug = format!("{:?}", Params::default());
+        let fields: Vec<&str> = debug
+            .trim_start_matches("Params {")
+            .split(", ")
+            .filter_map(|kv| kv.split(':').next())
+            .map(str::trim)
+            .filter(|name| !matches!(*name, "robot_radius_m" | "ray_cast"))
+            .collect();
+        let missing: Vec<&&str> = fields.iter().filter(|f| !NAMES.contains(f)).collect();
+        assert!(missing.is_empty(), "not settable with --param: {missing:?}");
+    }
 
     #[test]
     fn sets_by_name_and_names_what_is_wrong() {
