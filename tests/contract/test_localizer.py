@@ -21,8 +21,9 @@ W, H, WALL = 6.0, 4.0, 0.1
 # Two cases that break the room's symmetry.
 BOXES = [[(1.5, 1.0), (2.3, 1.0), (2.3, 1.6), (1.5, 1.6)], [(4.0, 2.6), (4.4, 2.6), (4.4, 3.4)]]
 RADIUS = 0.2
-RING = [(2 * math.pi * i / 8, 2.0) for i in range(8)] + [
-    (2 * math.pi * (i + 0.5) / 8, 0.8) for i in range(8)
+# (bearing, max range, cone width): the ring of the simulator (guia_wire.ring).
+RING = [(2 * math.pi * i / 8, 2.0, 0.35) for i in range(8)] + [
+    (2 * math.pi * (i + 0.5) / 8, 0.8, 0.05) for i in range(8)
 ]
 
 
@@ -55,17 +56,18 @@ def cast(x: float, y: float, angle: float) -> float:
 def scan(truth: Rigid, odom: Rigid, stamp: float) -> base_pb2.RangeScan:
     msg = base_pb2.RangeScan(stamp_s=stamp)
     msg.pose.CopyFrom(pose2d(odom, "odom", stamp))
-    for i, (bearing, max_range) in enumerate(RING):
+    for i, (bearing, max_range, width) in enumerate(RING):
         angle = truth.yaw + bearing
         mx, my = truth.x + RADIUS * math.cos(angle), truth.y + RADIUS * math.sin(angle)
-        r = cast(mx, my, angle)
+        # An echo comes from the nearest thing in the cone (three rays across it).
+        r = min(cast(mx, my, angle + k * width / 2) for k in (-1, 0, 1))
         hit = r <= max_range
         msg.readings.add(
             sensor_index=i,
             range_m=r if hit else max_range,
             max_range_m=max_range,
             bearing_rad=bearing,
-            beam_width_rad=0.0,
+            beam_width_rad=width,
             hit=hit,
         )
     return msg
@@ -86,6 +88,7 @@ class Base:
         self.odom = Rigid(1.0, 0.5, 0.0)
         self.moving = True
         self.running = True
+        self.history: dict[float, Rigid] = {}  # stamp -> true pose
         self.lock = threading.Lock()
         self.thread = threading.Thread(target=self._loop, daemon=True)
         self.thread.start()
@@ -108,7 +111,9 @@ class Base:
                     if math.dist((self.truth.x, self.truth.y), (tx, ty)) < 0.1:
                         k = (k + 1) % len(self.WAYPOINTS)
                 truth, odom = self.truth, self.odom
-            t += dt
+            t = round(t + dt, 6)
+            with self.lock:
+                self.history[t] = truth
             self.probe.publish(keys.BASE_ODOM, pose2d(odom, "odom", t), qos=STREAM)
             self.probe.publish(keys.SENSORS_RANGE, scan(truth, odom, t), qos=STREAM)
             time.sleep(dt)
@@ -140,8 +145,9 @@ def serve_map(probe) -> None:
 
 
 def error(msg: L.LocalizedPose, base: Base) -> float:
+    """Published against true position at the pose's own stamp."""
     with base.lock:
-        truth = base.truth
+        truth = base.history[round(msg.stamp_s, 6)]
     return math.hypot(msg.pose.x_m - truth.x, msg.pose.y_m - truth.y)
 
 
