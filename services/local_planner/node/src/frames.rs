@@ -79,8 +79,8 @@ mod tests {
     #[test]
     fn map_from_odom_puts_the_odometry_pose_on_the_map_pose() {
         // The map pose (5, 1, 90 deg) and the odometry pose (4.9, 1.2, 80 deg).
-        let map = Rigid::new(5.0, 1.0, 1.5708);
-        let odom = Rigid::new(4.9, 1.2, 1.3963);
+        let map = Rigid::new(5.0, 1.0, 90f64.to_radians());
+        let odom = Rigid::new(4.9, 1.2, 80f64.to_radians());
         let t = map.compose(odom.inverse());
         assert!(close(
             t.apply(Point::new(odom.x, odom.y)),

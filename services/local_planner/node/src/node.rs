@@ -226,8 +226,7 @@ pub fn run(args: Args) -> Result<(), String> {
                 Planner::new(params),
                 frames,
                 &ports,
-                cycle,
-                grid_period,
+                (cycle, grid_period),
             )
         })
         .map_err(|e| format!("cannot start the planner thread: {e}"))?;
@@ -242,8 +241,7 @@ fn event_loop(
     mut planner: Planner,
     mut frames: Frames,
     ports: &Ports,
-    cycle: Duration,
-    grid_period: Duration,
+    (cycle, grid_period): (Duration, Duration),
 ) {
     let clock = node.clock();
     let mut last_grid = Instant::now();
