@@ -58,6 +58,7 @@ class Observer:
         self._seq = 0
         self._cmd = self.node.publisher(keys.BRAIN_COMMAND, brain_pb2.Command, EVENT)
         self.node.asks(keys.SIM_CONTROL, sim_pb2.SimControl, sim_pb2.SimControlReply)  # a kidnap
+        self.node.asks(keys.MAP_OBSTACLES, map_pb2.ObstaclesRequest, map_pb2.ObstaclesReply)
         sub = self.node.subscribe
         sub(keys.BRAIN_STATE, brain_pb2.BrainState, self._on_state, qos=EVENT)
         sub(keys.BRAIN_COMMAND_ACK, brain_pb2.CommandAck, self._on_ack, qos=EVENT)

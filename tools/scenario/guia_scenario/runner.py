@@ -159,19 +159,59 @@ def start_trace(obs: Observer, manifest: dict[str, Any], path: Path) -> Localiza
     return trace
 
 
+# A kidnap puts the robot where its ring sees the map: within this of a wall
+# or case (in the middle of an empty room a 2 m ring sees nothing, and
+# nothing tells one such spot from another without moving or beacons)...
+KIDNAP_SEEN_M = 1.5
+# ...and clear of it by at least this (the simulator refuses an overlap).
+KIDNAP_CLEAR_M = 0.45
+
+
+def _segments(
+    reply: map_pb2.ObstaclesReply, *, glass: bool
+) -> list[tuple[float, float, float, float]]:
+    """The walls' inner edges and the obstacles' edges (glass ones only with `glass`)."""
+    w, h, band = reply.info.width_m, reply.info.height_m, reply.info.wall_m
+    rings = [[(band, band), (w - band, band), (w - band, h - band), (band, h - band)]]
+    rings += [
+        [(p.x_m, p.y_m) for p in o.polygon.points] for o in reply.obstacles if glass or not o.glass
+    ]
+    out = []
+    for ring in rings:
+        for a, b in zip(ring, ring[1:] + ring[:1], strict=True):
+            out.append((*a, *b))
+    return out
+
+
+def _clearance(x: float, y: float, segments: list[tuple[float, float, float, float]]) -> float:
+    best = math.inf
+    for ax, ay, bx, by in segments:
+        dx, dy = bx - ax, by - ay
+        t = ((x - ax) * dx + (y - ay) * dy) / max(dx * dx + dy * dy, 1e-12)
+        t = min(1.0, max(0.0, t))
+        best = min(best, math.hypot(x - ax - t * dx, y - ay - t * dy))
+    return best
+
+
 def kidnap(obs: Observer, options: ScenarioOptions) -> str:
-    """Carry the robot `kidnap_m` away in a seeded direction, to the first of
-    72 directions the simulator accepts (free space). "" when done."""
+    """Carry the robot `kidnap_m` away, in the first of 72 directions from a seeded
+    one that ends in free space where the ring sees the map. "" when done."""
     here = obs.true_pose()
     if here is None:
         return "kidnap: no true pose yet"
     _, x, y = here
+    reply = obs.node.query(
+        keys.MAP_OBSTACLES, map_pb2.ObstaclesRequest(), map_pb2.ObstaclesReply, timeout_s=5.0
+    )
+    solid, seen = _segments(reply, glass=True), _segments(reply, glass=False)
     rng = random.Random(options.kidnap_seed)
     first = rng.uniform(0, 2 * math.pi)
     refusals = []
     for k in range(72):
         angle = first + k * 2 * math.pi / 72
         to = (x + options.kidnap_m * math.cos(angle), y + options.kidnap_m * math.sin(angle))
+        if _clearance(*to, solid) < KIDNAP_CLEAR_M or _clearance(*to, seen) > KIDNAP_SEEN_M:
+            continue
         why = obs.teleport(*to, rng.uniform(-math.pi, math.pi))
         if not why:
             with obs.lock:
@@ -182,7 +222,8 @@ def kidnap(obs: Observer, options: ScenarioOptions) -> str:
                 )
             return ""
         refusals.append(why)
-    return f"kidnap: no free place {options.kidnap_m} m away ({refusals[0]})"
+    why = f" ({refusals[0]})" if refusals else ""
+    return f"kidnap: no free place {options.kidnap_m} m away near a wall or case{why}"
 
 
 def run_scenario(options: ScenarioOptions) -> ScenarioResult:
