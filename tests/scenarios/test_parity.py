@@ -76,8 +76,9 @@ def test_a_tour_through_the_faulty_serial_line_ends_as_in_simulation(tmp_path):
     assert statuses(pic.report) == statuses(sim.report)
     assert all(s in ("reached", "skipped") for _, s in statuses(sim.report))
     assert sum(s == "reached" for _, s in statuses(sim.report)) >= 2
-    # The same way round the room, give or take the odd pause on the line.
-    assert pic.report["distance_m"] == pytest.approx(sim.report["distance_m"], rel=0.15)
+    # The same way round the room, give or take the odd pause on the line and the
+    # realistic robot's noise (each base draws its own: the corrections differ).
+    assert pic.report["distance_m"] == pytest.approx(sim.report["distance_m"], rel=0.35)
     # It really went over the damaged line, through the bridge: the emulated
     # PIC's own counts (written when it stops) show the faults at their rates
     # both ways, frames refused at its end, and commands acted on.

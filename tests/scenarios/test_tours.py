@@ -112,7 +112,12 @@ def test_there_are_museum_tours_to_run():
 def test_planta3_passes_by_reducing_the_safety_distance(tmp_path):
     """The seed's own demo (chapter 6): both 50 cm gaps look closed with the
     default inflation; the robot gets through only with a reduced safety distance.
-    Steps of 75 % (maps/README.md: the seed's 20 % never open a 50 cm gap in 3 tries)."""
+    Steps of 75 % (maps/README.md: the seed's 20 % never open a 50 cm gap in 3 tries).
+
+    On the perfect robot, as the seed ran it: the gaps leave 5 cm of play a side
+    at the minimum safety distance, and the realistic robot's pose is only good
+    to a few centimetres (issue 17's tours); this test is about the safety
+    reduction, not about threading a pose error through 5 cm."""
     d = REPO / "maps" / "planta3"
     sounds = d / "sounds.xml"
     result = run(
@@ -124,6 +129,8 @@ def test_planta3_passes_by_reducing_the_safety_distance(tmp_path):
             "global_planner.reduce_percent=75",
             "local_planner.reduce_percent=75",
             "local_planner.min_safety_m=0.04",
+            "base.perfect=true",
+            "localizer.see_glass=true",
         ],
     )
     r = result.report
