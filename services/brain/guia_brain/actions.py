@@ -358,6 +358,12 @@ class NavigationActions:
         if plan is None:
             self.fire("no_map")
             return
+        if plan.status == PLAN_START_BLOCKED:
+            # The robot stands in an obstacle's safety band (a visitor pushed it
+            # there, or the pose came out there): no goal is reachable from here,
+            # so not this one's fault. Blocked: ask, escape, replan, give up.
+            self.fire("blocked", detail=f"{goal.id}: {plan.status} {plan.reason}".strip())
+            return
         if plan.status != PLAN_OK:
             self.detail = f"{goal.id}: {plan.status} {plan.reason}".strip()
             self.fire("unreachable")

@@ -3,7 +3,7 @@ user mode, battery, presentation, and a machine file of one's own."""
 
 import pytest
 from guia_brain.core import Command
-from guia_brain.ports import PLAN_NO_PATH, PortError, Tour
+from guia_brain.ports import PLAN_NO_PATH, PLAN_START_BLOCKED, PortError, Tour
 from guia_brain.safety import Obstacle
 from guia_brain.tour import TourGoal
 
@@ -144,6 +144,19 @@ def test_blocked_asks_to_pass_escapes_replans_then_gives_up(world, make_brain):
     assert world.named("incident")[-1][1] == "blocked"
     assert brain.run.records[0].status == "unreachable"
     assert brain.state == "navigate_with_map" and brain.run.current.id == "b"
+
+
+def test_a_start_in_a_safety_band_is_blocked_not_every_goal_unreachable(world, make_brain):
+    brain = make_brain(max_safety_reductions=1, blocked_wait_s=3.0, escape_s=1.0)
+    world.plan_status[(4.0, 0.0)] = [PLAN_START_BLOCKED, PLAN_START_BLOCKED]
+    start(world, brain, [g("a", 4.0, 0.0), g("b", 0.0, 4.0)])
+    assert brain.state == "blocked", "the start is the problem, not goal a"
+    assert brain.run.records[0].status != "unreachable"
+    world.advance(3.05)
+    assert world.named("teleop")[-1][1] == "back"
+    world.advance(1.0)  # escaped, planned again: from here it works
+    assert brain.state == "navigate_with_map" and brain.run.current.id == "a"
+    assert world.named("send_goal")[-1][2] == (4.0, 0.0)
 
 
 @pytest.mark.parametrize(
