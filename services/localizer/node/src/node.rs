@@ -70,7 +70,7 @@ pub struct Args {
     #[arg(long, default_value_t = 300)]
     pub max_viewer_particles: usize,
     /// `localizer/state` goes out on every change and at this period (wall seconds).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 2.0)]
     pub state_period_s: f64,
     /// The range sensors see glass cases too (the simulator's perfect world).
     #[arg(long, default_value_t = false, action = clap::ArgAction::Set)]
@@ -303,6 +303,7 @@ fn event_loop(
     let clock = node.clock();
     let mut last_particles = Instant::now();
     let mut last_state = Instant::now();
+    let mut published: Option<[u64; 4]> = None;
     loop {
         let event = match rx.recv_timeout(state_period.min(particles_period)) {
             Ok(event) => Some(event),
@@ -316,10 +317,15 @@ fn event_loop(
         if last_particles.elapsed() >= particles_period {
             last_particles = Instant::now();
             if let Filter::Mcl(localizer) = &service.filter {
-                put(
-                    &ports.particles,
-                    &convert::particles(localizer.particles(), max_particles, now),
-                );
+                // Only when they moved: an idle robot's particles stand still.
+                let mark = fingerprint(localizer.particles());
+                if published != Some(mark) {
+                    published = Some(mark);
+                    put(
+                        &ports.particles,
+                        &convert::particles(localizer.particles(), max_particles, now),
+                    );
+                }
             }
         }
         if last_state.elapsed() >= state_period {
@@ -327,6 +333,18 @@ fn event_loop(
             service.publish_state(now, ports);
         }
     }
+}
+
+/// A cheap mark of the particle set: its size and its first and last poses.
+fn fingerprint(particles: &[guia_localizer::Particle]) -> [u64; 4] {
+    let first = particles.first().map(|p| p.pose);
+    let last = particles.last().map(|p| p.pose);
+    [
+        particles.len() as u64,
+        first.map_or(0, |p| p.x.to_bits() ^ p.yaw.to_bits()),
+        first.map_or(0, |p| p.y.to_bits()),
+        last.map_or(0, |p| p.x.to_bits() ^ p.y.to_bits()),
+    ]
 }
 
 fn put<M: prost::Message + prost::Name>(publisher: &Publisher<M>, msg: &M) {
