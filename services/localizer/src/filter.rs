@@ -12,8 +12,9 @@
 //! relocalizing or lost, every scan updates (with roughening).
 
 use crate::beacons::{BeaconModel, BeaconReading};
+use crate::calib::Calibrator;
 use crate::field::{DistanceField, MapGeometry};
-use crate::motion::{gaussian, sample_motion, MotionNoise, Normal, OdomStep};
+use crate::motion::{gaussian, sample_motion, MotionNoise, Normal, OdomCalibration, OdomStep};
 use crate::params::Params;
 use crate::pose::{angle_diff, normalize_angle, Pose};
 use crate::sensor::{self, Beam, BeamModel, PreparedBeam};
@@ -44,6 +45,9 @@ pub struct Particle {
     pub pose: Pose,
     /// Normalised weight (the particles' weights sum to 1).
     pub weight: f64,
+    /// The particle's odometry calibration (its motion model re-integrates
+    /// the wheel increments with it).
+    pub calibration: OdomCalibration,
 }
 
 /// The filter's answer: the robot's map pose at the latest odom pose.
@@ -137,6 +141,8 @@ pub struct Localizer {
     settle_scans: usize,
     /// Scratch: expected ranges, particle-major.
     expected: Vec<f32>,
+    /// Odometry self-calibration.
+    calibrator: Calibrator,
 }
 
 /// Which sensor an update comes from.
@@ -177,6 +183,7 @@ impl Localizer {
             expected: Vec::new(),
             settle_scans: 0,
             pending_change: None,
+            calibrator: Calibrator::default(),
         };
         loc.spread_global(Mode::Lost);
         Ok(loc)
@@ -213,6 +220,7 @@ impl Localizer {
         let (sxy, syaw) = (sane(std_xy_m), sane(std_yaw_rad));
         let n = self.params.init_particles;
         let w = 1.0 / n as f64;
+        let cal = self.calibration_prior();
         let rng = &mut self.rng;
         self.particles = (0..n)
             .map(|_| Particle {
@@ -222,6 +230,7 @@ impl Localizer {
                     yaw: normalize_angle(pose.yaw + syaw * gaussian(rng)),
                 },
                 weight: w,
+                calibration: cal.sample(rng),
             })
             .collect();
         self.particles_odom = self.latest_odom;
@@ -303,7 +312,26 @@ impl Localizer {
             &skip,
             (self.params.skip_credit, self.params.skip_credit_beams),
         );
+        // An estimate where the robot cannot stand is no match at all.
+        let score = if self.collides(&est) {
+            Some((0.0, self.params.judge_min_beams.max(1)))
+        } else {
+            score
+        };
         let skipped = skip.iter().filter(|&&s| s).count() as u32;
+        let anchored = self.mode == Mode::Tracking
+            && self.settle_scans == 0
+            && self.cluster.covariance[8].max(0.0).sqrt() < self.params.odom_cal_sigma_rad
+            && score.is_some_and(|(s, n)| {
+                n >= self.params.judge_min_beams
+                    && s >= self.params.good_match
+                    && self
+                        .ranges_health
+                        .smoothed
+                        .is_none_or(|m| m >= self.params.good_match)
+            });
+        self.calibrator
+            .on_scan(anchored, self.cluster.pose.yaw, &self.params);
         let mode_changed = match score {
             Some((score, n)) if n >= self.params.judge_min_beams => {
                 self.judge(Sensor::Ranges, score, now_s)
@@ -346,22 +374,27 @@ impl Localizer {
         if searching || self.due_beacons {
             self.prepare_search_update(searching);
             let mut log_l = Vec::with_capacity(self.particles.len());
+            let collision = self.collision_log_l();
             for p in &self.particles {
                 let ll: f64 = valid
                     .iter()
                     .map(|r| model.likelihood(r, p.pose.x, p.pose.y).ln())
                     .sum();
-                log_l.push(ll);
+                log_l.push(ll + self.collision_penalty(&p.pose, collision));
             }
             self.apply_weights(&log_l, searching);
             self.due_beacons = false;
         }
         let est = self.estimate_pose();
-        let score = valid
-            .iter()
-            .map(|r| model.likelihood(r, est.x, est.y))
-            .sum::<f64>()
-            / valid.len() as f64;
+        let score = if self.collides(&est) {
+            0.0
+        } else {
+            valid
+                .iter()
+                .map(|r| model.likelihood(r, est.x, est.y))
+                .sum::<f64>()
+                / valid.len() as f64
+        };
         let mut report = UpdateReport {
             match_score: score,
             used_beams: valid.len() as u32,
@@ -401,6 +434,37 @@ impl Localizer {
         self.mode
     }
 
+    /// The odometry self-calibration: the estimated wheel ratio and
+    /// wheelbase corrections (E_d - 1, E_b - 1; plus the particles' weighted
+    /// mean offsets, when they have their own), and the particles' weighted
+    /// standard deviations about it.
+    pub fn odom_calibration(&self) -> (OdomCalibration, OdomCalibration) {
+        let (mut w, mut d, mut e, mut d2, mut e2) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for p in &self.particles {
+            let c = p.calibration;
+            w += p.weight;
+            d += p.weight * c.wheel_ratio;
+            e += p.weight * c.wheelbase;
+            d2 += p.weight * c.wheel_ratio * c.wheel_ratio;
+            e2 += p.weight * c.wheelbase * c.wheelbase;
+        }
+        let g = self.calibrator.estimate();
+        if w <= 0.0 {
+            return (g, OdomCalibration::default());
+        }
+        let (d, e) = (d / w, e / w);
+        (
+            OdomCalibration {
+                wheel_ratio: g.wheel_ratio + d,
+                wheelbase: g.wheelbase + e,
+            },
+            OdomCalibration {
+                wheel_ratio: (d2 / w - d * d).max(0.0).sqrt(),
+                wheelbase: (e2 / w - e * e).max(0.0).sqrt(),
+            },
+        )
+    }
+
     // --- internals
 
     fn estimate_pose(&self) -> Pose {
@@ -410,7 +474,43 @@ impl Localizer {
         }
     }
 
+    /// What new particles draw their own calibration offset from.
+    fn calibration_prior(&self) -> CalibrationPrior {
+        let std = self.params.odom_cal_particle_std;
+        CalibrationPrior {
+            mean: OdomCalibration::default(),
+            std: [std, std],
+            max: self.params.odom_cal_max,
+        }
+    }
+
+    /// The number of stretches of travel the calibration is made of.
+    pub fn odom_calibration_stretches(&self) -> usize {
+        self.calibrator.windows()
+    }
+
+    /// The log-likelihood factor of a particle standing inside an obstacle.
+    fn collision_log_l(&self) -> f64 {
+        self.params.collision_likelihood.max(1e-300).ln()
+    }
+
+    /// True when a robot at `pose` would overlap a wall or obstacle.
+    fn collides(&self, pose: &Pose) -> bool {
+        let clear = self.params.robot_radius_m - self.params.collision_margin_m;
+        clear > 0.0 && self.field.distance(pose.x, pose.y) < clear
+    }
+
+    #[inline]
+    fn collision_penalty(&self, pose: &Pose, log_l: f64) -> f64 {
+        if self.collides(pose) {
+            log_l
+        } else {
+            0.0
+        }
+    }
+
     fn reset_search_state(&mut self, mode: Mode) {
+        self.calibrator.drop_anchor();
         self.mode = mode;
         self.settle_scans = 0;
         self.search_since_s = None;
@@ -425,10 +525,12 @@ impl Localizer {
     fn spread_global(&mut self, mode: Mode) {
         let n = self.params.global_particles;
         let w = 1.0 / n as f64;
+        let cal = self.calibration_prior();
         self.particles = (0..n)
             .map(|_| Particle {
                 pose: self.random_free_pose(),
                 weight: w,
+                calibration: cal.sample(&mut self.rng),
             })
             .collect();
         self.particles_odom = self.latest_odom;
@@ -463,8 +565,26 @@ impl Localizer {
             alpha3: p.alpha3,
             alpha4: p.alpha4,
         };
+        let (walk, max, b) = (p.odom_cal_walk_std, p.odom_cal_max, p.wheelbase_m);
+        self.calibrator.on_step(&step, p);
+        let global = self.calibrator.estimate();
+        let walk_d = walk * step.trans.abs().sqrt();
+        let walk_e = walk * (step.rot1.abs() + step.rot2.abs()).sqrt();
+        let mut normal = Normal::default();
         for particle in &mut self.particles {
-            particle.pose = sample_motion(&particle.pose, &step, &noise, &mut self.rng);
+            let cal = &mut particle.calibration;
+            if walk > 0.0 {
+                cal.wheel_ratio =
+                    (cal.wheel_ratio + walk_d * normal.sample(&mut self.rng)).clamp(-max, max);
+                cal.wheelbase =
+                    (cal.wheelbase + walk_e * normal.sample(&mut self.rng)).clamp(-max, max);
+            }
+            let own = OdomCalibration {
+                wheel_ratio: global.wheel_ratio + cal.wheel_ratio,
+                wheelbase: global.wheelbase + cal.wheelbase,
+            }
+            .correct(&step, b);
+            particle.pose = sample_motion(&particle.pose, &own, &noise, &mut self.rng);
         }
         self.particles_odom = Some(to);
     }
@@ -529,6 +649,7 @@ impl Localizer {
         } else {
             self.params.beam_exponent
         };
+        let collision = self.collision_log_l();
         let log_l: Vec<f64> = (0..self.particles.len())
             .map(|i| {
                 let row = &self.expected[i * nb..(i + 1) * nb];
@@ -546,6 +667,7 @@ impl Localizer {
                     }
                 }
                 exponent * (log_sum + prod.ln())
+                    + self.collision_penalty(&self.particles[i].pose, collision)
             })
             .collect();
         self.apply_weights(&log_l, searching);
@@ -657,7 +779,7 @@ impl Localizer {
                     i += 1;
                     cum += self.particles[i].weight;
                 }
-                out.push(self.particles[i].pose);
+                out.push((self.particles[i].pose, self.particles[i].calibration));
                 u += step;
             }
         }
@@ -671,6 +793,7 @@ impl Localizer {
         );
         let mut normal = Normal::default();
         let mut local = false;
+        let cal = self.calibration_prior();
         while out.len() < target {
             local = searching && !local;
             let p = if local {
@@ -682,12 +805,16 @@ impl Localizer {
             } else {
                 self.random_free_pose()
             };
-            out.push(p);
+            out.push((p, cal.sample(&mut self.rng)));
         }
         let w = 1.0 / out.len() as f64;
         self.particles = out
             .into_iter()
-            .map(|pose| Particle { pose, weight: w })
+            .map(|(pose, calibration)| Particle {
+                pose,
+                weight: w,
+                calibration,
+            })
             .collect();
     }
 
@@ -871,6 +998,25 @@ impl Localizer {
                 }
                 None
             }
+        }
+    }
+}
+
+/// A normal distribution of calibrations.
+#[derive(Debug, Clone, Copy)]
+struct CalibrationPrior {
+    mean: OdomCalibration,
+    std: [f64; 2],
+    max: f64,
+}
+
+impl CalibrationPrior {
+    fn sample<R: Rng>(&self, rng: &mut R) -> OdomCalibration {
+        OdomCalibration {
+            wheel_ratio: (self.mean.wheel_ratio + self.std[0] * gaussian(rng))
+                .clamp(-self.max, self.max),
+            wheelbase: (self.mean.wheelbase + self.std[1] * gaussian(rng))
+                .clamp(-self.max, self.max),
         }
     }
 }

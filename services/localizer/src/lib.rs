@@ -29,6 +29,7 @@
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
 
 pub mod beacons;
+mod calib;
 pub mod field;
 pub mod filter;
 pub mod motion;
@@ -39,6 +40,7 @@ pub mod sensor;
 pub use beacons::BeaconReading;
 pub use field::{DistanceField, MapGeometry};
 pub use filter::{Estimate, Localizer, Mode, Particle, UpdateReport};
+pub use motion::OdomCalibration;
 pub use params::{Params, RayCast};
 pub use pose::Pose;
 pub use sensor::Beam;

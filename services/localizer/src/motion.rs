@@ -62,6 +62,35 @@ impl OdomStep {
     }
 }
 
+/// Odometry self-calibration factors of one particle: the systematic errors
+/// (UMBmark's E_d and E_b) as small corrections, 0 for a nominal robot.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct OdomCalibration {
+    /// Right over left wheel diameter, less 1 (E_d - 1): the wheels' true
+    /// increments are the measured ones times `1 - d/2` (left) and `1 + d/2`
+    /// (right).
+    pub wheel_ratio: f64,
+    /// True over nominal wheelbase, less 1 (E_b - 1).
+    pub wheelbase: f64,
+}
+
+impl OdomCalibration {
+    /// The odometry step `step` as the wheels really moved: the wheel
+    /// increments recovered with the nominal `wheelbase_m`, re-integrated
+    /// with these factors. The change of heading becomes
+    /// `(dyaw + d trans / b) / (1 + e)`, shared between the two rotations;
+    /// the translation changes by a negligible `d dyaw b / 4`, left out.
+    pub fn correct(&self, step: &OdomStep, wheelbase_m: f64) -> OdomStep {
+        let k = 1.0 / (1.0 + self.wheelbase);
+        let turn = 0.5 * self.wheel_ratio * step.trans / wheelbase_m * k;
+        OdomStep {
+            rot1: step.rot1 * k + turn,
+            trans: step.trans,
+            rot2: step.rot2 * k + turn,
+        }
+    }
+}
+
 /// Standard normal samples by Marsaglia's polar method, which makes them
 /// in pairs (no trigonometry); the second of a pair is kept for the next.
 #[derive(Debug, Clone, Copy, Default)]

@@ -26,6 +26,12 @@ pub struct Params {
     pub cell_m: f64,
     /// Robot radius: global samples keep this clearance from obstacles.
     pub robot_radius_m: f64,
+    /// A particle whose centre is nearer than `robot_radius_m` less this to
+    /// a wall or obstacle stands where the robot cannot: ...
+    pub collision_margin_m: f64,
+    /// ...its weight is multiplied by this at every update, and an estimate
+    /// there counts as a match of 0 (lost).
+    pub collision_likelihood: f64,
 
     // --- particles and resampling
     /// Fewest particles KLD-sampling keeps.
@@ -64,6 +70,34 @@ pub struct Params {
     pub update_min_d_m: f64,
     /// Filter update after this much turning since the last one, radians.
     pub update_min_a_rad: f64,
+    /// Nominal wheelbase of the odometry, metres: the wheel increments are
+    /// recovered from an odometry step with it, for the self-calibration.
+    pub wheelbase_m: f64,
+    /// Odometry self-calibration ([`crate::OdomCalibration`]): standard
+    /// deviation of the prior (about 0) of the wheel-ratio and wheelbase
+    /// corrections the filter estimates from its anchored heading against
+    /// the odometry's (0: no calibration).
+    pub odom_cal_prior_std: f64,
+    /// Standard deviation of the heading change of the estimate between two
+    /// anchored moments, radians: the weight of one stretch.
+    pub odom_cal_sigma_rad: f64,
+    /// A stretch is closed after at least this much travel (or a radian of
+    /// turning), metres.
+    pub odom_cal_window_m: f64,
+    /// The estimate is anchored after this many consecutive scans while
+    /// tracking with at least `judge_min_beams` beams and a smoothed match
+    /// of `good_match`.
+    pub odom_cal_anchor_scans: usize,
+    /// Forgetting factor of the calibration per stretch (1: none).
+    pub odom_cal_forget: f64,
+    /// The corrections are held within plus or minus this.
+    pub odom_cal_max: f64,
+    /// Each particle's own offset from the estimated calibration: drawn
+    /// from a normal of this standard deviation (0: none)...
+    pub odom_cal_particle_std: f64,
+    /// ...and random-walked by this per sqrt(metre) of travel (the wheel
+    /// ratio) and per sqrt(radian) of turning (the wheelbase).
+    pub odom_cal_walk_std: f64,
     /// Roughening jitter (standard deviation) added to every particle at
     /// each update while relocalizing or lost, metres.
     pub roughen_xy_m: f64,
@@ -188,6 +222,8 @@ impl Default for Params {
         Self {
             cell_m: 0.02,
             robot_radius_m: 0.20,
+            collision_margin_m: 0.05,
+            collision_likelihood: 1e-3,
             min_particles: 200,
             max_particles: 2000,
             global_particles: 12000,
@@ -204,6 +240,15 @@ impl Default for Params {
             alpha4: 0.02,
             update_min_d_m: 0.05,
             update_min_a_rad: 0.1,
+            wheelbase_m: 0.32,
+            odom_cal_prior_std: 0.01,
+            odom_cal_sigma_rad: 0.03,
+            odom_cal_window_m: 1.0,
+            odom_cal_anchor_scans: 5,
+            odom_cal_forget: 0.995,
+            odom_cal_max: 0.05,
+            odom_cal_particle_std: 0.0,
+            odom_cal_walk_std: 0.0,
             roughen_xy_m: 0.02,
             roughen_yaw_rad: 0.02,
             sigma_hit_m: 0.03,
@@ -260,6 +305,8 @@ impl Params {
             ("kld_bin_xy_m", self.kld_bin_xy_m),
             ("kld_bin_yaw_rad", self.kld_bin_yaw_rad),
             ("sigma_hit_m", self.sigma_hit_m),
+            ("wheelbase_m", self.wheelbase_m),
+            ("odom_cal_sigma_rad", self.odom_cal_sigma_rad),
             ("lambda_short", self.lambda_short),
             ("beam_exponent", self.beam_exponent),
             ("relocalize_beam_exponent", self.relocalize_beam_exponent),
@@ -281,6 +328,7 @@ impl Params {
         }
         let non_negative = [
             ("robot_radius_m", self.robot_radius_m),
+            ("collision_margin_m", self.collision_margin_m),
             ("local_inject_xy_m", self.local_inject_xy_m),
             ("local_inject_yaw_rad", self.local_inject_yaw_rad),
             ("alpha1", self.alpha1),
@@ -289,6 +337,11 @@ impl Params {
             ("alpha4", self.alpha4),
             ("update_min_d_m", self.update_min_d_m),
             ("update_min_a_rad", self.update_min_a_rad),
+            ("odom_cal_prior_std", self.odom_cal_prior_std),
+            ("odom_cal_walk_std", self.odom_cal_walk_std),
+            ("odom_cal_particle_std", self.odom_cal_particle_std),
+            ("odom_cal_window_m", self.odom_cal_window_m),
+            ("odom_cal_max", self.odom_cal_max),
             ("roughen_xy_m", self.roughen_xy_m),
             ("roughen_yaw_rad", self.roughen_yaw_rad),
             ("z_hit", self.z_hit),
@@ -311,6 +364,7 @@ impl Params {
         }
         let fractions = [
             ("resample_ess_fraction", self.resample_ess_fraction),
+            ("collision_likelihood", self.collision_likelihood),
             ("miss_likelihood", self.miss_likelihood),
             ("skip_agree_fraction", self.skip_agree_fraction),
             ("max_skip_fraction", self.max_skip_fraction),
@@ -322,6 +376,7 @@ impl Params {
             ("search_inject_fraction", self.search_inject_fraction),
             ("converged_cluster_weight", self.converged_cluster_weight),
             ("match_smoothing", self.match_smoothing),
+            ("odom_cal_forget", self.odom_cal_forget),
         ];
         for (name, v) in fractions {
             if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
