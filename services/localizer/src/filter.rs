@@ -301,7 +301,11 @@ impl Localizer {
                 .collect();
             sensor::choose_skips(&prepared, &row, &[1.0], &self.params)
         };
-        let model = BeamModel::new(&self.params, 1.0);
+        // The match is judged at a tolerance of its own (at least
+        // `match_sigma_m`), not at the weighting's sharpness: a sharper
+        // `sigma_hit_m` must not make a well-placed robot look lost.
+        let judge_scale = (self.params.match_sigma_m / self.params.sigma_hit_m).max(1.0);
+        let model = BeamModel::new(&self.params, judge_scale);
         let est = self.estimate_pose();
         let score = sensor::match_at(
             &self.field,
@@ -586,6 +590,8 @@ impl Localizer {
             .correct(&step, b);
             particle.pose = sample_motion(&particle.pose, &own, &noise, &mut self.rng);
         }
+        // The cluster follows, so the next one can be looked for about it.
+        self.cluster.pose = self.cluster.pose.compose(&from.between(&to));
         self.particles_odom = Some(to);
     }
 
@@ -795,7 +801,10 @@ impl Localizer {
         let mut local = false;
         let cal = self.calibration_prior();
         while out.len() < target {
-            local = searching && !local;
+            // While tracking, every one: the estimate may not jump to a
+            // random place that happens to fit a sparse scan (a lost robot is
+            // found by the match score and searched for globally).
+            local = !searching || !local;
             let p = if local {
                 Pose {
                     x: centre.x + lxy * normal.sample(&mut self.rng),
@@ -846,14 +855,28 @@ impl Localizer {
         let Some(((cx, cy), _)) = heaviest else {
             return self.cluster;
         };
-        // Start from the 3 x 3 cells about the heaviest one, then twice
-        // recentre on the particles within the radius.
-        let mut centre = weighted_mean(self.particles.iter().filter(|p| {
-            ((p.pose.x / r).floor() as i64 - cx).abs() <= 1
-                && ((p.pose.y / r).floor() as i64 - cy).abs() <= 1
-        }))
-        .map(|(pose, _)| pose)
-        .unwrap_or_default();
+        // While tracking, the cluster stays where it was as long as it holds
+        // `cluster_keep_weight` of the particles: a mode elsewhere that fits
+        // a sparse scan as well must not make the estimate jump (a wrong
+        // pose is found by the match score, and searched for globally).
+        let previous = (self.mode == Mode::Tracking && self.cluster.weight > 0.0)
+            .then(|| {
+                let prev = self.cluster.pose;
+                weighted_mean(self.particles.iter().filter(|p| within(&p.pose, &prev, r)))
+            })
+            .flatten()
+            .filter(|(_, w)| *w >= self.params.cluster_keep_weight);
+        // Otherwise start from the 3 x 3 cells about the heaviest one; then
+        // twice recentre on the particles within the radius.
+        let mut centre = match previous {
+            Some((pose, _)) => pose,
+            None => weighted_mean(self.particles.iter().filter(|p| {
+                ((p.pose.x / r).floor() as i64 - cx).abs() <= 1
+                    && ((p.pose.y / r).floor() as i64 - cy).abs() <= 1
+            }))
+            .map(|(pose, _)| pose)
+            .unwrap_or_default(),
+        };
         let mut weight = 0.0;
         for _ in 0..2 {
             let near = self

@@ -107,6 +107,9 @@ pub struct Params {
     // --- range sensor beam model
     /// Standard deviation of a hit about the expected range, metres.
     pub sigma_hit_m: f64,
+    /// The match score (modes, lost detection) is computed with a hit
+    /// standard deviation of at least this, metres.
+    pub match_sigma_m: f64,
     /// Weight of the Gaussian hit term.
     pub z_hit: f64,
     /// Weight of the short-reading (exponential) term: visitors.
@@ -215,6 +218,9 @@ pub struct Params {
     pub relocalize_timeout_s: f64,
     /// Radius of the main cluster about its centre, metres.
     pub cluster_radius_m: f64,
+    /// While tracking, the main cluster stays about the previous one while
+    /// that holds at least this fraction of the weight.
+    pub cluster_keep_weight: f64,
 }
 
 impl Default for Params {
@@ -252,6 +258,7 @@ impl Default for Params {
             roughen_xy_m: 0.02,
             roughen_yaw_rad: 0.02,
             sigma_hit_m: 0.03,
+            match_sigma_m: 0.03,
             z_hit: 0.85,
             z_short: 0.1,
             z_rand: 0.05,
@@ -291,6 +298,7 @@ impl Default for Params {
             settle_scans: 10,
             relocalize_timeout_s: 60.0,
             cluster_radius_m: 0.5,
+            cluster_keep_weight: 0.2,
         }
     }
 }
@@ -305,6 +313,7 @@ impl Params {
             ("kld_bin_xy_m", self.kld_bin_xy_m),
             ("kld_bin_yaw_rad", self.kld_bin_yaw_rad),
             ("sigma_hit_m", self.sigma_hit_m),
+            ("match_sigma_m", self.match_sigma_m),
             ("wheelbase_m", self.wheelbase_m),
             ("odom_cal_sigma_rad", self.odom_cal_sigma_rad),
             ("lambda_short", self.lambda_short),
@@ -376,6 +385,7 @@ impl Params {
             ("search_inject_fraction", self.search_inject_fraction),
             ("converged_cluster_weight", self.converged_cluster_weight),
             ("match_smoothing", self.match_smoothing),
+            ("cluster_keep_weight", self.cluster_keep_weight),
             ("odom_cal_forget", self.odom_cal_forget),
         ];
         for (name, v) in fractions {
