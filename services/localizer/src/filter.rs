@@ -571,7 +571,14 @@ impl Localizer {
         };
         let (walk, max, b) = (p.odom_cal_walk_std, p.odom_cal_max, p.wheelbase_m);
         self.calibrator.on_step(&step, p);
-        let global = self.calibrator.estimate();
+        let global = {
+            let g = self.calibrator.estimate();
+            let k = p.odom_cal_gain;
+            OdomCalibration {
+                wheel_ratio: k * g.wheel_ratio,
+                wheelbase: k * g.wheelbase,
+            }
+        };
         let walk_d = walk * step.trans.abs().sqrt();
         let walk_e = walk * (step.rot1.abs() + step.rot2.abs()).sqrt();
         let mut normal = Normal::default();

@@ -88,6 +88,9 @@ pub struct Params {
     /// tracking with at least `judge_min_beams` beams and a smoothed match
     /// of `good_match`.
     pub odom_cal_anchor_scans: usize,
+    /// The fraction of the estimated calibration the motion model applies
+    /// (0: estimated and reported only; 1: all of it).
+    pub odom_cal_gain: f64,
     /// Forgetting factor of the calibration per stretch (1: none).
     pub odom_cal_forget: f64,
     /// The corrections are held within plus or minus this.
@@ -252,6 +255,7 @@ impl Default for Params {
             odom_cal_window_m: 1.0,
             odom_cal_anchor_scans: 5,
             odom_cal_forget: 0.995,
+            odom_cal_gain: 0.0,
             odom_cal_max: 0.05,
             odom_cal_particle_std: 0.0,
             odom_cal_walk_std: 0.0,
@@ -387,6 +391,7 @@ impl Params {
             ("match_smoothing", self.match_smoothing),
             ("cluster_keep_weight", self.cluster_keep_weight),
             ("odom_cal_forget", self.odom_cal_forget),
+            ("odom_cal_gain", self.odom_cal_gain),
         ];
         for (name, v) in fractions {
             if !(v.is_finite() && (0.0..=1.0).contains(&v)) {

@@ -63,11 +63,12 @@ fn calibration_converges_and_the_worst_error_falls() {
     let (want_d, want_e) = (0.008, -0.02);
     let (mut p95s, mut maxes) = ([0.0; 2], [0.0; 2]);
     for seed in [1, 2, 3] {
-        let (err_cal, cal) = drive(seed, Params::default(), realism, 120.0);
-        let off = Params {
-            odom_cal_prior_std: 0.0,
+        let on = Params {
+            odom_cal_gain: 1.0,
             ..Params::default()
         };
+        let (err_cal, cal) = drive(seed, on, realism, 120.0);
+        let off = Params::default();
         let (err_off, _) = drive(seed, off, realism, 120.0);
         let (p95_cal, p95_off) = (quantile(&err_cal, 0.95), quantile(&err_off, 0.95));
         eprintln!(
