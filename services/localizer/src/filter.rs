@@ -527,12 +527,20 @@ impl Localizer {
     }
 
     fn spread_global(&mut self, mode: Mode) {
+        self.spread_around(None, mode);
+    }
+
+    /// Particles over the free space, or over its part within `near.1` of `near.0`.
+    fn spread_around(&mut self, near: Option<(Pose, f64)>, mode: Mode) {
         let n = self.params.global_particles;
         let w = 1.0 / n as f64;
         let cal = self.calibration_prior();
         self.particles = (0..n)
             .map(|_| Particle {
-                pose: self.random_free_pose(),
+                pose: match near {
+                    Some((center, radius)) => self.random_free_pose_near(&center, radius),
+                    None => self.random_free_pose(),
+                },
                 weight: w,
                 calibration: cal.sample(&mut self.rng),
             })
@@ -540,6 +548,19 @@ impl Localizer {
         self.particles_odom = self.latest_odom;
         self.reset_search_state(mode);
         self.cluster = self.compute_cluster();
+    }
+
+    /// A free pose within `radius` of `center` (rejection from the free cells;
+    /// after 64 misses, wherever the last one fell).
+    fn random_free_pose_near(&mut self, center: &Pose, radius: f64) -> Pose {
+        let mut pose = self.random_free_pose();
+        for _ in 0..64 {
+            if (pose.x - center.x).hypot(pose.y - center.y) <= radius {
+                break;
+            }
+            pose = self.random_free_pose();
+        }
+        pose
     }
 
     fn random_free_pose(&mut self) -> Pose {
@@ -983,11 +1004,20 @@ impl Localizer {
                     })
                 });
                 let reason = reason?;
-                self.spread_global(Mode::Relocalizing);
+                let radius = p.relocalize_radius_m;
+                let (near, where_) = if radius > 0.0 {
+                    (
+                        Some((est, radius)),
+                        format!("within {radius:.0} m of the last pose"),
+                    )
+                } else {
+                    (None, "over the whole floor".to_string())
+                };
+                self.spread_around(near, Mode::Relocalizing);
                 self.search_since_s = Some(now_s);
                 Some((
                     Mode::Relocalizing,
-                    format!("lost tracking ({reason}); global localization started"),
+                    format!("lost tracking ({reason}); relocalizing {where_}"),
                 ))
             }
             Mode::Lost | Mode::Relocalizing => {

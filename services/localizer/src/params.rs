@@ -217,8 +217,14 @@ pub struct Params {
     /// sharpness) even with the robot standing still, to settle the estimate.
     pub settle_scans: usize,
     /// A relocalization that has not converged after this long starts over
-    /// (mode Lost), seconds.
+    /// (mode Lost), over the whole free space, seconds.
     pub relocalize_timeout_s: f64,
+    /// When tracking is lost, the search starts over the free space within
+    /// this of the last estimate (a robot pushed or carried in a museum stays
+    /// in the room, or the next): far fewer look-alike places than the whole
+    /// floor. 0 searches the whole floor at once; so does the operator's
+    /// global localization and a search that timed out. Metres.
+    pub relocalize_radius_m: f64,
     /// Radius of the main cluster about its centre, metres.
     pub cluster_radius_m: f64,
     /// While tracking, the main cluster stays about the previous one while
@@ -301,6 +307,7 @@ impl Default for Params {
             converge_after_s: 3.0,
             settle_scans: 10,
             relocalize_timeout_s: 60.0,
+            relocalize_radius_m: 8.0,
             cluster_radius_m: 0.5,
             cluster_keep_weight: 0.2,
         }
@@ -365,6 +372,7 @@ impl Params {
             ("lost_after_s", self.lost_after_s),
             ("converge_after_s", self.converge_after_s),
             ("relocalize_timeout_s", self.relocalize_timeout_s),
+            ("relocalize_radius_m", self.relocalize_radius_m),
             ("lost_match", self.lost_match),
             ("good_match", self.good_match),
         ];

@@ -35,7 +35,7 @@ fields!(
         search_inject_fraction, local_inject_xy_m, local_inject_yaw_rad, match_smoothing,
         lost_match, lost_after_s, lost_std_xy_m, converged_std_xy_m, converged_std_yaw_rad,
         converged_cluster_weight, good_match, converge_after_s, relocalize_timeout_s,
-        cluster_radius_m, cluster_keep_weight,
+        relocalize_radius_m, cluster_radius_m, cluster_keep_weight,
     ],
     usize: [
         min_particles, max_particles, global_particles, max_particles_global, init_particles,
