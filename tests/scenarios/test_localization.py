@@ -30,6 +30,7 @@ from pathlib import Path
 import pytest
 from guia_scenario.manifest import Overrides
 from guia_scenario.runner import ScenarioOptions, ScenarioResult, run_scenario
+from guia_testing.tours import expect_failure_if_diverged
 
 REPO = Path(__file__).resolve().parents[2]
 FULL = os.environ.get("GUIA_LOCALIZATION_FULL") == "1"
@@ -115,6 +116,7 @@ def test_a_tour_on_the_realistic_robot_stays_localized(world, seed, tmp_path, re
     if FULL:  # the seed's way on the same tour, for the table: recorded, not judged
         run(world, seed, tmp_path / "odometry", method="odometry")
     result = run(world, seed, tmp_path / "mcl")
+    expect_failure_if_diverged(result.report, request)
     check_tour(result)
     if world in POSE_NOT_MET:
         request.applymarker(

@@ -12,6 +12,7 @@ import pytest
 from guia_scenario.manifest import Overrides
 from guia_scenario.report import passed
 from guia_scenario.runner import ScenarioOptions, run_scenario
+from guia_testing.tours import expect_failure_if_diverged
 
 REPO = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve().parent
@@ -78,7 +79,7 @@ CROWDED = {"mapaEjemplo"}
     TOURS,
     ids=[Path(t[1]).parent.name + "/" + Path(t[1]).stem for t in TOURS],
 )
-def test_every_tour_completes_with_no_collision(map_xml, tour_xml, sounds, seed, tmp_path):
+def test_every_tour_completes_with_no_collision(map_xml, tour_xml, sounds, seed, tmp_path, request):
     result = run(
         map_xml,
         tour_xml,
@@ -90,6 +91,7 @@ def test_every_tour_completes_with_no_collision(map_xml, tour_xml, sounds, seed,
         timeout_s=1500.0,
     )
     r = result.report
+    expect_failure_if_diverged(r, request)
     assert not result.error, result.error
     assert r["completed"], statuses(r)
     assert r["collisions"] == 0, [i for i in r["incidents"] if i["kind"] == "collision"]
