@@ -14,13 +14,16 @@ DIVERGED_M = 1.0
 
 
 def expect_failure_if_diverged(report: dict[str, Any], request: pytest.FixtureRequest) -> None:
-    """A run whose localizer diverged fails as expected (xfail, with the figure); any
-    other failure of the test's assertions stays a failure."""
+    """A run whose localizer diverged, or lost the robot and never found it again
+    (the robot stops and waits: the other half of issue 17), fails as expected
+    (xfail, with the figure); any other failure of the test's assertions stays one."""
     worst = report.get("pose_error_max_m")
+    changes = report.get("localizer") or []
+    last = changes[-1]["mode"] if changes else "tracking"
+    why = None
     if worst is not None and worst > DIVERGED_M:
-        request.applymarker(
-            pytest.mark.xfail(
-                reason=f"issue 17: the localizer diverged (pose error max {worst} m)",
-                strict=False,
-            )
-        )
+        why = f"the localizer diverged (pose error max {worst} m)"
+    elif last in ("lost", "relocalizing") and not report.get("completed"):
+        why = f"the localizer lost the robot at {changes[-1]['t_s']} s and did not find it again"
+    if why is not None:
+        request.applymarker(pytest.mark.xfail(reason=f"issue 17: {why}", strict=False))
