@@ -185,33 +185,29 @@ pub fn run(args: Args) -> Result<(), String> {
         plan_timeout: Duration::from_secs_f64(args.plan_timeout_s),
     };
     let (tx, rx) = flume::unbounded::<Event>();
-    macro_rules! forward {
-        ($key:expr, $ty:ty, $variant:expr) => {{
-            let tx = tx.clone();
-            node.subscribe_with::<$ty, _>($key, move |m| {
-                let _ = tx.send($variant(m));
-            })
-            .map_err(mesh_err)?;
-        }};
-    }
-    forward!(keys::LOCAL_PLANNER_GOAL, NavGoal, Event::Goal);
-    forward!(keys::LOCALIZER_POSE, LocalizedPose, Event::Pose);
-    forward!(keys::SENSORS_OBSTACLES, SensedObstacles, Event::Obstacles);
-    forward!(keys::BASE_PROGRESS, SetpointProgress, Event::Progress);
-    forward!(keys::BRAIN_PREEMPT, Preempt, Event::Preempt);
-    forward!(keys::MAP_SAFETY_STATE, SafetyState, Event::Safety);
+    node.forward::<NavGoal, _, _>(keys::LOCAL_PLANNER_GOAL, &tx, Event::Goal)
+        .map_err(mesh_err)?;
+    node.forward::<LocalizedPose, _, _>(keys::LOCALIZER_POSE, &tx, Event::Pose)
+        .map_err(mesh_err)?;
+    node.forward::<SensedObstacles, _, _>(keys::SENSORS_OBSTACLES, &tx, Event::Obstacles)
+        .map_err(mesh_err)?;
+    node.forward::<SetpointProgress, _, _>(keys::BASE_PROGRESS, &tx, Event::Progress)
+        .map_err(mesh_err)?;
+    node.forward::<Preempt, _, _>(keys::BRAIN_PREEMPT, &tx, Event::Preempt)
+        .map_err(mesh_err)?;
+    node.forward::<SafetyState, _, _>(keys::MAP_SAFETY_STATE, &tx, Event::Safety)
+        .map_err(mesh_err)?;
     // Only a reload changes the map's own obstacles (the window's OBSTACLE
     // cells); the local obstacles and safety distances change it ~2 Hz and
     // would make the map service rasterize a window for nothing each time.
-    forward!(
-        keys::MAP_CHANGED,
-        MapChanged,
-        |m: MapChanged| if m.reason == "reload" {
+    node.forward::<MapChanged, _, _>(keys::MAP_CHANGED, &tx, |m: MapChanged| {
+        if m.reason == "reload" {
             Event::MapChanged
         } else {
             Event::Note(format!("map/changed ({}): window kept", m.reason))
         }
-    );
+    })
+    .map_err(mesh_err)?;
     let loop_node = node.clone();
     let cycle = Duration::from_secs_f64(args.cycle_s);
     let grid_period = Duration::from_secs_f64(args.grid_period_s);

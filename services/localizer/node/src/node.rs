@@ -184,19 +184,14 @@ pub fn run(args: Args) -> Result<(), String> {
             .map_err(mesh_err)?,
     };
     let (tx, rx) = flume::unbounded::<Event>();
-    macro_rules! forward {
-        ($key:expr, $ty:ty, $variant:expr) => {{
-            let tx = tx.clone();
-            node.subscribe_with::<$ty, _>($key, move |m| {
-                let _ = tx.send($variant(m));
-            })
-            .map_err(mesh_err)?;
-        }};
-    }
-    forward!(keys::BASE_ODOM, Pose2D, Event::Odom);
-    forward!(keys::SENSORS_RANGE, RangeScan, Event::Scan);
-    forward!(keys::SENSORS_BEACONS, BeaconRanges, Event::Beacons);
-    forward!(keys::LOCALIZER_INITIALIZE, Initialize, Event::Init);
+    node.forward::<Pose2D, _, _>(keys::BASE_ODOM, &tx, Event::Odom)
+        .map_err(mesh_err)?;
+    node.forward::<RangeScan, _, _>(keys::SENSORS_RANGE, &tx, Event::Scan)
+        .map_err(mesh_err)?;
+    node.forward::<BeaconRanges, _, _>(keys::SENSORS_BEACONS, &tx, Event::Beacons)
+        .map_err(mesh_err)?;
+    node.forward::<Initialize, _, _>(keys::LOCALIZER_INITIALIZE, &tx, Event::Init)
+        .map_err(mesh_err)?;
     {
         // Only a reload changes the map's own obstacles; local obstacles and
         // safety changes are not the localizer's business.

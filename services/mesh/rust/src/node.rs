@@ -234,6 +234,25 @@ impl Node {
         Ok(())
     }
 
+    /// Send `wrap(msg)` into `tx` for each valid sample of `rel`: the way a
+    /// service feeds its one event loop from many keys.
+    pub fn forward<M, E, F>(
+        &self,
+        rel: &str,
+        tx: &flume::Sender<E>,
+        wrap: F,
+    ) -> Result<(), MeshError>
+    where
+        M: Message + Name + Default,
+        E: Send + 'static,
+        F: Fn(M) -> E + Send + Sync + 'static,
+    {
+        let tx = tx.clone();
+        self.subscribe_with::<M, _>(rel, move |m| {
+            let _ = tx.send(wrap(m));
+        })
+    }
+
     /// A channel of the valid samples of `rel`.
     pub fn subscribe<M>(&self, rel: &str) -> Result<flume::Receiver<M>, MeshError>
     where
