@@ -143,6 +143,7 @@ where
     }
     let mut safety = params.safety_m.max(params.min_safety_m);
     let mut replans = 0;
+    let mut last_graph = None;
     loop {
         out.safety_m = safety;
         out.replans = replans;
@@ -154,7 +155,9 @@ where
                 break;
             }
         };
-        match search::query(&graph, &start, &goal) {
+        let query = search::query(&graph, &start, &goal);
+        last_graph = Some(graph);
+        match query {
             Query::Path(path, cost) => {
                 out.status = Status::Ok;
                 out.path = path;
@@ -192,8 +195,38 @@ where
         safety = (safety * (1.0 - params.reduce_percent / 100.0)).max(params.min_safety_m);
         replans += 1;
     }
+    if let (Status::StartBlocked, Some(graph)) = (out.status, last_graph) {
+        escape(&graph, start, goal, &mut out);
+    }
     out.plan_ms = ms(t0);
     out
+}
+
+/// A start still inside the inflation at the last safety distance tried,
+/// but no deeper than that distance (so the robot's body is clear of the
+/// obstacle: a visitor stepped up to it, or a dodge brought it near a case):
+/// the path begins with the shortest way out of the inflation, then goes on
+/// from there. Deeper than that, or with no path from there, it stays
+/// `StartBlocked` with its reason.
+fn escape(graph: &VisGraph, start: Point, goal: Point, out: &mut Outcome) {
+    let Some(out_at) = graph.space.nearest_free(&start, out.safety_m) else {
+        out.reason.push_str(&format!(
+            "; no free point within the safety distance {:.3} m of the start",
+            out.safety_m
+        ));
+        return;
+    };
+    if let Query::Path(path, cost) = search::query(graph, &out_at, &goal) {
+        out.status = Status::Ok;
+        out.cost_m = cost + (out_at - start).norm();
+        out.path = std::iter::once(start).chain(path).collect();
+        out.reason = format!(
+            "start inside the inflation: leaves it first, {:.3} m to ({:.3}, {:.3})",
+            (out_at - start).norm(),
+            out_at.x,
+            out_at.y
+        );
+    }
 }
 
 /// Graphs by (map version, radius, safety), most recent last, a few kept.

@@ -2,7 +2,9 @@
 //! (checked with parry2d's distances to the raw obstacles, independent of
 //! the inflation), and its length is within 1 % of an independent
 //! shortest-path reference on the same inflated polygons (all-pairs
-//! visibility with a separating-axis test, Dijkstra).
+//! visibility with a separating-axis test, Dijkstra). A start inside the
+//! inflation, no deeper than the safety distance, first leaves it by a step
+//! that keeps the body clear, then the same holds from there.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -201,9 +203,9 @@ fn check_random_maps(
     queries: usize,
     size: (f64, f64),
     counts: std::ops::Range<usize>,
-) -> (usize, usize) {
+) -> (usize, usize, usize) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let (mut ok, mut none) = (0, 0);
+    let (mut ok, mut none, mut escaped) = (0, 0, 0);
     for case in 0..cases {
         let map = random_map(&mut rng, size, counts.clone());
         let radius = 0.2;
@@ -221,11 +223,26 @@ fn check_random_maps(
             let s = Point::new(rng.gen_range(0.0..size.0), rng.gen_range(0.0..size.1));
             let g = Point::new(rng.gen_range(0.0..size.0), rng.gen_range(0.0..size.1));
             let out = planner::plan(s, g, &params, |_| Ok(graph.clone()));
-            let want = reference(&inf, s, g);
+            let mut want = reference(&inf, s, g);
+            let mut path = out.path.as_slice();
+            if out.status == Status::Ok && out.reason.contains("leaves it first") {
+                // A start inside the inflation, no deeper than the safety
+                // distance: the first step leaves it (keeping the body clear),
+                // the rest is a path from there like any other.
+                escaped += 1;
+                let step = (path[1] - path[0]).norm();
+                assert!(
+                    want.is_none() && step <= safety + 2e-3,
+                    "case {case}: {step}"
+                );
+                assert!(clearance(&map, &path[..2]) >= radius - 1e-4, "case {case}");
+                want = reference(&inf, path[1], g).map(|best| best + step);
+                path = &path[1..];
+            }
             match (out.status, want) {
                 (Status::Ok, Some(best)) => {
                     ok += 1;
-                    let c = clearance(&map, &out.path);
+                    let c = clearance(&map, path);
                     assert!(
                         c >= radius + safety - 1e-4,
                         "case {case}: clearance {c} < {}",
@@ -250,15 +267,15 @@ fn check_random_maps(
             }
         }
     }
-    (ok, none)
+    (ok, none, escaped)
 }
 
 #[test]
 fn paths_keep_clearance_and_are_optimal_on_random_maps() {
-    let (ok, none) = check_random_maps(20061, 120, 6, (12.0, 8.0), 4..14);
+    let (ok, none, escaped) = check_random_maps(20061, 120, 6, (12.0, 8.0), 4..14);
     assert!(
-        ok > 200 && none > 20,
-        "a useful mix: {ok} paths, {none} without"
+        ok > 200 && none > 20 && escaped > 5,
+        "a useful mix: {ok} paths ({escaped} leaving the inflation first), {none} without"
     );
 }
 
@@ -266,7 +283,7 @@ fn paths_keep_clearance_and_are_optimal_on_random_maps() {
 fn optimal_on_dense_maps_where_searches_stop_early() {
     // Many small obstacles on a large floor: each vertex's search ends long
     // before it has seen the whole map, so the early stop is what is tested.
-    let (ok, _) = check_random_maps(7, 6, 5, (30.0, 20.0), 40..50);
+    let (ok, _, _) = check_random_maps(7, 6, 5, (30.0, 20.0), 40..50);
     assert!(ok >= 10, "{ok} paths");
 }
 

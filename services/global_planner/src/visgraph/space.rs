@@ -143,6 +143,55 @@ impl Space {
         found
     }
 
+    /// The nearest free point (in bounds, inside no polygon) within `limit`
+    /// of `p`, or `None`: the nearest point of each edge of the polygons
+    /// about `p`, stepped out by a millimetre, and the first free point of
+    /// 32 rays from `p` (for where polygons overlap) in 1 cm steps.
+    pub fn nearest_free(&self, p: &Point, limit: f64) -> Option<Point> {
+        const OUT_M: f64 = 1e-3;
+        let free = |q: &Point| self.in_bounds(q) && self.containing(q, None).is_none();
+        if !(limit.is_finite() && limit > 0.0) {
+            return free(p).then_some(*p);
+        }
+        let mut best: Option<(f64, Point)> = None;
+        let mut offer = |q: Point| {
+            let d = (q - p).norm();
+            if d <= limit + OUT_M && best.is_none_or(|(bd, _)| d < bd) && free(&q) {
+                best = Some((d, q));
+            }
+        };
+        let reach = to_f32_box(
+            &Point::new(p.x - limit, p.y - limit),
+            &Point::new(p.x + limit, p.y + limit),
+        );
+        for k in self.bvh.intersect_aabb(&reach).map(|k| k as usize) {
+            let poly = self.polygon(k);
+            for i in 0..poly.len() {
+                let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
+                if let Some(e) = Edge::new(&a, &b) {
+                    let ab = b - a;
+                    let t = ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
+                    let q = a + ab * t;
+                    offer(Point::new(q.x + e.nx * OUT_M, q.y + e.ny * OUT_M));
+                }
+            }
+        }
+        let steps = (limit / 0.01).ceil() as usize;
+        for i in 0..32 {
+            let (sin, cos) = (i as f64 * std::f64::consts::TAU / 32.0).sin_cos();
+            if let Some(q) = (1..=steps)
+                .map(|j| {
+                    let r = limit * j as f64 / steps as f64;
+                    Point::new(p.x + r * cos, p.y + r * sin)
+                })
+                .find(|q| free(q))
+            {
+                offer(q);
+            }
+        }
+        best.map(|(_, q)| q)
+    }
+
     /// True when the segment ab crosses no polygon's interior.
     pub fn segment_clear(&self, a: &Point, b: &Point) -> bool {
         let (lo, hi) = (
