@@ -5,10 +5,12 @@ not see), 5 visitors, the localizer's pose driving everything.
 Each tour must complete with no collision, reach every reachable goal, and
 keep the published pose near the true one (p95 < 0.05 m, max < 0.15 m). The
 kidnapped robot, carried 5 m while stopped at an exhibit, must find itself
-within 15 s of sim time and not drive meanwhile.
+within 15 s of sim time and not drive meanwhile. A crowd of ten visitors at
+the exhibits must not make the robot lost (seed 1, in `just test` too).
 
-Not met yet (issue 17 stays open): the kidnapped robot is noticed and stops,
-but is not found again while standing (its ring sees one to three echoes);
+Not met yet (issue 17 stays open): the kidnapped robot is noticed (in 2-3 s,
+standing) and stays stopped, but is not found again while standing (its ring
+sees one to three echoes);
 and on the museum floor the ultrasonic ring
 (2 m) sees a wall or case in about one scan in six, and across its open rooms
 the pose is dead reckoning: p95 0.12-0.18 m, max 0.4-0.9 m. That tour's pose
@@ -39,16 +41,25 @@ MAPS = ["museo", "mapaEjemplo"]
 SPEEDUP = 10.0
 P95_M, MAX_M = 0.05, 0.15
 FOUND_S = 15.0
+DETECTED_S = 6.0
 
 
-def run(world: str, seed: int, log_dir: Path, *, method: str = "mcl", kidnap: bool = False):
+def run(
+    world: str,
+    seed: int,
+    log_dir: Path,
+    *,
+    method: str = "mcl",
+    kidnap: bool = False,
+    visitors: int = 5,
+):
     d = REPO / "maps" / world
     overrides = Overrides(
         map=str(d / "map.xml"),
         tour=str(d / "tour.xml"),
         sounds=str(d / "sounds.xml"),
         seed=seed,
-        visitors=0 if kidnap else 5,
+        visitors=0 if kidnap else visitors,
         speedup=SPEEDUP,
         settings=[f'localizer.method="{method}"', f"localizer.seed={seed}"],
     )
@@ -131,7 +142,9 @@ def test_the_kidnapped_robot_finds_itself_and_does_not_drive_while_lost(seed, tm
     result = run("museo", seed, tmp_path, kidnap=True)
     k = result.report["kidnap"]
     assert k is not None, result.error
-    assert k["detected_after_s"] is not None and k["detected_after_s"] < 10.0, k
+    # Carried while it stands at the exhibit: one scan of the new place (a quiet
+    # world sends scans only on change) must be enough (measured: 2-3 s).
+    assert k["detected_after_s"] is not None and k["detected_after_s"] < DETECTED_S, k
     # Stopped while lost: the braking distance, no more.
     assert k["moved_while_lost_m"] < 0.10, k
     assert result.report["collisions"] == 0
@@ -141,3 +154,16 @@ def test_the_kidnapped_robot_finds_itself_and_does_not_drive_while_lost(seed, tm
         pytest.mark.xfail(reason="issue 17: not found again while standing", strict=False)
     )
     assert k["found_after_s"] is not None and k["found_after_s"] <= FOUND_S, k
+
+
+@pytest.mark.scenario
+def test_a_crowd_at_the_exhibits_does_not_make_the_robot_lost(tmp_path):
+    # Ten visitors on mapaEjemplo's small floor crowd the robot at its exhibit:
+    # before RHINO's distance filter they made it lost in 3 tours of 4, and it
+    # stood there for minutes. Goals the crowd blocks may be given up.
+    result = run("mapaEjemplo", 1, tmp_path, visitors=10)
+    r = result.report
+    assert not result.error, result.error
+    assert r["completed"] and r["collisions"] == 0
+    assert [c["mode"] for c in r["localizer"]] == ["tracking"], r["localizer"]
+    check_pose_error(r)

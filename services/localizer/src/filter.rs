@@ -97,12 +97,44 @@ impl UpdateReport {
 struct Health {
     bad_since_s: Option<f64>,
     good_since_s: Option<f64>,
-    /// The match score smoothed over updates (exponential, `match_smoothing`).
+    /// The match score smoothed in time (exponential,
+    /// `match_time_constant_s`)...
     smoothed: Option<f64>,
+    /// ...of the latest score, held from its time (second field, advanced as
+    /// it is integrated) until the next one: a sensor that sends only on
+    /// change (the simulator's, while nothing moves) still says the same.
+    /// `None` after a scan with too little to judge.
+    held: Option<(f64, f64)>,
     /// The map-from-odom transform when the estimate began to look
     /// converged: convergence also asks that it stays (a cluster still
     /// drifting along a wall has not found its place).
     anchor: Option<Pose>,
+}
+
+impl Health {
+    /// Integrates the held score up to `now_s`.
+    fn advance(&mut self, now_s: f64, time_constant_s: f64) {
+        let Some((raw, t)) = self.held else { return };
+        if now_s <= t {
+            return;
+        }
+        let a = if time_constant_s > 0.0 {
+            1.0 - (-(now_s - t) / time_constant_s).exp()
+        } else {
+            1.0
+        };
+        self.smoothed = Some(self.smoothed.map_or(raw, |m| m + a * (raw - m)));
+        self.held = Some((raw, now_s));
+    }
+
+    /// A new score at `now_s` (after [`Health::advance`] to then).
+    fn hold(&mut self, score: f64, now_s: f64, time_constant_s: f64) {
+        let t = self.held.map_or(now_s, |(_, t)| t.max(now_s));
+        self.held = Some((score, t));
+        if self.smoothed.is_none() || time_constant_s <= 0.0 {
+            self.smoothed = Some(score);
+        }
+    }
 }
 
 /// The main cluster of the particles.
@@ -284,22 +316,15 @@ impl Localizer {
         let searching = self.mode != Mode::Tracking;
         let cast = self.params.ray_cast;
         let settling = self.settle_scans > 0;
-        let skip = if searching || self.due_ranges || settling {
+        let skipped = if searching || self.due_ranges || settling {
             let skip = self.weigh_ranges(&prepared, searching);
             self.due_ranges = false;
             if !searching {
                 self.settle_scans = self.settle_scans.saturating_sub(1);
             }
-            skip
+            Some(skip.iter().filter(|&&s| s).count())
         } else {
-            // No update due: judge the scan at the estimate alone.
-            let est = self.estimate_pose();
-            let (s, c) = est.yaw.sin_cos();
-            let row: Vec<f32> = prepared
-                .iter()
-                .map(|b| sensor::expected_range(&self.field, cast, est.x, est.y, s, c, b) as f32)
-                .collect();
-            sensor::choose_skips(&prepared, &row, &[1.0], &self.params)
+            None // No update due: the scan is only judged at the estimate.
         };
         // The match is judged at a tolerance of its own (at least
         // `match_sigma_m`), not at the weighting's sharpness: a sharper
@@ -307,28 +332,31 @@ impl Localizer {
         let judge_scale = (self.params.match_sigma_m / self.params.sigma_hit_m).max(1.0);
         let model = BeamModel::new(&self.params, judge_scale);
         let est = self.estimate_pose();
-        let score = sensor::match_at(
+        let matched = sensor::match_at(
             &self.field,
             cast,
             &model,
             &est,
             &prepared,
-            &skip,
-            (self.params.skip_credit, self.params.skip_credit_beams),
+            self.params.skip_margin_m,
         );
         // An estimate where the robot cannot stand is no match at all.
-        let score = if self.collides(&est) {
-            Some((0.0, self.params.judge_min_beams.max(1)))
+        let matched = if self.collides(&est) {
+            Some(sensor::Match {
+                score: 0.0,
+                judged: self.params.judge_min_beams.max(1),
+                short: 0,
+            })
         } else {
-            score
+            matched
         };
-        let skipped = skip.iter().filter(|&&s| s).count() as u32;
+        let skipped = skipped.unwrap_or(matched.map_or(0, |m| m.short)) as u32;
         let anchored = self.mode == Mode::Tracking
             && self.settle_scans == 0
             && self.cluster.covariance[8].max(0.0).sqrt() < self.params.odom_cal_sigma_rad
-            && score.is_some_and(|(s, n)| {
-                n >= self.params.judge_min_beams
-                    && s >= self.params.good_match
+            && matched.is_some_and(|m| {
+                m.judged >= self.params.judge_min_beams
+                    && m.score >= self.params.good_match
                     && self
                         .ranges_health
                         .smoothed
@@ -336,14 +364,17 @@ impl Localizer {
             });
         self.calibrator
             .on_scan(anchored, self.cluster.pose.yaw, &self.params);
-        let mode_changed = match score {
-            Some((score, n)) if n >= self.params.judge_min_beams => {
-                self.judge(Sensor::Ranges, score, now_s)
+        let mode_changed = match matched {
+            Some(m) if m.judged >= self.params.judge_min_beams => {
+                self.judge(Sensor::Ranges, Some(m.score), now_s)
             }
-            // (Almost) nothing within range: no evidence either way.
-            _ => None,
+            // (Almost) nothing within range but visitors: no evidence either way.
+            _ => {
+                self.ranges_health.held = None;
+                None
+            }
         };
-        let score = score.map(|(score, _)| score);
+        let score = matched.map(|m| m.score);
         // A change this update made supersedes one asked for before it.
         let mode_changed = mode_changed.or(self.pending_change.take());
         UpdateReport {
@@ -406,9 +437,27 @@ impl Localizer {
             mode_changed: None,
         };
         report.mode_changed = self
-            .judge(Sensor::Beacons, score, now_s)
+            .judge(Sensor::Beacons, Some(score), now_s)
             .or(self.pending_change.take());
         report
+    }
+
+    /// Judges the modes again at `now_s` on the latest scores, held since
+    /// they came: a robot standing still in a quiet world gets a scan only
+    /// when something changes, and a bad one must not wait for the next to
+    /// count. Call it a few times a second; the changes as in
+    /// [`UpdateReport::mode_changed`].
+    pub fn tick(&mut self, now_s: f64) -> Option<(Mode, String)> {
+        let ranges = self
+            .ranges_health
+            .held
+            .and_then(|_| self.judge(Sensor::Ranges, None, now_s));
+        let change = ranges.or_else(|| {
+            self.beacons_health
+                .held
+                .and_then(|_| self.judge(Sensor::Beacons, None, now_s))
+        });
+        change.or(self.pending_change.take())
     }
 
     /// The robot's map pose at the latest odom pose, the main cluster's
@@ -548,6 +597,21 @@ impl Localizer {
         self.particles_odom = self.latest_odom;
         self.reset_search_state(mode);
         self.cluster = self.compute_cluster();
+    }
+
+    /// `fraction` of `global_particles` drawn from the particles by weight
+    /// (low-variance), with equal weights, as the spread ones get.
+    fn draw_by_weight(&mut self, fraction: f64) -> Vec<Particle> {
+        let n_all = self.params.global_particles;
+        let n = ((fraction * n_all as f64).round() as usize).min(n_all);
+        let w = 1.0 / n_all as f64;
+        let u0 = self.rng.gen::<f64>();
+        systematic(&self.particles, n, u0)
+            .map(|i| Particle {
+                weight: w,
+                ..self.particles[i]
+            })
+            .collect()
     }
 
     /// A free pose within `radius` of `center` (rejection from the free cells;
@@ -803,20 +867,11 @@ impl Localizer {
         let n_random = (inject * target as f64).round() as usize;
         let n_drawn = target - n_random.min(target);
         let mut out = Vec::with_capacity(target);
-        if n_drawn > 0 && !self.particles.is_empty() {
-            let step = 1.0 / n_drawn as f64;
-            let mut u = self.rng.gen::<f64>() * step;
-            let mut i = 0;
-            let mut cum = self.particles[0].weight;
-            for _ in 0..n_drawn {
-                while u > cum && i + 1 < self.particles.len() {
-                    i += 1;
-                    cum += self.particles[i].weight;
-                }
-                out.push((self.particles[i].pose, self.particles[i].calibration));
-                u += step;
-            }
-        }
+        let u0 = self.rng.gen::<f64>();
+        out.extend(
+            systematic(&self.particles, n_drawn, u0)
+                .map(|i| (self.particles[i].pose, self.particles[i].calibration)),
+        );
         // While searching, every other random particle is drawn about the
         // main cluster instead (a local search: the particles only diffuse
         // by roughening, too slowly to cross a few decimetres).
@@ -947,7 +1002,7 @@ impl Localizer {
 
     /// Mode changes after an update whose match score at the estimate was
     /// `score`.
-    fn judge(&mut self, sensor: Sensor, score: f64, now_s: f64) -> Option<(Mode, String)> {
+    fn judge(&mut self, sensor: Sensor, score: Option<f64>, now_s: f64) -> Option<(Mode, String)> {
         if !now_s.is_finite() {
             return None;
         }
@@ -964,12 +1019,11 @@ impl Localizer {
             Sensor::Ranges => &mut self.ranges_health,
             Sensor::Beacons => &mut self.beacons_health,
         };
-        let a = p.match_smoothing;
-        let score = match health.smoothed {
-            Some(prev) => prev + a * (score - prev),
-            None => score,
-        };
-        health.smoothed = Some(score);
+        health.advance(now_s, p.match_time_constant_s);
+        if let Some(score) = score {
+            health.hold(score, now_s, p.match_time_constant_s);
+        }
+        let score = health.smoothed?;
         let since = |slot: &mut Option<f64>| -> f64 {
             let t0 = match *slot {
                 Some(t) if t <= now_s => t,
@@ -1013,7 +1067,11 @@ impl Localizer {
                 } else {
                     (None, "over the whole floor".to_string())
                 };
+                let kept = self.draw_by_weight(p.relocalize_keep_fraction);
                 self.spread_around(near, Mode::Relocalizing);
+                let n = kept.len().min(self.particles.len());
+                self.particles[..n].copy_from_slice(&kept[..n]);
+                self.cluster = self.compute_cluster();
                 self.search_since_s = Some(now_s);
                 Some((
                     Mode::Relocalizing,
@@ -1083,6 +1141,23 @@ impl CalibrationPrior {
 
 /// True when `a` is within `r` of `b` (positions).
 #[inline]
+/// Low-variance (systematic) resampling: the indices of `n` draws from the
+/// particles by weight, the comb offset by `u0` (uniform in [0, 1)) of a
+/// step. None from no particles.
+fn systematic(particles: &[Particle], n: usize, u0: f64) -> impl Iterator<Item = usize> + '_ {
+    let step = 1.0 / n.max(1) as f64;
+    let mut u = u0 * step;
+    let (mut i, mut cum) = (0, particles.first().map_or(0.0, |p| p.weight));
+    (0..if particles.is_empty() { 0 } else { n }).map(move |_| {
+        while u > cum && i + 1 < particles.len() {
+            i += 1;
+            cum += particles[i].weight;
+        }
+        u += step;
+        i
+    })
+}
+
 fn within(a: &Pose, b: &Pose, r: f64) -> bool {
     let (dx, dy) = (a.x - b.x, a.y - b.y);
     dx * dx + dy * dy <= r * r

@@ -148,19 +148,15 @@ pub struct Params {
 
     // --- visitor down-weighting (beam skipping)
     /// A reading is "nearer than expected" for a particle when it is this
-    /// much shorter than the particle's expected range, metres.
+    /// much shorter than the particle's expected range, metres: skipped in
+    /// the weighing when most particles agree, and always left out of the
+    /// match score the modes are judged on (a visitor, most likely).
     pub skip_margin_m: f64,
     /// A beam is skipped when at least this (weighted) fraction of the
     /// particles finds it nearer than expected.
     pub skip_agree_fraction: f64,
     /// Never skip more than this fraction of the valid beams of a scan.
     pub max_skip_fraction: f64,
-    /// What a skipped beam counts for in the match score: neither
-    /// a match nor a mismatch.
-    pub skip_credit: f64,
-    /// At most this many skipped beams of a scan get `skip_credit`; the rest
-    /// count as they match.
-    pub skip_credit_beams: usize,
 
     // --- beacons
     /// Standard deviation of a beacon range, metres.
@@ -187,9 +183,12 @@ pub struct Params {
     pub local_inject_yaw_rad: f64,
 
     // --- modes
-    /// Weight of a new match score in the smoothed one the modes are judged
-    /// on (1: no smoothing).
-    pub match_smoothing: f64,
+    /// Time constant of the smoothed match score the modes are judged on
+    /// (exponential, on the caller's clock; 0: no smoothing), seconds. In
+    /// time, not in updates: a robot standing still gets a scan only when
+    /// something changes or every couple of seconds, and must not take ten
+    /// of them to notice it was carried away.
+    pub match_time_constant_s: f64,
     /// A scan is judged (for Lost, and for converging) only when at least
     /// this many of its beams are informative (an echo, or one the map
     /// predicts) and not skipped: with one or two, a missed echo or a
@@ -225,6 +224,12 @@ pub struct Params {
     /// floor. 0 searches the whole floor at once; so does the operator's
     /// global localization and a search that timed out. Metres.
     pub relocalize_radius_m: f64,
+    /// When tracking is lost, this fraction of the particles stays where the
+    /// tracked ones were (drawn from them by weight), the rest is spread for
+    /// the search: a robot that only looked lost (a crowd pressing on it)
+    /// finds its old pose again at once, a kidnapped one loses it within a
+    /// few scans.
+    pub relocalize_keep_fraction: f64,
     /// Radius of the main cluster about its centre, metres.
     pub cluster_radius_m: f64,
     /// While tracking, the main cluster stays about the previous one while
@@ -284,8 +289,6 @@ impl Default for Params {
             skip_margin_m: 0.15,
             skip_agree_fraction: 0.8,
             max_skip_fraction: 0.5,
-            skip_credit: 0.3,
-            skip_credit_beams: 4,
             sigma_beacon_m: 0.15,
             beacon_z_rand: 0.05,
             beacon_max_range_m: 15.0,
@@ -295,7 +298,7 @@ impl Default for Params {
             search_inject_fraction: 0.05,
             local_inject_xy_m: 0.25,
             local_inject_yaw_rad: 0.25,
-            match_smoothing: 0.3,
+            match_time_constant_s: 0.5,
             judge_min_beams: 3,
             lost_match: 0.35,
             lost_after_s: 1.5,
@@ -308,6 +311,7 @@ impl Default for Params {
             settle_scans: 10,
             relocalize_timeout_s: 60.0,
             relocalize_radius_m: 8.0,
+            relocalize_keep_fraction: 0.3,
             cluster_radius_m: 0.5,
             cluster_keep_weight: 0.2,
         }
@@ -370,6 +374,7 @@ impl Params {
             ("cone_width_rad", self.cone_width_rad),
             ("skip_margin_m", self.skip_margin_m),
             ("lost_after_s", self.lost_after_s),
+            ("match_time_constant_s", self.match_time_constant_s),
             ("converge_after_s", self.converge_after_s),
             ("relocalize_timeout_s", self.relocalize_timeout_s),
             ("relocalize_radius_m", self.relocalize_radius_m),
@@ -389,14 +394,13 @@ impl Params {
             ("miss_likelihood", self.miss_likelihood),
             ("skip_agree_fraction", self.skip_agree_fraction),
             ("max_skip_fraction", self.max_skip_fraction),
-            ("skip_credit", self.skip_credit),
+            ("relocalize_keep_fraction", self.relocalize_keep_fraction),
             ("beacon_z_rand", self.beacon_z_rand),
             ("alpha_slow", self.alpha_slow),
             ("alpha_fast", self.alpha_fast),
             ("max_inject_fraction", self.max_inject_fraction),
             ("search_inject_fraction", self.search_inject_fraction),
             ("converged_cluster_weight", self.converged_cluster_weight),
-            ("match_smoothing", self.match_smoothing),
             ("cluster_keep_weight", self.cluster_keep_weight),
             ("odom_cal_forget", self.odom_cal_forget),
             ("odom_cal_gain", self.odom_cal_gain),

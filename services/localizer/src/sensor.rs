@@ -289,43 +289,53 @@ pub(crate) fn choose_skips(
     skip
 }
 
-/// The match of a scan at one pose: the mean likelihood of its informative
-/// beams (those with an echo, or where the map predicts one). A skipped beam
-/// (a visitor, most likely) counts as `skip_credit`, neither good nor bad,
-/// so a visitor standing by the robot cannot make it look lost; only the
-/// first `credit_beams` of them (about what two visitors cover), so
-/// skipping cannot make a kidnapped robot's scan, nearer than the map all
-/// round, look good. Beams with no
-/// echo where the map has nothing say little about being lost (open floor
-/// looks the same everywhere) and are left out. The score and how many
-/// informative beams were not skipped; `None` when none was informative.
+/// The match of a scan at one pose, RHINO's distance filter applied: the
+/// mean likelihood of its informative beams (those with an echo, or where
+/// the map predicts one), leaving out every echo nearer than the map by more
+/// than `short_margin_m`. Such an echo is what a visitor makes, however many
+/// stand about the robot, so it says nothing about being lost; a robot that
+/// is not where it believes shows in the echoes that are farther than the
+/// map, or missing, or where the map has nothing. Beams with no echo where
+/// the map has nothing say little either (open floor looks the same
+/// everywhere) and are left out too. `None` when no beam was judged.
 pub(crate) fn match_at(
     field: &DistanceField,
     cast: RayCast,
     model: &BeamModel,
     pose: &Pose,
     beams: &[PreparedBeam],
-    skip: &[bool],
-    (skip_credit, credit_beams): (f64, usize),
-) -> Option<(f64, usize)> {
+    short_margin_m: f64,
+) -> Option<Match> {
     let (s, c) = pose.yaw.sin_cos();
-    let mut sum = 0.0;
-    let (mut n, mut unskipped, mut credited) = (0usize, 0usize, 0usize);
-    for (j, b) in beams.iter().enumerate() {
+    let (mut sum, mut judged, mut short) = (0.0, 0usize, 0usize);
+    for b in beams {
         let r = expected_range(field, cast, pose.x, pose.y, s, c, b);
         if !b.hit && r >= b.max_m {
             continue;
         }
-        if skip.get(j).copied().unwrap_or(false) && credited < credit_beams {
-            sum += skip_credit;
-            credited += 1;
-        } else {
-            sum += model.likelihood(b, r);
-            unskipped += 1;
+        if b.hit && b.range_m < r - short_margin_m {
+            short += 1;
+            continue;
         }
-        n += 1;
+        sum += model.likelihood(b, r);
+        judged += 1;
     }
-    (n > 0).then(|| (sum / n as f64, unskipped))
+    (judged > 0).then(|| Match {
+        score: sum / judged as f64,
+        judged,
+        short,
+    })
+}
+
+/// A scan's match at one pose ([`match_at`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Match {
+    /// Mean normalised likelihood of the judged beams, in (0, 1].
+    pub score: f64,
+    /// Beams judged.
+    pub judged: usize,
+    /// Echoes left out as nearer than the map (visitors).
+    pub short: usize,
 }
 
 #[cfg(test)]

@@ -290,3 +290,92 @@ fn open_floor_with_few_echoes_is_not_lost() {
         assert_eq!(loc.mode(), Mode::Tracking);
     }
 }
+
+/// A standing robot, tracking in the hall, and `crowd` visitors standing
+/// about it at 0.5-0.9 m (a ring of people at an exhibit): 60 s of scans.
+fn crowd_about_a_standing_robot(seed: u64, crowd: usize) -> Vec<Mode> {
+    let world = World::hall();
+    let start = Pose::new(3.0, 2.0, 0.3);
+    let mut sim = Sim::new(world.clone(), start, vec![], Realism::default(), seed);
+    let mut loc = Localizer::new(&world.map, Params::default(), seed).unwrap();
+    loc.predict(sim.odom);
+    loc.init_pose(start, 0.05, 0.05);
+    let mut modes = Vec::new();
+    for k in 0..600 {
+        // The crowd shuffles: new places every 2 s.
+        if k % 20 == 0 {
+            sim.visitors = (0..crowd)
+                .map(|i| {
+                    let a = (i as f64 + 0.3 * support::sim::gauss(&mut sim.rng))
+                        * std::f64::consts::TAU
+                        / crowd as f64;
+                    let r = 0.7 + 0.2 * support::sim::gauss(&mut sim.rng).clamp(-1.0, 1.0);
+                    let pos = [start.x + r * a.cos(), start.y + r * a.sin()];
+                    support::sim::Visitor { pos, goal: pos }
+                })
+                .collect();
+        }
+        sim.t_s += 0.1;
+        let beams = sim.scan();
+        loc.update_ranges(sim.odom, &beams, sim.t_s);
+        modes.push(loc.mode());
+    }
+    modes
+}
+
+#[test]
+fn a_crowd_pressing_on_a_standing_robot_does_not_make_it_lost() {
+    // Every echo a visitor makes is nearer than the map: none of them is
+    // evidence of being lost, however many (RHINO's distance filter).
+    for (seed, crowd) in [(1, 3), (2, 5), (3, 8)] {
+        let modes = crowd_about_a_standing_robot(seed, crowd);
+        assert!(
+            modes.iter().all(|&m| m == Mode::Tracking),
+            "seed {seed}, {crowd} visitors: {:?}",
+            modes.iter().position(|&m| m != Mode::Tracking)
+        );
+    }
+}
+
+#[test]
+fn one_bad_scan_then_silence_is_judged_in_time() {
+    // A still robot in a quiet world gets a scan only on change: carried
+    // away, it sees one scan of the new place, and then nothing new. The
+    // held score, judged on `tick`, makes it lost within a few seconds.
+    let world = World::hall();
+    let start = Pose::new(1.2, 1.2, 0.0);
+    let mut sim = Sim::new(world.clone(), start, vec![], Realism::default(), 3);
+    let mut loc = Localizer::new(&world.map, Params::default(), 3).unwrap();
+    loc.predict(sim.odom);
+    loc.init_pose(start, 0.05, 0.05);
+    for _ in 0..20 {
+        sim.t_s += 0.1;
+        let beams = sim.scan();
+        loc.update_ranges(sim.odom, &beams, sim.t_s);
+    }
+    assert_eq!(loc.mode(), Mode::Tracking);
+    let to = loop {
+        let p = sim.random_free_pose(0.35);
+        if p.distance(&start) > 3.0 && sim.structure_count(&p) >= 6 {
+            break p;
+        }
+    };
+    sim.truth = to;
+    let t0 = sim.t_s;
+    let beams = sim.scan();
+    let first = loc.update_ranges(sim.odom, &beams, t0);
+    assert!(first.match_score < 0.35, "{first:?}");
+    let mut detected = None;
+    for k in 1..=100 {
+        let now = t0 + 0.05 * k as f64;
+        if let Some((mode, why)) = loc.tick(now) {
+            eprintln!("+{:.2} s: {mode:?} {why}", now - t0);
+            detected = Some(now - t0);
+            break;
+        }
+    }
+    let detected = detected.expect("never judged lost");
+    let p = Params::default();
+    assert!(detected < p.lost_after_s + 2.0, "{detected} s");
+    assert_ne!(loc.mode(), Mode::Tracking);
+}

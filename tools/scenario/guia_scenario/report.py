@@ -108,8 +108,11 @@ def kidnap_figures(o: Observed) -> dict[str, Any] | None:
                     found = t
                     break
 
+    # Driven, not carried: from the first true pose at the destination on.
+    landed = next((t for t, x, y in truths if t >= t0 and math.dist((x, y), end) < 0.05), t0)
+
     def travelled(a: float, b: float) -> float:
-        path = [p for p in truths if a <= p[0] <= b]
+        path = [p for p in truths if max(a, landed) <= p[0] <= b]
         return sum(math.dist(p[1:], q[1:]) for p, q in zip(path, path[1:], strict=False))
 
     return {

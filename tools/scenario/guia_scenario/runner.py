@@ -63,9 +63,9 @@ class ScenarioOptions:
     line_faults: tuple[float, float] = (0.05, 0.02)
     # Tells the run as it goes (events, a progress line); None: silent.
     narrator: Narrator | None = None
-    # The kidnapped robot: once the tour's goal of this index (0-based) is
-    # reached, the robot, stopped at it, is carried `kidnap_m` away (a seeded
-    # direction, to free space).
+    # The kidnapped robot: once it has stood at the tour's goal of this index
+    # (0-based) for KIDNAP_SETTLED_S, during the goal's action, it is carried
+    # `kidnap_m` away (a seeded direction, to free space).
     kidnap_after_goal: int | None = None
     kidnap_m: float = 5.0
     kidnap_seed: int = 1
@@ -159,6 +159,9 @@ def start_trace(obs: Observer, manifest: dict[str, Any], path: Path) -> Localiza
     return trace
 
 
+# The kidnap comes this long after the robot arrived at its goal (it has
+# stopped; the goal's action is under way), sim seconds.
+KIDNAP_SETTLED_S = 0.5
 # A kidnap puts the robot where its ring sees the map: within this of a wall
 # or case (in the middle of an empty room a 2 m ring sees nothing, and
 # nothing tells one such spot from another without moving or beacons)...
@@ -339,7 +342,8 @@ def run_scenario(options: ScenarioOptions) -> ScenarioResult:
             if options.kidnap_after_goal is not None and not kidnapped and state is not None:
                 goals = state.goals
                 k = options.kidnap_after_goal
-                if k < len(goals) and goals[k].status == "reached" and goals[k].arrived_s:
+                arrived = goals[k].arrived_s if k < len(goals) else 0.0
+                if arrived and now >= arrived + KIDNAP_SETTLED_S:
                     kidnapped = True
                     error = kidnap(obs, options)
                     if error:

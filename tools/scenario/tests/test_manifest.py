@@ -167,7 +167,9 @@ def test_pose_error_compares_with_the_truth_at_the_same_time():
 
 def test_kidnap_figures_time_the_detection_and_the_recovery():
     truths = [(t / 10, 0.0, 0.0) for t in range(100)]  # still at the origin, after the carry
-    truths[:20] = [(t / 10, -5.0, 0.0) for t in range(20)]  # before: 5 m away
+    # Before: 5 m away, and still there for the first samples after the carry
+    # was asked for (the simulator's next frame): the carry is not driving.
+    truths[:23] = [(t / 10, -5.0, 0.0) for t in range(23)]
     o = Observed(
         truths=truths,
         estimates=[(2.5, -5.0, 0.0, "tracking")]  # still believes it is where it was

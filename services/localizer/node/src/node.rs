@@ -288,6 +288,11 @@ fn wait_for_map(node: &Node, wait_s: f64, see_glass: bool) -> Result<SensedMap, 
     }
 }
 
+/// The modes are judged again this often between scans (wall time): a still
+/// robot in a quiet world gets a scan only on change, and at 10x sim speed
+/// 50 ms is half a second of sim time.
+const TICK_PERIOD: Duration = Duration::from_millis(50);
+
 fn event_loop(
     node: &Arc<Node>,
     rx: &flume::Receiver<Event>,
@@ -299,8 +304,9 @@ fn event_loop(
     let mut last_particles = Instant::now();
     let mut last_state = Instant::now();
     let mut published: Option<[u64; 4]> = None;
+    let mut last_tick = Instant::now();
     loop {
-        let event = match rx.recv_timeout(state_period.min(particles_period)) {
+        let event = match rx.recv_timeout(TICK_PERIOD) {
             Ok(event) => Some(event),
             Err(flume::RecvTimeoutError::Timeout) => None,
             Err(flume::RecvTimeoutError::Disconnected) => return,
@@ -308,6 +314,10 @@ fn event_loop(
         let now = clock.now_s();
         if let Some(event) = event {
             service.handle(event, now, ports);
+        }
+        if last_tick.elapsed() >= TICK_PERIOD {
+            last_tick = Instant::now();
+            service.tick(now, ports);
         }
         if last_particles.elapsed() >= particles_period {
             last_particles = Instant::now();
@@ -363,6 +373,13 @@ impl Service {
                     if let Filter::Mcl(localizer) = &mut self.filter {
                         if self.last_odom.is_some() {
                             let report = localizer.update_ranges(odom, &beams, now);
+                            tracing::debug!(
+                                now,
+                                score = report.match_score,
+                                used = report.used_beams,
+                                skipped = report.skipped_beams,
+                                "scan"
+                            );
                             self.after_update(report, now, ports);
                         }
                     }
@@ -528,6 +545,14 @@ impl Service {
                 format!("initialize from {source} has neither a pose nor global = true"),
                 now,
             ),
+        }
+    }
+
+    fn tick(&mut self, now: f64, ports: &Ports) {
+        if let Filter::Mcl(localizer) = &mut self.filter {
+            if let Some((mode, reason)) = localizer.tick(now) {
+                self.set_mode(convert::mode(mode), reason, now, ports);
+            }
         }
     }
 

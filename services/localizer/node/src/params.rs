@@ -30,16 +30,16 @@ fields!(
         odom_cal_walk_std, roughen_xy_m, roughen_yaw_rad, sigma_hit_m, match_sigma_m, z_hit,
         z_short, z_rand, lambda_short, miss_likelihood, beam_exponent,
         relocalize_beam_exponent, cone_width_rad, cone_min_max_range_m, relocalize_sigma_scale,
-        skip_margin_m, skip_agree_fraction, max_skip_fraction, skip_credit, sigma_beacon_m,
+        skip_margin_m, skip_agree_fraction, max_skip_fraction, sigma_beacon_m,
         beacon_z_rand, beacon_max_range_m, alpha_slow, alpha_fast, max_inject_fraction,
-        search_inject_fraction, local_inject_xy_m, local_inject_yaw_rad, match_smoothing,
+        search_inject_fraction, local_inject_xy_m, local_inject_yaw_rad, match_time_constant_s,
         lost_match, lost_after_s, lost_std_xy_m, converged_std_xy_m, converged_std_yaw_rad,
         converged_cluster_weight, good_match, converge_after_s, relocalize_timeout_s,
-        relocalize_radius_m, cluster_radius_m, cluster_keep_weight,
+        relocalize_radius_m, relocalize_keep_fraction, cluster_radius_m, cluster_keep_weight,
     ],
     usize: [
         min_particles, max_particles, global_particles, max_particles_global, init_particles,
-        odom_cal_anchor_scans, cone_rays, skip_credit_beams, judge_min_beams, settle_scans,
+        odom_cal_anchor_scans, cone_rays, judge_min_beams, settle_scans,
     ]
 );
 
