@@ -39,6 +39,24 @@ fn encoding_for<M: Name>() -> Encoding {
     Encoding::APPLICATION_PROTOBUF.with_schema(M::full_name())
 }
 
+/// Decode a sample as `M`. Hot path: the encoding is `expected`
+/// (`encoding_for::<M>()`, made once per subscription), compared without
+/// building its string; any other is checked by [`decode`] for its error.
+fn decode_sample<M: Message + Name + Default>(
+    sample: &zenoh::sample::Sample,
+    expected: &Encoding,
+) -> Result<M, MeshError> {
+    let key = sample.key_expr().as_str();
+    let bytes = sample.payload().to_bytes();
+    if sample.encoding() == expected {
+        return M::decode(&*bytes).map_err(|e| MeshError::Decode {
+            key: key.into(),
+            reason: format!("bytes do not decode as {}: {e}", M::full_name()),
+        });
+    }
+    decode::<M>(key, &bytes, Some(&sample.encoding().to_string()))
+}
+
 /// Puts messages of one type on one key.
 pub struct Publisher<M> {
     key: String,
@@ -216,17 +234,14 @@ impl Node {
     {
         self.record("subscriber", rel, &M::full_name(), "");
         let malformed = self.malformed.clone();
+        let expected = encoding_for::<M>();
         self.session
             .declare_subscriber(self.key(rel))
-            .callback(move |sample| {
-                let key = sample.key_expr().as_str();
-                let encoding = sample.encoding().to_string();
-                match decode::<M>(key, &sample.payload().to_bytes(), Some(&encoding)) {
-                    Ok(msg) => f(msg),
-                    Err(e) => {
-                        malformed.fetch_add(1, Ordering::Relaxed);
-                        tracing::warn!(key, error = %e, "dropped malformed message");
-                    }
+            .callback(move |sample| match decode_sample::<M>(&sample, &expected) {
+                Ok(msg) => f(msg),
+                Err(e) => {
+                    malformed.fetch_add(1, Ordering::Relaxed);
+                    tracing::warn!(error = %e, "dropped malformed message");
                 }
             })
             .background()
@@ -330,13 +345,10 @@ impl Node {
         let mut errors = Vec::new();
         while let Ok(reply) = replies.recv() {
             match reply.result() {
-                Ok(sample) => {
-                    let enc = sample.encoding().to_string();
-                    match decode::<R>(&key, &sample.payload().to_bytes(), Some(&enc)) {
-                        Ok(r) => return Ok(r),
-                        Err(e) => errors.push(e.to_string()),
-                    }
-                }
+                Ok(sample) => match decode_sample::<R>(sample, &encoding_for::<R>()) {
+                    Ok(r) => return Ok(r),
+                    Err(e) => errors.push(e.to_string()),
+                },
                 Err(err) => errors.push(
                     err.payload()
                         .try_to_string()
