@@ -2,7 +2,8 @@
 systematic wheel error, range noise, missed echoes, glass cases the ring does
 not see), 5 visitors, the localizer's pose driving everything.
 
-Each tour must complete with no collision, reach every reachable goal, and
+Each tour must complete with no collision, reach every reachable goal (one a
+visitor stands on may be given up, with its incident, as in test_tours.py), and
 keep the published pose near the true one (p95 < 0.05 m, max < 0.15 m). The
 kidnapped robot, carried 5 m while stopped at an exhibit, must find itself
 within 15 s of sim time and not drive meanwhile. A crowd of ten visitors at
@@ -32,7 +33,7 @@ from pathlib import Path
 import pytest
 from guia_scenario.manifest import Overrides
 from guia_scenario.runner import ScenarioOptions, ScenarioResult, run_scenario
-from guia_testing.tours import expect_failure_if_diverged
+from guia_testing.tours import expect_failure_if_diverged, given_up_without_incident
 
 REPO = Path(__file__).resolve().parents[2]
 FULL = os.environ.get("GUIA_LOCALIZATION_FULL") == "1"
@@ -110,7 +111,11 @@ def check_tour(result: ScenarioResult) -> None:
     statuses = [(g["id"], g["status"]) for g in r["goals"]]
     assert not result.error, result.error
     assert r["completed"] and r["collisions"] == 0, statuses
-    assert all(s in ("reached", "skipped") for _, s in statuses), statuses
+    # Every goal reached, but one a visitor stood on until the robot gave it up
+    # (with its incident; tests/scenarios/test_tours.py's crowded mapaEjemplo).
+    assert all(s in ("reached", "skipped", "unreachable") for _, s in statuses), statuses
+    assert not given_up_without_incident(r), statuses
+    assert sum(s == "reached" for _, s in statuses) >= 1, statuses
     assert r["pose_error_p95_m"] is not None
 
 

@@ -12,7 +12,7 @@ import pytest
 from guia_scenario.manifest import Overrides
 from guia_scenario.report import passed
 from guia_scenario.runner import ScenarioOptions, run_scenario
-from guia_testing.tours import expect_failure_if_diverged
+from guia_testing.tours import expect_failure_if_diverged, given_up_without_incident
 
 REPO = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve().parent
@@ -95,10 +95,7 @@ def test_every_tour_completes_with_no_collision(map_xml, tour_xml, sounds, seed,
     assert not result.error, result.error
     assert r["completed"], statuses(r)
     assert r["collisions"] == 0, [i for i in r["incidents"] if i["kind"] == "collision"]
-    # A goal given up (visitors in the way) is allowed only with its incident.
-    for goal in r["goals"]:
-        if goal["status"] == "unreachable":
-            assert any(goal["id"] in i["detail"] for i in r["incidents"]), goal
+    assert not given_up_without_incident(r), statuses(r)
     reached = sum(g["status"] == "reached" for g in r["goals"])
     if Path(tour_xml).parent.name not in CROWDED:
         assert reached >= len(r["goals"]) // 2, statuses(r)

@@ -27,3 +27,17 @@ def expect_failure_if_diverged(report: dict[str, Any], request: pytest.FixtureRe
         why = f"the localizer lost the robot at {changes[-1]['t_s']} s and did not find it again"
     if why is not None:
         request.applymarker(pytest.mark.xfail(reason=f"issue 17: {why}", strict=False))
+
+
+def given_up_without_incident(report: dict[str, Any]) -> list[str]:
+    """The goals the tour gave up (status unreachable) that no incident names.
+
+    On a crowded floor a visitor may stand on a goal (mapaEjemplo's door) until
+    the robot, having asked to pass and waited, gives it up: the tour goes on,
+    with the incident that says so. A goal given up silently is a defect."""
+    details = [i["detail"] for i in report.get("incidents", [])]
+    return [
+        g["id"]
+        for g in report["goals"]
+        if g["status"] == "unreachable" and not any(g["id"] in d for d in details)
+    ]
