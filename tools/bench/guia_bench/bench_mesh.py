@@ -1,12 +1,16 @@
 """`just bench mesh`: round trips of a pose-sized message through our libraries and raw Zenoh.
 
 Pairs: Rust<->Python (a Python pinger, the Rust echo `guia-mesh-echo`) and
-Python<->Python (a Python echo process). Each pair runs through our typed
-API (protobuf Pose2D, schema-checked) and through raw Zenoh with the same
-QoS (express, congestion control Block), peer to peer on loopback with
-multicast off. Latency: sequential round trips, p50/p99. Throughput: a burst
-of messages echoed back, pongs per second. Goal: ours within 10 % of raw
-p50; Rust<->Python p50 under 300 us.
+Python<->Python (a Python echo process). Each echo serves both ways at once:
+our typed API (protobuf Pose2D, schema-checked) and raw Zenoh with the same
+QoS (express, congestion control Block, priority interactive-high), peer to
+peer on loopback with multicast off. The pinger alternates the two in blocks
+of BLOCK round trips over the same processes and sessions, so both figures
+see the same machine from moment to moment (this machine is shared: runs
+taken one after the other differed by 30 %). Latency: sequential round
+trips, p50/p99. Throughput: a burst of messages echoed back, pongs per
+second. Goal: ours within 5 % of raw p50 (issue 20); Rust<->Python p50
+under 300 us.
 """
 
 from __future__ import annotations
@@ -18,18 +22,17 @@ import threading
 import time
 from typing import Any
 
-import zenoh
 from guia.common.v1.common_pb2 import Pose2D
 from guia_mesh import EVENT, MeshOptions, Node
 from guia_testing.mesh import free_port
 from guia_testing.paths import resolve_command
 
-ROUNDS = 2000
+ROUNDS = 4000
 WARMUP = 200
+BLOCK = 50
 BURST = 10000
-# The machine is shared: raw and ours alternate, and each figure is the
-# median over the repetitions.
-REPS = 5
+REPS = 3
+GOAL_RATIO = 1.05
 
 
 def _pose(i: int) -> Pose2D:
@@ -44,12 +47,13 @@ class Pinger:
         self.count = 0
         if raw:
             pub = node.session.declare_publisher(
-                node.key("bench/ping"),
+                node.key("bench/raw/ping"),
                 express=True,
-                congestion_control=zenoh.CongestionControl.BLOCK,
+                congestion_control=EVENT.congestion_control,
+                priority=EVENT.priority,
             )
             self.send = lambda i: pub.put(_pose(i).SerializeToString())
-            node.session.declare_subscriber(node.key("bench/pong"), lambda s: self._pong())
+            node.session.declare_subscriber(node.key("bench/raw/pong"), lambda s: self._pong())
             self._pub = pub
         else:
             typed = node.publisher("bench/ping", Pose2D, EVENT)
@@ -75,15 +79,14 @@ class Pinger:
             if time.monotonic() > deadline:
                 raise RuntimeError("no pong from the echo")
 
-    def latencies_us(self) -> list[float]:
+    def round_trips_us(self, first: int, n: int) -> list[float]:
         out = []
-        for i in range(WARMUP + ROUNDS):
+        for i in range(first, first + n):
             t0 = time.perf_counter()
             self.send(i)
             if not self.got.acquire(timeout=2.0):
                 raise RuntimeError(f"pong {i} lost")
-            if i >= WARMUP:
-                out.append((time.perf_counter() - t0) * 1e6)
+            out.append((time.perf_counter() - t0) * 1e6)
         return out
 
     def throughput(self) -> float:
@@ -103,11 +106,16 @@ def _pctl(xs: list[float], q: float) -> float:
     return xs[min(len(xs) - 1, int(q * len(xs)))]
 
 
-def measure(pair: str, raw: bool) -> dict[str, float]:
+def measure(pair: str) -> dict[str, dict[str, float]]:
+    """One echo process, both ways interleaved: {"raw": figures, "ours": figures}."""
     port = free_port()
     rid = f"bench{port}"
     ping_opts = MeshOptions(
-        mode="peer", listen=[f"tcp/127.0.0.1:{port}"], no_multicast_scouting=True, robot_id=rid
+        mode="peer",
+        listen=[f"tcp/127.0.0.1:{port}"],
+        no_multicast_scouting=True,
+        robot_id=rid,
+        log_level="warning",
     )
     echo_flags = [
         "--mode",
@@ -122,66 +130,75 @@ def measure(pair: str, raw: bool) -> dict[str, float]:
         "--log-level",
         "warning",
     ]
-    if raw:
-        echo_flags.append("--raw")
     if pair == "rust_python":
         argv = [resolve_command("guia-mesh-echo"), *echo_flags]
     else:
         argv = [sys.executable, "-m", "guia_bench.mesh_echo", *echo_flags]
-    with Node("bench_ping", MeshOptions(**{**ping_opts.__dict__, "log_level": "warning"})) as node:
+    with Node("bench_ping", ping_opts) as node:
         echo = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         try:
-            pinger = Pinger(node, raw)
-            pinger.wait_matched()
-            lat = pinger.latencies_us()
-            rate = pinger.throughput()
+            pingers = {"raw": Pinger(node, raw=True), "ours": Pinger(node, raw=False)}
+            for p in pingers.values():
+                p.wait_matched()
+                p.round_trips_us(0, WARMUP)
+            lat: dict[str, list[float]] = {"raw": [], "ours": []}
+            for block in range(ROUNDS // BLOCK):
+                order = ("raw", "ours") if block % 2 == 0 else ("ours", "raw")
+                for via in order:
+                    lat[via] += pingers[via].round_trips_us(block * BLOCK, BLOCK)
+            rates = {via: p.throughput() for via, p in pingers.items()}
         finally:
             echo.terminate()
             echo.wait(10)
-    return {"p50": statistics.median(lat), "p99": _pctl(lat, 0.99), "msgs_per_s": rate}
+    return {
+        via: {"p50": statistics.median(v), "p99": _pctl(v, 0.99), "msgs_per_s": rates[via]}
+        for via, v in lat.items()
+    }
 
 
 def run(args: Any = None) -> dict[str, Any]:
-    runs: dict[tuple[str, str], list[dict[str, float]]] = {}
-    for rep in range(REPS):
-        for pair in ("rust_python", "python_python"):
-            for via in ("raw", "ours") if rep % 2 == 0 else ("ours", "raw"):
-                runs.setdefault((pair, via), []).append(measure(pair, via == "raw"))
-    results = {
-        k: {f: statistics.median(r[f] for r in v) for f in ("p50", "p99", "msgs_per_s")}
-        for k, v in runs.items()
-    }
+    pairs = ("rust_python", "python_python")
+    runs: dict[str, list[dict[str, dict[str, float]]]] = {pair: [] for pair in pairs}
+    for _ in range(REPS):
+        for pair in pairs:
+            runs[pair].append(measure(pair))
     print(
-        f"{REPS} alternating repetitions of {ROUNDS} round trips and a {BURST}-message burst; medians"
+        f"{REPS} runs per pair of {ROUNDS} round trips each way, alternating in blocks of"
+        f" {BLOCK}, and a {BURST}-message burst; medians over the runs"
     )
     print(f"{'pair':15} {'via':5} {'p50 us':>9} {'p99 us':>9} {'msgs/s':>10} {'p50 ours/raw':>13}")
-    # The ratio pairs runs taken next to each other, then takes the median.
-    ratios = {
-        pair: statistics.median(
-            o["p50"] / r["p50"]
-            for o, r in zip(runs[(pair, "ours")], runs[(pair, "raw")], strict=True)
-        )
-        for pair in ("rust_python", "python_python")
+    results = {
+        (pair, via): {
+            f: statistics.median(r[via][f] for r in runs[pair])
+            for f in ("p50", "p99", "msgs_per_s")
+        }
+        for pair in pairs
+        for via in ("raw", "ours")
     }
-    for pair in ("rust_python", "python_python"):
-        raw, ours = results[(pair, "raw")], results[(pair, "ours")]
-        for via, r in (("raw", raw), ("ours", ours)):
+    # Each run's ratio is of figures taken side by side; the median of those.
+    ratios = {
+        pair: statistics.median(r["ours"]["p50"] / r["raw"]["p50"] for r in runs[pair])
+        for pair in pairs
+    }
+    for pair in pairs:
+        for via in ("raw", "ours"):
+            r = results[(pair, via)]
             ratio = f"{ratios[pair]:.3f}" if via == "ours" else ""
             print(
                 f"{pair:15} {via:5} {r['p50']:9.1f} {r['p99']:9.1f} {r['msgs_per_s']:10.0f} {ratio:>13}"
             )
     print(
-        f"goal: ours/raw p50 <= 1.10 (worst {max(ratios.values()):.3f}); "
+        f"goal: ours/raw p50 <= {GOAL_RATIO} (worst {max(ratios.values()):.3f}); "
         f"rust<->python p50 < 300 us ({results[('rust_python', 'ours')]['p50']:.0f} us)"
     )
     return {
         "overhead_ratio": round(max(ratios.values()), 3),
+        "overhead_ratio_rust_python": round(ratios["rust_python"], 3),
+        "overhead_ratio_python_python": round(ratios["python_python"], 3),
         "rust_python_rtt_p50_us": round(results[("rust_python", "ours")]["p50"], 1),
         "rust_python_rtt_p99_us": round(results[("rust_python", "ours")]["p99"], 1),
         "python_python_rtt_p50_us": round(results[("python_python", "ours")]["p50"], 1),
-        "msgs_per_s": round(
-            min(results[(p, "ours")]["msgs_per_s"] for p in ("rust_python", "python_python"))
-        ),
+        "msgs_per_s": round(min(results[(p, "ours")]["msgs_per_s"] for p in pairs)),
     }
 
 

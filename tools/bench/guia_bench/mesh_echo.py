@@ -1,33 +1,31 @@
-"""Python echo for `bench mesh`: `bench/ping` -> `bench/pong`, typed (ours) or raw Zenoh."""
+"""Python echo for `bench mesh`, both ways at once (so the two figures come from one
+process, interleaved): `bench/ping` -> `bench/pong` typed (ours) and
+`bench/raw/ping` -> `bench/raw/pong` with plain Zenoh (the baseline)."""
 
 from __future__ import annotations
 
 import argparse
-import threading
 
-import zenoh
+from guia.common.v1.common_pb2 import Pose2D
 from guia_mesh import EVENT, Node, add_mesh_args
 
 
 def main() -> None:
     parser = argparse.ArgumentParser()
     add_mesh_args(parser)
-    parser.add_argument("--raw", action="store_true")
     args = parser.parse_args()
     node = Node("py_echo", args)
-    if args.raw:
-        session = node.session
-        pub = session.declare_publisher(
-            node.key("bench/pong"), express=True, congestion_control=zenoh.CongestionControl.BLOCK
-        )
-        session.declare_subscriber(node.key("bench/ping"), lambda s: pub.put(s.payload))
-    else:
-        from guia.common.v1.common_pb2 import Pose2D
-
-        pong = node.publisher("bench/pong", Pose2D, EVENT)
-        node.subscribe("bench/ping", Pose2D, pong.put)
+    session = node.session
+    raw = session.declare_publisher(
+        node.key("bench/raw/pong"),
+        express=True,
+        congestion_control=EVENT.congestion_control,
+        priority=EVENT.priority,
+    )
+    session.declare_subscriber(node.key("bench/raw/ping"), lambda s: raw.put(s.payload))
+    pong = node.publisher("bench/pong", Pose2D, EVENT)
+    node.subscribe("bench/ping", Pose2D, pong.put)
     node.run()
-    threading.Event().set()
 
 
 if __name__ == "__main__":

@@ -1,10 +1,11 @@
 //! Echo for contract tests and the mesh benchmark.
 //!
-//! `--typed`: for every message of `proto/`, a sample on
-//! `roundtrip/<full name>/ping` is decoded into its Rust type, encoded again
-//! and put on `roundtrip/<full name>/pong`; it also echoes
-//! `bench/ping` -> `bench/pong` as a `Pose2D` through the typed API.
-//! `--raw`: echoes `bench/ping` -> `bench/pong` with plain Zenoh, no decoding.
+//! For every message of `proto/`, a sample on `roundtrip/<full name>/ping`
+//! is decoded into its Rust type, encoded again and put on
+//! `roundtrip/<full name>/pong`. For the benchmark, both at once (so its two
+//! figures come from one process, interleaved): `bench/ping` ->
+//! `bench/pong` as a `Pose2D` through the typed API, and `bench/raw/ping` ->
+//! `bench/raw/pong` with plain Zenoh, no decoding (its baseline).
 use std::sync::Arc;
 
 use clap::Parser;
@@ -16,29 +17,28 @@ use zenoh::Wait;
 struct Args {
     #[command(flatten)]
     mesh: MeshArgs,
-    /// Echo with plain Zenoh (the benchmark's baseline).
-    #[arg(long)]
-    raw: bool,
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
     let args = Args::parse();
     let node = Node::open("mesh_echo", &args.mesh)?;
-    if args.raw {
+    {
         let session = node.session().clone();
         let publisher = session
-            .declare_publisher(node.key("bench/pong"))
+            .declare_publisher(node.key("bench/raw/pong"))
             .express(true)
             .congestion_control(zenoh::qos::CongestionControl::Block)
+            .priority(zenoh::qos::Priority::InteractiveHigh)
             .wait()?;
         session
-            .declare_subscriber(node.key("bench/ping"))
+            .declare_subscriber(node.key("bench/raw/ping"))
             .callback(move |sample| {
                 let _ = publisher.put(sample.payload().clone()).wait();
             })
             .background()
             .wait()?;
-    } else {
+    }
+    {
         let pong = Arc::new(node.publisher::<Pose2D>("bench/pong", Qos::Event)?);
         node.subscribe_with::<Pose2D, _>("bench/ping", move |pose| {
             let _ = pong.put(&pose);
