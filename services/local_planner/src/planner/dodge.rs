@@ -352,20 +352,41 @@ impl Planner {
         if let Some(last) = cells.last_mut() {
             *last = target;
         }
+        let clear =
+            |from: Point, to: Point| Self::segment_blocked(grid, from, to, robot, 0.0).is_none();
+        let last = cells.len().saturating_sub(1);
         let mut out = vec![robot];
         let mut anchor = robot;
         let mut i = 0;
         while i < cells.len() {
-            // Go as far along the cells as the straight line stays free.
-            let mut j = i;
-            while j + 1 < cells.len()
-                && Self::segment_blocked(grid, anchor, cells[j + 1], robot, 0.0).is_none()
-            {
-                j += 1;
+            // Go as far along the cells as a straight line from the anchor
+            // stays free: galloping (1, 2, 4... cells on), then bisecting
+            // between the farthest clear cell and the first blocked one. Each
+            // test walks a whole segment, so testing every cell in turn was
+            // quadratic in the way's length (15 ms on a long dodge); this is
+            // a few tests per corner. Every segment kept is tested clear.
+            let (mut good, mut bad, mut step) = (i, cells.len(), 1);
+            while good < last {
+                let probe = (good + step).min(last);
+                if clear(anchor, cells[probe]) {
+                    good = probe;
+                    step *= 2;
+                } else {
+                    bad = probe;
+                    break;
+                }
             }
-            anchor = cells[j];
+            while bad - good > 1 {
+                let mid = (good + bad) / 2;
+                if clear(anchor, cells[mid]) {
+                    good = mid;
+                } else {
+                    bad = mid;
+                }
+            }
+            anchor = cells[good];
             out.push(anchor);
-            i = j + 1;
+            i = good + 1;
         }
         Some(out)
     }
