@@ -96,6 +96,11 @@ impl UpdateReport {
 #[derive(Debug, Clone, Copy, Default)]
 struct Health {
     bad_since_s: Option<f64>,
+    /// Scores below `lost_match` since `bad_since_s`: one scan alone (a quiet
+    /// world sends no other) makes the robot lost only when it contradicts
+    /// the map outright (below half of `lost_match`), not when it is merely
+    /// poor (two echoes of three missed).
+    bad_scans: u32,
     good_since_s: Option<f64>,
     /// The match score smoothed in time (exponential,
     /// `match_time_constant_s`)...
@@ -1020,6 +1025,7 @@ impl Localizer {
             Sensor::Beacons => &mut self.beacons_health,
         };
         health.advance(now_s, p.match_time_constant_s);
+        let new_score = score;
         if let Some(score) = score {
             health.hold(score, now_s, p.match_time_constant_s);
         }
@@ -1038,7 +1044,12 @@ impl Localizer {
             Mode::Tracking => {
                 let reason = if score < p.lost_match {
                     let bad_s = since(&mut health.bad_since_s);
-                    (bad_s >= p.lost_after_s).then(|| {
+                    if new_score.is_some_and(|s| s < p.lost_match) {
+                        health.bad_scans += 1;
+                    }
+                    let outright = health.held.is_some_and(|(raw, _)| raw < 0.5 * p.lost_match);
+                    let evidence = health.bad_scans >= 2 || outright;
+                    (bad_s >= p.lost_after_s && evidence).then(|| {
                         format!(
                             "match {score:.2} below {:.2} for {bad_s:.1} s",
                             p.lost_match
@@ -1046,6 +1057,7 @@ impl Localizer {
                     })
                 } else {
                     health.bad_since_s = None;
+                    health.bad_scans = 0;
                     None
                 };
                 let reason = reason.or_else(|| {

@@ -379,3 +379,39 @@ fn one_bad_scan_then_silence_is_judged_in_time() {
     assert!(detected < p.lost_after_s + 2.0, "{detected} s");
     assert_ne!(loc.mode(), Mode::Tracking);
 }
+
+#[test]
+fn one_poor_scan_then_silence_is_not_lost() {
+    // Standing, a quiet world: one scan that is merely poor (most echoes
+    // missed, as the sensors now and then do) and then nothing new for a
+    // long time. One scan that only disappoints is not evidence enough.
+    let world = World::hall();
+    let start = Pose::new(1.2, 1.2, 0.0);
+    let mut sim = Sim::new(world.clone(), start, vec![], Realism::default(), 5);
+    let mut loc = Localizer::new(&world.map, Params::default(), 5).unwrap();
+    loc.predict(sim.odom);
+    loc.init_pose(start, 0.05, 0.05);
+    for _ in 0..20 {
+        sim.t_s += 0.1;
+        let beams = sim.scan();
+        loc.update_ranges(sim.odom, &beams, sim.t_s);
+    }
+    let mut beams = sim.scan();
+    for (k, b) in beams.iter_mut().filter(|b| b.hit).enumerate() {
+        if k % 4 != 0 {
+            b.hit = false;
+            b.range_m = b.max_range_m;
+        }
+    }
+    let t0 = sim.t_s + 0.1;
+    let poor = loc.update_ranges(sim.odom, &beams, t0);
+    let p = Params::default();
+    assert!(
+        poor.match_score < p.lost_match && poor.match_score > 0.5 * p.lost_match,
+        "not a poor scan: {poor:?}"
+    );
+    for k in 1..=200 {
+        assert_eq!(loc.tick(t0 + 0.05 * k as f64), None);
+    }
+    assert_eq!(loc.mode(), Mode::Tracking);
+}
