@@ -64,8 +64,14 @@ def test_setpoints_drive_the_base_and_telemetry_comes_back(service, probe, line)
         batch.setpoints.append(Setpoint(max_speed_m_s=0.5))
         batch.setpoints[-1].point.x_m, batch.setpoints[-1].point.y_m = 5.0 - 0.04 * i, 5.0
     probe.publish("base/setpoints", batch)
-    progress.wait(lambda m: m.batch_id == 3 and m.next_index >= 21, timeout_s=10)
-    done = progress.wait(lambda m: m.batch_id == 3 and m.remaining == 0 and m.idle, timeout_s=10)
+    late = progress.wait(lambda m: m.batch_id == 3 and m.next_index >= 21, timeout_s=10)
+    # Looked for after that one: early on, a slow line can leave the base idle
+    # between two frames of the batch (remaining 0 at next_index 1).
+    done = progress.wait(
+        lambda m: m.batch_id == 3 and m.remaining == 0 and m.idle,
+        timeout_s=10,
+        after=progress.messages.index(late),
+    )
     assert done.next_index in (24, 25)
     pose = poses.messages[-1]
     assert pose.x_m == pytest.approx(4.0, abs=0.1) and pose.y_m == pytest.approx(5.0, abs=0.05)

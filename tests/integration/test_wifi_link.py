@@ -733,7 +733,11 @@ def test_cutting_the_link_stops_teleop_and_the_tour_goes_on(link):
         assert last_teleop - t_cut < 0.5, "teleop went on reaching the base after the cut"
         poses = rec.samples("base/odom")
         # The base holds a move for teleop_timeout_s, then brakes (0.8 rad/s at 3 rad/s2: 0.27 s).
-        assert moving_at(poses, t_cut) > 0.03, "the robot was moving when the link dropped"
+        # (Over 0.5 s: the rim moves 0.07 m turning; 0.3 s of odometry samples once
+        # gave 0.0299 on a loaded machine.)
+        assert moving_at(poses, t_cut, window_s=0.5) > 0.03, (
+            "the robot was moving when the link dropped"
+        )
         at_rest = last_teleop + TELEOP_TIMEOUT_S + 0.27 + 0.2
         assert moving_at(poses, at_rest + 0.5, window_s=0.5) < 0.005, (
             "the robot still moves after the timeout"

@@ -337,15 +337,12 @@ fn a_crowd_pressing_on_a_standing_robot_does_not_make_it_lost() {
     }
 }
 
-#[test]
-fn one_bad_scan_then_silence_is_judged_in_time() {
-    // A still robot in a quiet world gets a scan only on change: carried
-    // away, it sees one scan of the new place, and then nothing new. The
-    // held score, judged on `tick`, makes it lost within a few seconds.
+/// A robot standing in the hall at (1.2, 1.2), tracking after 2 s of scans.
+fn standing_in_the_hall(seed: u64) -> (Sim, Localizer, Pose) {
     let world = World::hall();
     let start = Pose::new(1.2, 1.2, 0.0);
-    let mut sim = Sim::new(world.clone(), start, vec![], Realism::default(), 3);
-    let mut loc = Localizer::new(&world.map, Params::default(), 3).unwrap();
+    let mut sim = Sim::new(world.clone(), start, vec![], Realism::default(), seed);
+    let mut loc = Localizer::new(&world.map, Params::default(), seed).unwrap();
     loc.predict(sim.odom);
     loc.init_pose(start, 0.05, 0.05);
     for _ in 0..20 {
@@ -353,6 +350,15 @@ fn one_bad_scan_then_silence_is_judged_in_time() {
         let beams = sim.scan();
         loc.update_ranges(sim.odom, &beams, sim.t_s);
     }
+    (sim, loc, start)
+}
+
+#[test]
+fn one_bad_scan_then_silence_is_judged_in_time() {
+    // A still robot in a quiet world gets a scan only on change: carried
+    // away, it sees one scan of the new place, and then nothing new. The
+    // held score, judged on `tick`, makes it lost within a few seconds.
+    let (mut sim, mut loc, start) = standing_in_the_hall(3);
     assert_eq!(loc.mode(), Mode::Tracking);
     let to = loop {
         let p = sim.random_free_pose(0.35);
@@ -385,17 +391,7 @@ fn one_poor_scan_then_silence_is_not_lost() {
     // Standing, a quiet world: one scan that is merely poor (most echoes
     // missed, as the sensors now and then do) and then nothing new for a
     // long time. One scan that only disappoints is not evidence enough.
-    let world = World::hall();
-    let start = Pose::new(1.2, 1.2, 0.0);
-    let mut sim = Sim::new(world.clone(), start, vec![], Realism::default(), 5);
-    let mut loc = Localizer::new(&world.map, Params::default(), 5).unwrap();
-    loc.predict(sim.odom);
-    loc.init_pose(start, 0.05, 0.05);
-    for _ in 0..20 {
-        sim.t_s += 0.1;
-        let beams = sim.scan();
-        loc.update_ranges(sim.odom, &beams, sim.t_s);
-    }
+    let (mut sim, mut loc, _) = standing_in_the_hall(5);
     let mut beams = sim.scan();
     for (k, b) in beams.iter_mut().filter(|b| b.hit).enumerate() {
         if k % 4 != 0 {
