@@ -1151,8 +1151,6 @@ impl CalibrationPrior {
     }
 }
 
-/// True when `a` is within `r` of `b` (positions).
-#[inline]
 /// Low-variance (systematic) resampling: the indices of `n` draws from the
 /// particles by weight, the comb offset by `u0` (uniform in [0, 1)) of a
 /// step. None from no particles.
@@ -1170,6 +1168,8 @@ fn systematic(particles: &[Particle], n: usize, u0: f64) -> impl Iterator<Item =
     })
 }
 
+/// True when `a` is within `r` of `b` (positions).
+#[inline]
 fn within(a: &Pose, b: &Pose, r: f64) -> bool {
     let (dx, dy) = (a.x - b.x, a.y - b.y);
     dx * dx + dy * dy <= r * r

@@ -41,15 +41,18 @@ pub fn decode<M: prost::Message + prost::Name + Default>(
     bytes: &[u8],
     encoding: Option<&str>,
 ) -> Result<M, MeshError> {
-    let expected = M::full_name();
     if let Some(enc) = encoding {
         let (base, schema) = enc.split_once(';').unwrap_or((enc, ""));
         if base != "application/protobuf" && base != "zenoh/bytes" {
             return Err(MeshError::Decode {
                 key: key.into(),
-                reason: format!("encoding {enc:?} is not protobuf (expected {expected})"),
+                reason: format!(
+                    "encoding {enc:?} is not protobuf (expected {})",
+                    M::full_name()
+                ),
             });
         }
+        let expected = M::full_name();
         if !schema.is_empty() && schema != expected {
             return Err(MeshError::Decode {
                 key: key.into(),
@@ -59,7 +62,7 @@ pub fn decode<M: prost::Message + prost::Name + Default>(
     }
     M::decode(bytes).map_err(|e| MeshError::Decode {
         key: key.into(),
-        reason: format!("bytes do not decode as {expected}: {e}"),
+        reason: format!("bytes do not decode as {}: {e}", M::full_name()),
     })
 }
 

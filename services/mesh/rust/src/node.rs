@@ -49,10 +49,7 @@ fn decode_sample<M: Message + Name + Default>(
     let key = sample.key_expr().as_str();
     let bytes = sample.payload().to_bytes();
     if sample.encoding() == expected {
-        return M::decode(&*bytes).map_err(|e| MeshError::Decode {
-            key: key.into(),
-            reason: format!("bytes do not decode as {}: {e}", M::full_name()),
-        });
+        return decode::<M>(key, &bytes, None);
     }
     decode::<M>(key, &bytes, Some(&sample.encoding().to_string()))
 }
@@ -343,9 +340,10 @@ impl Node {
             .timeout(timeout)
             .wait()?;
         let mut errors = Vec::new();
+        let expected = encoding_for::<R>();
         while let Ok(reply) = replies.recv() {
             match reply.result() {
-                Ok(sample) => match decode_sample::<R>(sample, &encoding_for::<R>()) {
+                Ok(sample) => match decode_sample::<R>(sample, &expected) {
                     Ok(r) => return Ok(r),
                     Err(e) => errors.push(e.to_string()),
                 },
