@@ -294,12 +294,7 @@ fn open_floor_with_few_echoes_is_not_lost() {
 /// A standing robot, tracking in the hall, and `crowd` visitors standing
 /// about it at 0.5-0.9 m (a ring of people at an exhibit): 60 s of scans.
 fn crowd_about_a_standing_robot(seed: u64, crowd: usize) -> Vec<Mode> {
-    let world = World::hall();
-    let start = Pose::new(3.0, 2.0, 0.3);
-    let mut sim = Sim::new(world.clone(), start, vec![], Realism::default(), seed);
-    let mut loc = Localizer::new(&world.map, Params::default(), seed).unwrap();
-    loc.predict(sim.odom);
-    loc.init_pose(start, 0.05, 0.05);
+    let (mut sim, mut loc, start) = standing_in_the_hall(seed, Pose::new(3.0, 2.0, 0.3));
     let mut modes = Vec::new();
     for k in 0..600 {
         // The crowd shuffles: new places every 2 s.
@@ -337,10 +332,9 @@ fn a_crowd_pressing_on_a_standing_robot_does_not_make_it_lost() {
     }
 }
 
-/// A robot standing in the hall at (1.2, 1.2), tracking after 2 s of scans.
-fn standing_in_the_hall(seed: u64) -> (Sim, Localizer, Pose) {
+/// A robot standing in the hall at `start`, tracking after 2 s of scans.
+fn standing_in_the_hall(seed: u64, start: Pose) -> (Sim, Localizer, Pose) {
     let world = World::hall();
-    let start = Pose::new(1.2, 1.2, 0.0);
     let mut sim = Sim::new(world.clone(), start, vec![], Realism::default(), seed);
     let mut loc = Localizer::new(&world.map, Params::default(), seed).unwrap();
     loc.predict(sim.odom);
@@ -358,7 +352,7 @@ fn one_bad_scan_then_silence_is_judged_in_time() {
     // A still robot in a quiet world gets a scan only on change: carried
     // away, it sees one scan of the new place, and then nothing new. The
     // held score, judged on `tick`, makes it lost within a few seconds.
-    let (mut sim, mut loc, start) = standing_in_the_hall(3);
+    let (mut sim, mut loc, start) = standing_in_the_hall(3, Pose::new(1.2, 1.2, 0.0));
     assert_eq!(loc.mode(), Mode::Tracking);
     let to = loop {
         let p = sim.random_free_pose(0.35);
@@ -391,7 +385,7 @@ fn one_poor_scan_then_silence_is_not_lost() {
     // Standing, a quiet world: one scan that is merely poor (most echoes
     // missed, as the sensors now and then do) and then nothing new for a
     // long time. One scan that only disappoints is not evidence enough.
-    let (mut sim, mut loc, _) = standing_in_the_hall(5);
+    let (mut sim, mut loc, _) = standing_in_the_hall(5, Pose::new(1.2, 1.2, 0.0));
     let mut beams = sim.scan();
     for (k, b) in beams.iter_mut().filter(|b| b.hit).enumerate() {
         if k % 4 != 0 {
