@@ -46,6 +46,14 @@ localization: setup system-deps build
         {{py}} -m pytest -q -n 2 -m scenario tests/scenarios/test_localization.py || status=$?; \
         {{py}} tests/scenarios/localization_table.py out/localization.jsonl; exit ${status:-0}
 
+# Chaos, full: museo tours with 5 visitors, each service SIGKILLed while the robot drives (3 seeds each), a table per service
+chaos *args: setup system-deps build
+    {{py}} -m guia_scenario.chaos_suite "$@"
+
+# Soak: tours back to back over the shipped maps, visitors and random obstacles, until N simulated km (just soak --km 20)
+soak *args: setup system-deps build
+    {{py}} -m guia_scenario.soak "$@"
+
 # Lints: rustfmt, clippy -D warnings, ruff, mypy, no path that leaves the repository, no algorithm module importing the transport (tools/lint/layers.toml), key constants as proto/KEYS.md gives them
 lint: setup
     cargo fmt --all --check

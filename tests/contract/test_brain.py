@@ -14,63 +14,23 @@ from guia.map.v1 import map_pb2
 from guia.nav.v1 import nav_pb2
 from guia.sound.v1 import sound_pb2
 from guia_mesh import STREAM
+from guia_testing.brain_world import FakeNav, command
 from guia_testing.messages import localized
-
-
-class FakeNav:
-    """map/tour + global_planner/plan + map/safety queryables on the probe."""
-
-    def __init__(self, probe, goals, *, blocked_goal=None):
-        self.plans: list[nav_pb2.PlanRequest] = []
-        self.tour_requests: list[map_pb2.TourRequest] = []
-        self.safety: list[map_pb2.SafetyRequest] = []
-        self.goals = goals
-        self.blocked_goal = blocked_goal
-        self.lock = threading.Lock()
-        probe.queryable("map/tour", map_pb2.TourRequest, map_pb2.TourReply, self.tour)
-        probe.queryable("global_planner/plan", nav_pb2.PlanRequest, nav_pb2.PlanResult, self.plan)
-        probe.queryable("map/safety", map_pb2.SafetyRequest, map_pb2.SafetyState, self.safe)
-
-    def tour(self, req):
-        self.tour_requests.append(req)
-        reply = map_pb2.TourReply()
-        reply.tour.id = "t1"
-        for gid, x, y, sound, action, leave in self.goals:
-            g = reply.tour.goals.add(id=gid, sound_id=sound, kind="vitrina")
-            g.position.x_m, g.position.y_m = x, y
-            g.action_time_s, g.leave_time_s = action, leave
-        return reply
-
-    def plan(self, req):
-        with self.lock:
-            self.plans.append(req)
-        res = nav_pb2.PlanResult(request_id=req.request_id)
-        if self.blocked_goal and (req.goal.x_m, req.goal.y_m) == self.blocked_goal:
-            res.status = nav_pb2.PLAN_STATUS_NO_PATH
-            res.error.code, res.error.reason = 201, "no path"
-            return res
-        res.status = nav_pb2.PLAN_STATUS_OK
-        res.path.waypoints.add().CopyFrom(req.start)
-        res.path.waypoints.add().CopyFrom(req.goal)
-        return res
-
-    def safe(self, req):
-        self.safety.append(req)
-        return map_pb2.SafetyState(global_safety_m=0.3, clamped=False)
 
 
 def pose(probe, x, y, yaw=0.0):
     probe.publish("localizer/pose", localized(x, y, yaw), qos=STREAM)
 
 
-def command(probe, seq, **kw):
-    probe.publish("brain/command", brain_pb2.Command(console_id="test", seq=seq, **kw))
-
-
 @pytest.fixture
-def brain(service, probe):
+def brain(service, probe, tmp_path):
     service("guia-timer")
-    return service("guia-brain", "--sound-timeout-s=5", "--cycle-s=0.5")
+    return service(
+        "guia-brain",
+        "--sound-timeout-s=5",
+        "--cycle-s=0.5",
+        f"--progress-file={tmp_path / 'progress.json'}",
+    )
 
 
 def test_guide_plans_each_leg_plays_the_sound_and_waits_sync_plus_leave(brain, probe):
@@ -227,12 +187,15 @@ def drive(probe, path, *, period_s: float = 0.05):
     return stop
 
 
-def test_a_base_that_drives_in_circles_is_noticed_and_the_blocked_ladder_runs(service, probe):
+def test_a_base_that_drives_in_circles_is_noticed_and_the_blocked_ladder_runs(
+    service, probe, tmp_path
+):
     import math
 
     service("guia-timer")
     service(
         "guia-brain",
+        f"--progress-file={tmp_path / 'progress.json'}",
         "--cycle-s=0.2",
         "--progress-min-m=0.5",
         "--progress-window-s=2.0",

@@ -253,3 +253,25 @@ def test_a_reload_with_a_bad_beacon_keeps_the_old_map_whole(service, probe, tmp_
         "maquina_diferencial",
     ]
     assert {b.id: (b.position.x_m, b.position.y_m) for b in reply.beacons}["b6"] == (12.3, 9.7)
+
+
+def test_a_restarted_map_service_announces_the_map_with_a_newer_version(service, probe):
+    """Started (or restarted by the launcher), it says so on map/changed: the
+    planners, the localizer and the viewer fetch the map again, and a version
+    from before the restart is never taken for the new one."""
+    changed = probe.collect("map/changed", pm.MapChanged)
+    first = service("guia-map", PLANTA3)
+    one = changed.wait(lambda m: m.reason == "reload", timeout_s=5)
+    # A safety change bumps the version; the restart's must still be newer.
+    probe.query(
+        "map/safety",
+        pm.SafetyRequest(scope=pm.SAFETY_SCOPE_GLOBAL, change=pm.SAFETY_CHANGE_REDUCE, percent=20),
+        pm.SafetyState,
+    )
+    bumped = changed.wait(lambda m: m.info.version > one.info.version, timeout_s=5)
+    first.stop()
+    changed.clear()
+    service("guia-map", PLANTA3)
+    again = changed.wait(lambda m: m.reason == "reload", timeout_s=5)
+    assert again.info.version > bumped.info.version
+    assert again.safety.global_safety_m > bumped.safety.global_safety_m  # the file's again

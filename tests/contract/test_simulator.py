@@ -155,7 +155,11 @@ def test_obstacle_in_front_gives_range_at_the_right_distance(service, probe, map
 
 
 def test_collision_is_an_incident(service, probe, map_path):
-    service("guia-sim", *sim_flags(map_path, "--start-x-m=5.0", "--speedup=5"))
+    # The collision monitor off: this is the world's own contact (the monitor would stop short).
+    service(
+        "guia-sim",
+        *sim_flags(map_path, "--start-x-m=5.0", "--speedup=5", "--safety-monitor=false"),
+    )
     incidents = probe.collect("incidents", common_pb2.Incident)
     bumpers = probe.collect("base/bumpers", base_pb2.Bumpers)
     truth = probe.collect("sim/true_pose", common_pb2.Pose2D)

@@ -158,3 +158,30 @@ def test_shipped_manifests_load():
             pytest.fail(f"{path} is missing")
         m = load(path, resolve=False)
         assert m.services, name
+
+
+def test_a_service_that_keeps_crashing_is_reported_once(tmp_path):
+    """A service that exits at once, again and again: restarted with back-off, and
+    said to keep crashing once, not one line per crash."""
+    from guia_launcher.supervisor import FLAPPING_RESTARTS, Launcher
+
+    manifest, _, _ = write_manifest(
+        tmp_path,
+        services=(
+            '[implementations.crash]\ncommand = ["/bin/sh", "-c", "exit 3"]\n'
+            '[services.crasher]\nhost = "robot"\nimpl = "crash"\n'
+        ),
+    )
+    lines: list[str] = []
+    launcher = Launcher(
+        load(manifest), log_dir=tmp_path / "logs", echo=lines.append, max_backoff_s=0.2
+    )
+    launcher.start()
+    try:
+        assert wait_until(lambda: launcher.children[0].restarts >= 8, timeout_s=15)
+    finally:
+        launcher.stop()
+    exits = [line for line in lines if "exited with 3" in line]
+    flapping = [line for line in lines if "keeps crashing" in line]
+    assert len(exits) == FLAPPING_RESTARTS - 1, lines
+    assert len(flapping) == 1 and "last exit 3" in flapping[0]

@@ -8,6 +8,7 @@ file names; the `alarm_<name>` methods handle the brain's timer alarms;
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from .codes import ERR_BLOCKED, ERR_TOUR, ERR_UNREACHABLE
@@ -30,6 +31,16 @@ if TYPE_CHECKING:
 _RETRY_WITH_LESS_SAFETY = (PLAN_NO_PATH, PLAN_START_BLOCKED, PLAN_GOAL_BLOCKED)
 # A tour started before the base's first pose waits this long for it (mesh s).
 FIRST_POSE_WAIT_S = 5.0
+
+
+@dataclass
+class PendingAlarm:
+    """An alarm asked of the timer service, as the brain accounts for it."""
+
+    due_s: float  # the next firing, mesh time
+    period_s: float
+    count: int  # firings left; 0: forever
+    noted_late: bool = False  # logged once as overdue
 
 
 class NavigationActions:
@@ -60,6 +71,8 @@ class NavigationActions:
         self.leg_goal_id = 0
         self.leg_goal: tuple[float, float] | None = None
         self.leg_waypoints: list[tuple[float, float]] = []
+        # The leg's plan as sent (None: free navigation), for sending it again.
+        self.leg_plan: PlanOutcome | None = None
         self.leg_arrived = False
         self.leave_scheduled = False
         self.awaiting_pose = False
@@ -78,7 +91,10 @@ class NavigationActions:
         # progress_min_m (the progress check: moving is not getting anywhere).
         self._best_remaining: tuple[float, float] | None = None  # m, t
         self._leg_global_replans = 0
-        self._alarms: set[str] = set()
+        # Pending alarms by timer id: when each is due (mesh s), its period and how many
+        # firings are left (0: forever). The brain keeps its own account so that an
+        # alarm the timer service lost (it restarted) is re-armed or handled here.
+        self._alarms: dict[str, PendingAlarm] = {}
         self._timing_index = -1
         self._stopped_detail = ""
         self._no_charge_reported = False
@@ -94,21 +110,25 @@ class NavigationActions:
 
     def alarm(self, name: str, period_s: float, count: int) -> None:
         timer_id = f"{name}#{self.generation}"
-        self._alarms.add(timer_id)
-        self.ports.set_alarm(timer_id, max(period_s, 1e-3), count)
+        period_s = max(period_s, 1e-3)
+        self._alarms[timer_id] = PendingAlarm(self.ports.now() + period_s, period_s, count)
+        self.ports.set_alarm(timer_id, period_s, count)
 
     def cancel(self, name: str) -> None:
         timer_id = f"{name}#{self.generation}"
-        if timer_id in self._alarms:
-            self._alarms.discard(timer_id)
+        if self._alarms.pop(timer_id, None) is not None:
             self.ports.cancel_alarm(timer_id)
 
     def on_alarm(self, timer_id: str, last: bool) -> None:
         name, _, gen = timer_id.partition("#")
-        if gen != str(self.generation) or timer_id not in self._alarms:
+        pending = self._alarms.get(timer_id)
+        if gen != str(self.generation) or pending is None:
             return  # stale: from something the brain stopped doing
-        if last:
-            self._alarms.discard(timer_id)
+        if last or pending.count == 1:
+            del self._alarms[timer_id]
+        else:
+            pending.due_s += pending.period_s
+            pending.count = max(0, pending.count - 1) if pending.count else 0
         handler = getattr(self, "alarm_" + name, None)
         if handler is not None:
             handler()
@@ -170,6 +190,7 @@ class NavigationActions:
         self.leave_scheduled = False
         assert self.pose is not None
         self.leg_waypoints = list(plan.waypoints) if plan else [self.pose[:2], goal]
+        self.leg_plan = plan
         self._progress = (self.pose[0], self.pose[1], self.ports.now())
         self._best_remaining = None
         self._leg_global_replans = 0
@@ -267,7 +288,14 @@ class NavigationActions:
         except PortError as err:
             self.run = TourRun("", [], failed=f"cannot load the tour: {err}")
             return
-        goals = [
+        goals = self.tour_goals(tour.goals)
+        self.run = TourRun(
+            tour.id, goals, failed="" if goals else "the tour has no goals", tour_path=path
+        )
+
+    def tour_goals(self, goals: list[TourGoal]) -> list[TourGoal]:
+        """A tour's goals as the brain runs them: 0 action and leave times take the defaults."""
+        return [
             TourGoal(
                 g.id,
                 g.x_m,
@@ -277,9 +305,8 @@ class NavigationActions:
                 g.action_time_s or self.cfg.action_time_start_s,
                 g.leave_time_s or self.cfg.action_time_end_s,
             )
-            for g in tour.goals
+            for g in goals
         ]
-        self.run = TourRun(tour.id, goals, failed="" if goals else "the tour has no goals")
 
     def _a_set_goal(self) -> None:
         cmd = self._pending_command

@@ -9,3 +9,4 @@ ERR_BLOCKED = 421
 ERR_CHARGER = 430
 ERR_FAULT = 440
 ERR_LOST = 450  # the localizer lost the robot: stopped until found
+ERR_SERVICE = 460  # a service the brain needs is gone (its liveliness token)

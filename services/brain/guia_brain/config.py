@@ -9,6 +9,7 @@ from pathlib import Path
 
 from .machine import DEFAULT_MACHINE
 from .presentation_file import DEFAULT_PRESENTATIONS
+from .services import DEFAULT_REQUIRED
 
 
 @dataclass
@@ -50,6 +51,21 @@ class BrainConfig:
     safety_reduce_percent: int = 50
     max_safety_reductions: int = 4
     sound_timeout_s: float = 2.0
+    # An alarm the timer service has not sent this long after it was due (the
+    # timer restarted and lost it) is handled by the brain itself.
+    alarm_grace_s: float = 1.0
+    # The services whose liveliness (alive/<name>) the brain watches: in its state
+    # while missing, an incident when one goes or comes back; "a|b": either will do.
+    required_services: str = DEFAULT_REQUIRED
+    # A service gone this many times within the window is reported once, then not
+    # again until it has stayed up a whole window.
+    service_flap_count: int = 3
+    service_flap_window_s: float = 60.0
+    # A saved progress (the progress file) older than this (wall time) is not resumed.
+    progress_max_age_s: float = 600.0
+    # A resumed tour waits at most this long (mesh s) for the map, the global and the
+    # local planner to be up, then goes on (or gives up without a tour).
+    resume_wait_s: float = 30.0
     machine: str = str(DEFAULT_MACHINE)
     presentations: str = str(DEFAULT_PRESENTATIONS)
 
@@ -61,6 +77,9 @@ class BrainConfig:
             "robot_radius_m",
             "progress_min_m",
             "progress_window_s",
+            "alarm_grace_s",
+            "service_flap_window_s",
+            "progress_max_age_s",
         ):
             if getattr(self, name) <= 0:
                 raise ValueError(
@@ -71,6 +90,10 @@ class BrainConfig:
                 "need 0 <= --battery-low-fraction < --battery-full-fraction <= 1 "
                 f"(got {self.battery_low_fraction}, {self.battery_full_fraction})"
             )
+        if self.service_flap_count < 1:
+            raise ValueError(f"--service-flap-count must be >= 1 (got {self.service_flap_count})")
+        if self.resume_wait_s < 0:
+            raise ValueError(f"--resume-wait-s must be >= 0 (got {self.resume_wait_s})")
         if self.safety_reduce_percent not in (10, 20, 50, 75):
             raise ValueError(
                 "--safety-reduce-percent must be 10, 20, 50 or 75 "

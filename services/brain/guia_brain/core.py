@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 from .codes import ERR_BUMPER, ERR_CHARGER, ERR_FAULT, ERR_LOST, ERR_REFUSED, ERR_UNSAFE
 from .config import BrainConfig
@@ -20,7 +21,9 @@ from .machine import Machine, load_machine
 from .ports import Ports, StateReport
 from .presentation_actions import PresentationActions
 from .presentation_file import Step, load_presentations
+from .progress import snapshot as progress_snapshot
 from .recovery import RecoveryActions
+from .restarts import RestartActions
 from .safety import MOVE_DIRECTIONS, Obstacle, refuse_reason
 from .timing import remaining_path_m
 
@@ -62,6 +65,8 @@ TRANSITIONS = {
     # others
     "presentation_done",
     "fault",
+    # a restarted brain going on with its saved tour
+    "resume",
 }
 
 
@@ -90,7 +95,7 @@ class Command:
     stamp_s: float = 0.0
 
 
-class Brain(RecoveryActions, PresentationActions):
+class Brain(RecoveryActions, PresentationActions, RestartActions):
     """The brain's core. Feed it events with the `on_*` methods."""
 
     def __init__(self, cfg: BrainConfig, ports: Ports, machine: Machine | None = None):
@@ -120,6 +125,7 @@ class Brain(RecoveryActions, PresentationActions):
         self._present_index = 0
         self._present_move = "stop"
         self.init_navigation()
+        self.init_restarts()
         self._run_entry(self.machine.states[self.machine.current].action)
         self.publish()
 
@@ -182,8 +188,13 @@ class Brain(RecoveryActions, PresentationActions):
                 tour_finished=bool(run and run.finished),
                 tour_completed=bool(run and run.finished and not run.failed),
                 localization=self.localization,
+                missing_services=self.missing_services(),
             )
         )
+
+    def progress(self) -> dict[str, Any] | None:
+        """What to save for a restart to go on from (None: nothing to resume)."""
+        return progress_snapshot(self.run, state=self.state, leg_goal_id=self.leg_goal_id)
 
     # --- commands -------------------------------------------------------------
 

@@ -7,11 +7,15 @@ import sys
 
 from guia_mesh import Node, add_mesh_args, parse_bool
 
+from . import progress_file
 from .config import add_brain_args, config_from_args
 from .core import TRANSITIONS, Brain
 from .machine import MachineError, load_machine
 from .node import BrainNode
 from .presentation_file import PresentationError, load_presentations
+
+# Under the launcher's working directory (the repository), beside its out/logs.
+DEFAULT_PROGRESS_FILE = "out/state/brain-{robot_id}.json"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -29,6 +33,13 @@ def build_parser() -> argparse.ArgumentParser:
         type=parse_bool,
         default=True,
         help="true: the local planner dodges sensed obstacles; false: blind guide (default true)",
+    )
+    parser.add_argument(
+        "--progress-file",
+        default=DEFAULT_PROGRESS_FILE,
+        help="where the tour's progress is saved for a restarted brain to resume it "
+        '("{robot_id}" is filled in; relative to the working directory, the launcher\'s '
+        f'is the repository; "" for none; default {DEFAULT_PROGRESS_FILE})',
     )
     return parser
 
@@ -53,6 +64,7 @@ def main(argv: list[str] | None = None) -> None:
         machine=machine,
         query_timeout_s=args.query_timeout_s,
         use_sensors=args.use_sensors,
+        progress_path=progress_file.resolve(args.progress_file, robot_id=node.robot_id),
     )
     brain.run()
 

@@ -1,15 +1,20 @@
 """The brain's mesh adapter: protobuf in and out, `Ports` for the core.
 
-Every callback (Zenoh threads, the clock) only queues an event; one worker
-thread runs the core, so the core is single-threaded and may make blocking
-queries (tour, plan, safety) without holding a Zenoh callback.
+Every callback (Zenoh threads, liveliness, the clock) only queues an event; one
+worker thread runs the core, so the core is single-threaded and may make blocking
+queries (tour, plan, safety) without holding a Zenoh callback. After each event
+the worker saves the core's progress to the progress file when it changed
+(`progress_file.py`: atomic), and refreshes it every `PROGRESS_REFRESH_S` while
+a tour runs, so its age is the time since the brain was last alive.
 """
 
 from __future__ import annotations
 
 import queue
 import threading
+import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 from guia.base.v1 import base_pb2
@@ -23,6 +28,7 @@ from guia.timer.v1 import timer_pb2
 from guia_mesh import EVENT, STREAM, MeshError, Node, keys
 from guia_mesh.frames import MapFromOdom
 
+from . import progress_file
 from .config import BrainConfig
 from .core import Brain, Command
 from .machine import Machine
@@ -60,6 +66,10 @@ _MODES = {
     "odometry": localizer_pb2.LOCALIZER_MODE_ODOMETRY,
 }
 _MODE_NAMES = {v: k for k, v in _MODES.items()}
+
+# While a tour runs, the progress file is written again this often (wall s) even
+# with nothing new, so that its age says how long ago the brain was alive.
+PROGRESS_REFRESH_S = 10.0
 
 
 def move_name(move: int) -> str:
@@ -142,6 +152,7 @@ def state_to_proto(r: StateReport, stamp_s: float) -> brain_pb2.BrainState:
         tour_finished=r.tour_finished,
         tour_completed=r.tour_completed,
         localization=_MODES.get(r.localization, localizer_pb2.LOCALIZER_MODE_UNSPECIFIED),
+        missing_services=r.missing_services,
     )
     for rec in r.records:
         msg.goals.add(
@@ -345,6 +356,9 @@ class MeshPorts:
         self.timer_cancel_pub.put(timer_pb2.TimerCancel(timer_id=timer_id, requester="brain"))
 
 
+_NOTHING_YET = object()
+
+
 class BrainNode:
     """Wires the core to the mesh; `run()` blocks until SIGINT/SIGTERM."""
 
@@ -356,12 +370,23 @@ class BrainNode:
         machine: Machine | None = None,
         query_timeout_s: float = 3.0,
         use_sensors: bool = True,
+        progress_path: Path | None = None,
     ) -> None:
         self.node = node
         self.ports = MeshPorts(node, query_timeout_s=query_timeout_s, use_sensors=use_sensors)
         self._events: queue.Queue[Callable[[], None] | None] = queue.Queue()
         self.brain = Brain(cfg, self.ports, machine)
         self._worker = threading.Thread(target=self._work, name="brain", daemon=True)
+        self.progress_path = progress_path
+        self._saved: object = _NOTHING_YET
+        self._saved_wall_s = 0.0
+        self._save_error = ""
+        # Read before anything can write it; the first event of the worker.
+        saved, read_error = (
+            progress_file.read(progress_path) if progress_path is not None else (None, "")
+        )
+        robot_id = node.robot_id
+        self._events.put(lambda: self.brain.on_start(saved, time.time(), robot_id, read_error))
         sub = node.subscribe
         sub(keys.BRAIN_COMMAND, brain_pb2.Command, self._queue(self._command), qos=EVENT)
         self.frames = MapFromOdom()
@@ -389,6 +414,7 @@ class BrainNode:
         sub(keys.BASE_BATTERY, base_pb2.Battery, self._queue(self._battery), qos=STREAM)
         sub(keys.BASE_BUMPERS, base_pb2.Bumpers, self._queue(self._bumpers), qos=EVENT)
         sub(keys.INCIDENTS, common_pb2.Incident, self._incident, qos=EVENT)
+        node.watch_alive(self._alive)
 
     def _queue(self, handler: Callable[[Any], None]) -> Callable[[Any], None]:
         return lambda msg: self._events.put(lambda: handler(msg))
@@ -402,6 +428,46 @@ class BrainNode:
                 import traceback
 
                 traceback.print_exception(exc)
+            self._save_progress()
+
+    def _save_progress(self) -> None:
+        """The core's progress to the file when it changed (or is due a refresh)."""
+        path = self.progress_path
+        if path is None or self.brain.resume_pending:
+            return  # a resume still waiting keeps the file as it was read
+        snap = self.brain.progress()
+        now = time.time()
+        due = snap is not None and now - self._saved_wall_s >= PROGRESS_REFRESH_S
+        if snap == self._saved and not due:
+            return
+        try:
+            if snap is None:
+                progress_file.clear(path)
+            else:
+                progress_file.write(
+                    path, {**snap, "robot_id": self.node.robot_id, "saved_wall_s": now}
+                )
+        except OSError as err:
+            if str(err) != self._save_error:  # once per kind of failure, not per event
+                self._save_error = str(err)
+                self.node.log.warning("cannot save the progress", file=str(path), error=str(err))
+            return
+        self._save_error = ""
+        self._saved, self._saved_wall_s = snap, now
+
+    def _alive(self, name: str, up: bool) -> None:
+        self._events.put(lambda: self.brain.on_service(name, up))
+
+    def _tick_every(self, period_s: float) -> None:
+        """The core's own clock (alarms the timer lost, a resume waiting), on the mesh clock."""
+
+        def tick() -> None:
+            now = self.ports.now()
+            self._events.put(lambda: self.brain.on_tick(now))
+            if not self.node.stopping:
+                self.node.clock.call_later(period_s, tick)
+
+        self.node.clock.call_later(period_s, tick)
 
     def _command(self, msg: brain_pb2.Command) -> None:
         self.brain.on_command(command_from_proto(msg))
@@ -455,6 +521,7 @@ class BrainNode:
     def run(self) -> None:
         self._worker.start()
         self.ports.republish_state_every(self.brain.cfg.cycle_s * 2)
+        self._tick_every(self.brain.cfg.cycle_s)
         self.node.run(on_stop=self._stop)
 
     def _stop(self) -> None:

@@ -59,6 +59,8 @@ class StateReport:
     tour_finished: bool
     tour_completed: bool
     localization: str = ""
+    # Required services with no liveliness token up ("simulator|pic_bridge": neither).
+    missing_services: list[str] = field(default_factory=list)
 
 
 class Ports(Protocol):

@@ -46,6 +46,8 @@ class TourRun:
     records: list[GoalRecord] = field(default_factory=list)
     finished: bool = False
     failed: str = ""
+    # The tour file the run was asked with ("" = the map service's own), to fetch it again.
+    tour_path: str = ""
 
     def __post_init__(self) -> None:
         if not self.records:

@@ -17,6 +17,7 @@ class FakeWorld:
     def __init__(self) -> None:
         self.t = 0.0
         self.calls: list[tuple] = []
+        self.logs: list[str] = []
         self.states: list[StateReport] = []
         self.tour = Tour("t1", [])
         self.tour_error: str | None = None
@@ -38,6 +39,9 @@ class FakeWorld:
 
     def incident(self, kind, detail, *, severity, where, code) -> None:
         self.calls.append(("incident", kind, detail))
+
+    def log(self, message: str) -> None:
+        self.logs.append(message)
 
     def fetch_tour(self, path: str) -> Tour:
         self.calls.append(("fetch_tour", path))
@@ -85,6 +89,7 @@ class FakeWorld:
         self.calls.append(("stop_sound", reason))
 
     def set_alarm(self, timer_id, period_s, count) -> None:
+        self.calls.append(("set_alarm", timer_id, period_s, count))
         self._alarms = [a for a in self._alarms if a[2] != timer_id]
         heapq.heapify(self._alarms)
         self._alarm_seq += 1
@@ -97,6 +102,18 @@ class FakeWorld:
         heapq.heapify(self._alarms)
 
     # test helpers
+    def lose_alarms(self) -> None:
+        """The timer service died: every alarm it held is gone."""
+        self._alarms = []
+
+    def tick(self, dt: float, period: float = 0.5) -> None:
+        """Like `advance`, with the adapter's own tick (`on_tick`) every `period`."""
+        end = self.t + dt
+        while self.t < end - 1e-9:
+            self.advance(min(period, end - self.t))
+            assert self.brain is not None
+            self.brain.on_tick(self.t)
+
     def advance(self, dt: float) -> None:
         """Move the fake clock on, delivering due alarms in time order."""
         end = self.t + dt

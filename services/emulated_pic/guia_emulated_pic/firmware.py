@@ -79,6 +79,12 @@ class PicFirmware:
         self._hello_due = True
         self._scan = 0
         self._range_scan = 0
+        # The host's collision monitor (SPEED_LIMIT) and the bumpers, between the
+        # firmware's controller and its motors: never the turn, only the speed into
+        # what is there. Kept until the next SPEED_LIMIT or a power cycle.
+        self.speed_limit = p.SpeedLimit(None, None)
+        self.limited_steps = 0  # motor steps the limit or a bumper cut
+        world.robot.velocity_guard = self._guard
 
     def reset(self) -> None:
         """A power cycle: forget the link, stop, say HELLO."""
@@ -87,6 +93,7 @@ class PicFirmware:
         self.world.robot.stop()
         self._held = []
         self._hello_due = True
+        self.speed_limit = p.SpeedLimit(None, None)
 
     # ----- host -> PIC ----------------------------------------------------
     def receive(self, data: bytes, now_s: float) -> list[bytes]:
@@ -130,6 +137,8 @@ class PicFirmware:
             robot.command_velocity(command.linear_m_s, command.angular_rad_s)
         elif isinstance(command, p.Teleop):
             robot.command_teleop(TELEOP_NAMES[command.move], command.speed_fraction)
+        elif isinstance(command, p.SpeedLimit):
+            self.speed_limit = command
         elif isinstance(command, p.SetPose):
             try:
                 self.world.set_pose(Pose(command.x_m, command.y_m, command.yaw_rad))
@@ -137,6 +146,24 @@ class PicFirmware:
                 # A PIC knows no map and would take any pose; the emulation, moving its
                 # body there, cannot put it inside an obstacle: it keeps the old pose.
                 self.refused_poses += 1
+
+    def _guard(self, linear_m_s: float, angular_rad_s: float) -> tuple[float, float]:
+        """The motors' speed: the host's limit, and a pressed bumper holds the motion
+        into it (front: forward, back: backward); moving away is always allowed."""
+        forward, reverse = self.speed_limit.forward_m_s, self.speed_limit.reverse_m_s
+        bumpers = self.world.bumpers
+        if bumpers and bumpers[0]:
+            forward = 0.0
+        if len(bumpers) > 2 and bumpers[2]:
+            reverse = 0.0
+        v = linear_m_s
+        if forward is not None and v > forward:
+            v = forward
+        elif reverse is not None and v < -reverse:
+            v = -reverse
+        if v != linear_m_s:
+            self.limited_steps += 1
+        return v, angular_rad_s
 
     def _enqueue(
         self,

@@ -6,6 +6,7 @@ import argparse
 import time
 
 from guia_mesh import Node, add_mesh_args
+from guia_safety.params import add_safety_args, monitor_params
 from guia_wire.ring import RingConfig
 
 from .serial_port import LinkConfig
@@ -83,7 +84,24 @@ def main(argv: list[str] | None = None) -> None:
         default=ring.infrared_beam_rad,
         help="infrared beam width",
     )
+    parser.add_argument(
+        "--commanders",
+        default="local_planner,brain",
+        help="services (liveliness names) whose token going away stops the base and holds it "
+        "until they are back ('': none); one never seen holds nothing",
+    )
+    parser.add_argument(
+        "--robot-radius-m",
+        type=float,
+        default=0.19,
+        help="the base's radius: the ring is on its rim (the collision monitor's footprint)",
+    )
+    add_safety_args(parser)
     args = parser.parse_args(argv)  # fmt: skip
+    try:
+        safety = monitor_params(args, robot_radius_m=args.robot_radius_m)
+    except ValueError as exc:
+        parser.error(str(exc))
     for name in ("watchdog_s", "setpoint_watchdog_s", "open_wait_s"):
         if getattr(args, name) < 0:
             parser.error(f"--{name.replace('_', '-')} must be >= 0")
@@ -119,6 +137,9 @@ def main(argv: list[str] | None = None) -> None:
         setpoint_watchdog_s=args.setpoint_watchdog_s,
         sensor_range_m=args.sensor_range_m,
         ring=sensors,
+        safety=safety,
+        safety_state_period_s=args.safety_state_period_s,
+        commanders=tuple(n.strip() for n in args.commanders.split(",") if n.strip()),
         # On the mesh's sim clock (a simulation, the PIC emulated), the line's
         # timeouts and pacing are sim seconds, so a run faster than real time
         # keeps them; on the robot (wall clock), monotonic seconds.

@@ -23,6 +23,7 @@ from guia.base.v1.base_pb2 import (
     TELEOP_MOVE_UNSPECIFIED,
     Battery,
     Bumpers,
+    Lease,
     RangeScan,
     SensedObstacles,
     SetpointBatch,
@@ -34,10 +35,14 @@ from guia.base.v1.base_pb2 import (
 from guia.common.v1.common_pb2 import SEVERITY_ERROR, SEVERITY_INFO, Pose2D
 from guia.nav.v1.nav_pb2 import Preempt
 from guia_mesh import EVENT, STREAM, Node, keys
+from guia_safety.lease import Commanders
+from guia_safety.lease import Lease as SetpointLease
+from guia_safety.monitor import MonitorParams
 from guia_wire import protocol as p
 from guia_wire.ring import INFRARED, RingSensor
 
 from .plan import SetpointPlan, setpoint_frames
+from .safety import BridgeMonitor
 from .serial_port import LinkCallbacks, LinkConfig, PicLink
 from .watchdog import MotionWatchdog
 
@@ -45,6 +50,8 @@ ERR_LINK_LOST = 701
 ERR_UNPLUGGED = 702
 ERR_COMMAND_LOST = 703
 ERR_BAD_COMMAND = 704
+ERR_LEASE_EXPIRED = 705
+ERR_COMMANDER_GONE = 706
 ODOM = "odom"
 ACCEPTED_FRAMES = ("", ODOM)
 SENSOR_KINDS = {"ultrasonic": SENSOR_KIND_ULTRASONIC, INFRARED: SENSOR_KIND_INFRARED}
@@ -61,6 +68,9 @@ class BridgeService:
         sensor_range_m: float,
         ring: list[RingSensor] | None = None,
         setpoints_per_frame: int = 1,
+        commanders: tuple[str, ...] = (),
+        safety: MonitorParams | None = None,
+        safety_state_period_s: float = 1.0,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.node = node
@@ -71,6 +81,12 @@ class BridgeService:
         self.ring_mismatch = 0  # readings of sensors the ring does not have
         self.watchdog = MotionWatchdog(watchdog_s)
         self.setpoint_watchdog = MotionWatchdog(setpoint_watchdog_s)
+        # What commands the base: the queue's lease, and who holds the base when gone.
+        self.lease = SetpointLease()
+        self.commanders = Commanders(commanders)
+        self._refused_while_held = False
+        self._lease_batch = 0  # the batch the lease was granted with
+        self._guard = threading.Lock()  # lease and commanders: mesh and tick threads
         self._odom = node.publisher(keys.BASE_ODOM, Pose2D, STREAM)
         self._progress = node.publisher(keys.BASE_PROGRESS, SetpointProgress, STREAM)
         self._battery = node.publisher(keys.BASE_BATTERY, Battery, STREAM)
@@ -100,10 +116,20 @@ class BridgeService:
             ),
             clock,
         )
+        # The collision monitor on the ring that comes up the line (safety.py).
+        self.safety = BridgeMonitor(
+            node,
+            self.link.send,
+            safety,
+            ring=self.ring,
+            clock=self.link.clock,
+            state_period_s=safety_state_period_s,
+        )
         self._publisher = threading.Thread(
             target=self._publish, name="guia-pic-publish", daemon=True
         )
         node.subscribe(keys.BASE_SETPOINTS, SetpointBatch, self._on_setpoints, qos=EVENT)
+        node.subscribe(keys.BASE_LEASE, Lease, self._on_lease, qos=EVENT)
         node.subscribe(keys.BASE_VELOCITY, VelocityCommand, self._on_velocity, qos=EVENT)
         node.subscribe(keys.BASE_TELEOP, TeleopCommand, self._on_teleop, qos=EVENT)
         node.subscribe(
@@ -115,6 +141,8 @@ class BridgeService:
         node.subscribe(keys.BASE_SET_POSE, Pose2D, self._on_set_pose, qos=EVENT)
         self._closing = threading.Event()
         self._ticker = threading.Thread(target=self._tick, name="guia-pic-watchdog", daemon=True)
+        if commanders:
+            node.watch_alive(self._on_alive)
 
     def start(self) -> None:
         self._publisher.start()
@@ -155,10 +183,19 @@ class BridgeService:
                 self._bad(f"base/setpoints batch {batch.batch_id}: setpoint {i} is not finite")
                 return
             points.append(p.Setpoint(*values))
+        if not (math.isfinite(batch.lease_s) and batch.lease_s >= 0):
+            self._bad(f"base/setpoints batch {batch.batch_id}: lease_s {batch.lease_s}")
+            return
         if not points:
             if batch.replace:
                 self._stop("empty replacing batch")
             return
+        if self._refuse_while_held(f"setpoint batch {batch.batch_id}"):
+            return
+        if batch.lease_s > 0 or batch.replace:
+            with self._guard:
+                self.lease.grant(batch.lease_s, self.link.clock(), holder="local_planner")
+                self._lease_batch = batch.batch_id
         frames = setpoint_frames(batch.batch_id, 0, points, batch.replace, self.setpoints_per_frame)
         with self._plan_lock:
             self._plan.batch(batch.batch_id, points, batch.replace)
@@ -167,10 +204,50 @@ class BridgeService:
         self.watchdog.stopped()
         self.setpoint_watchdog.command(self.link.clock())
 
+    def _on_lease(self, msg: Lease) -> None:
+        with self._guard:
+            self.lease.renew(self.link.clock(), msg.lease_s)
+            if msg.holder:
+                self.lease.holder = msg.holder
+
+    def _refuse_while_held(self, what: str) -> bool:
+        """True (and one incident per hold) while a commander seen before is gone."""
+        with self._guard:
+            missing = self.commanders.missing
+            first = bool(missing) and not self._refused_while_held
+            self._refused_while_held = self._refused_while_held or bool(missing)
+        if first:
+            self.node.incident(
+                "base_held",
+                f"{what} refused: {', '.join(missing)} gone; the base holds until back",
+                code=ERR_COMMANDER_GONE,
+            )
+        return bool(missing)
+
+    def _on_alive(self, name: str, up: bool) -> None:
+        with self._guard:
+            if up:
+                if self.commanders.appeared(name) and not self.commanders.holding:
+                    self._refused_while_held = False
+                    self.node.log.info("commanders back: the base takes commands again")
+                return
+            if not self.commanders.vanished(name):
+                return
+        self._stop(f"{name} gone")
+        self.node.incident(
+            "commander_gone",
+            f"{name} went away: stopped the base; it holds until it is back",
+            code=ERR_COMMANDER_GONE,
+        )
+
     def _on_velocity(self, cmd: VelocityCommand) -> None:
         if not (math.isfinite(cmd.linear_m_s) and math.isfinite(cmd.angular_rad_s)):
             self._bad("base/velocity: not finite")
             return
+        if self._refuse_while_held("velocity command"):
+            return
+        with self._guard:
+            self.lease.release()
         with self._plan_lock:
             self._plan.clear()
             self.link.send(p.Velocity(cmd.linear_m_s, cmd.angular_rad_s), "velocity")
@@ -185,6 +262,8 @@ class BridgeService:
             self._stop(f"teleop stop from {cmd.source or '?'}")
             return
         fraction = cmd.speed_fraction if 0 < cmd.speed_fraction <= 1 else 1.0
+        with self._guard:
+            self.lease.release()
         with self._plan_lock:
             self._plan.clear()
             self.link.send(p.Teleop(cmd.move, fraction), "teleop")
@@ -204,6 +283,8 @@ class BridgeService:
         self.node.log.info("stop", why=why)
         self.watchdog.stopped()
         self.setpoint_watchdog.stopped()
+        with self._guard:
+            self.lease.release()
         self._send_stop("stop")
 
     def _send_stop(self, token: str) -> None:
@@ -229,6 +310,17 @@ class BridgeService:
                         f"no fresh {what} command for {dog.timeout_s:.2f} s: stopped the motors",
                         severity=SEVERITY_INFO,
                     )
+            with self._guard:
+                holder, lease_s = self.lease.holder, self.lease.lease_s
+                expired = self.lease.check(now)
+            if expired:
+                self._send_stop("lease")
+                self.node.incident(
+                    "lease_expired",
+                    f"no renewal of the setpoint lease from {holder or 'its holder'} "
+                    f"for {lease_s:.2f} s: stopped the base",
+                    code=ERR_LEASE_EXPIRED,
+                )
             if now - last_report >= 1.0:
                 last_report = now
                 self._report_lost()
@@ -294,7 +386,9 @@ class BridgeService:
         for scan in self._scans.feed(msg, now):  # first: a scan ends before what follows it
             self._obstacles.put(self._sensed(scan, now))
         for ranges in self._range_scans.feed(msg):
+            self.safety.ranges(ranges)
             self._range.put(self._range_scan(ranges, now))
+        self.safety.telemetry(msg)
         if isinstance(msg, p.Odometry):
             self._last_odometry = msg
             self._odom.put(
@@ -304,6 +398,10 @@ class BridgeService:
             with self._plan_lock:
                 if not self._plan.progress(msg.batch_id, msg.next_index, msg.idle):
                     return  # the stop of a resync being undone, not the end of the plan
+            if msg.idle and msg.remaining == 0:
+                with self._guard:
+                    if msg.batch_id == self._lease_batch:
+                        self.lease.release()  # the queue ended: nothing left to hold
             self._progress.put(
                 SetpointProgress(
                     batch_id=msg.batch_id,

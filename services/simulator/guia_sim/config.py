@@ -73,6 +73,12 @@ PARAMS: tuple[Param, ...] = (
     Param("gear_ratio", float, 50.0, "motor turns per wheel turn"),
     Param("max_speed_m_s", float, 0.5, "linear (and wheel) speed limit"),
     Param("max_accel_m_s2", float, 0.5, "linear acceleration limit"),
+    Param(
+        "stop_decel_m_s2",
+        float,
+        1.5,
+        "braking on a stop (a stop command, a lease run out, a commander gone)",
+    ),
     Param("max_angular_speed_rad_s", float, 1.5, "turn rate limit"),
     Param("max_angular_accel_rad_s2", float, 3.0, "turn acceleration limit"),
     Param("setpoint_tolerance_m", float, 0.05, "last setpoint reached within this"),
@@ -149,6 +155,13 @@ PARAMS: tuple[Param, ...] = (
         0.3,
         "never run more than this ahead of the last sensor frame the local planner answered "
         "(sim s; 0 = off): a loaded machine slows the world, not the planner's reactions in it",
+    ),
+    Param(
+        "commanders",
+        str,
+        "local_planner,brain",
+        "services (liveliness names) whose token going away stops the base and holds it "
+        "until they are back ('': none); one never seen holds nothing",
     ),
     Param("visitors", int, 0, "visitors on seeded random walks"),
     Param("visitor_radius_m", float, 0.25, "visitor body radius"),
@@ -227,6 +240,7 @@ def world_params(args: argparse.Namespace) -> WorldParams:
             gear_ratio=a.gear_ratio,
             max_speed_m_s=a.max_speed_m_s,
             max_accel_m_s2=a.max_accel_m_s2,
+            stop_decel_m_s2=a.stop_decel_m_s2,
             max_angular_speed_rad_s=a.max_angular_speed_rad_s,
             max_angular_accel_rad_s2=a.max_angular_accel_rad_s2,
             setpoint_tolerance_m=a.setpoint_tolerance_m,

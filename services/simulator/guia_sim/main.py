@@ -6,6 +6,7 @@ import argparse
 import sys
 
 from guia_mesh import Node, add_mesh_args
+from guia_safety.params import add_safety_args, monitor_params
 
 from .config import add_sim_args, build_world
 from .mapfile import MapError
@@ -16,8 +17,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="guia-sim", description=__doc__)
     add_mesh_args(parser)
     add_sim_args(parser)
+    add_safety_args(parser)
     args = parser.parse_args(argv)
     try:
+        safety = monitor_params(args, robot_radius_m=args.robot_radius_m)
         world = build_world(args)
     except (MapError, ValueError) as exc:
         print(f"guia-sim: {exc}", file=sys.stderr)
@@ -37,6 +40,9 @@ def main(argv: list[str] | None = None) -> int:
         idle_period_s=args.idle_period_s,
         pace_lead_s=args.pace_lead_s,
         yield_sound=args.yield_sound,
+        safety=safety,
+        safety_state_period_s=args.safety_state_period_s,
+        commanders=tuple(n.strip() for n in args.commanders.split(",") if n.strip()),
     )
     service.start()
     node.log.info(

@@ -53,6 +53,13 @@ class PlannerPace:
             self.off = False
             self._on_change(True)
 
+    def gone(self) -> None:
+        """The planner is known gone (its liveliness token went): stop pacing on
+        it now rather than after `give_up_s`, until it answers again."""
+        if not self.off and self.answered_s is not None:
+            self.off = True
+            self._on_change(False)
+
     def limit(self, wall_s: float) -> float | None:
         """How far sim time may run now; None when not pacing: off, no
         planner yet, every frame answered, or the planner given up."""

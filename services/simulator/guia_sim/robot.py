@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
 
@@ -41,6 +42,8 @@ class RobotParams:
     gear_ratio: float = 50.0
     max_speed_m_s: float = 0.5
     max_accel_m_s2: float = 0.5
+    # A stop (a stop command, a lease run out, a commander gone) brakes this hard.
+    stop_decel_m_s2: float = 1.5
     max_angular_speed_rad_s: float = 1.5
     max_angular_accel_rad_s2: float = 3.0
     setpoint_tolerance_m: float = 0.05
@@ -68,6 +71,7 @@ class RobotParams:
             "gear_ratio",
             "max_speed_m_s",
             "max_accel_m_s2",
+            "stop_decel_m_s2",
             "max_angular_speed_rad_s",
             "max_angular_accel_rad_s2",
             "setpoint_tolerance_m",
@@ -162,6 +166,7 @@ class Robot:
         self.linear_m_s = 0.0
         self.angular_rad_s = 0.0
         self.mode = Mode.IDLE
+        self.braking = False  # stopped: decelerating at stop_decel_m_s2 until at rest
         self.queue: deque[QueuedSetpoint] = deque()
         self._hold_v = 0.0
         self._hold_w = 0.0
@@ -181,6 +186,9 @@ class Robot:
         self.last_batch_id = 0
         self.last_next_index = 0
         self._segment_start = (pose.x_m, pose.y_m)
+        # (v, w) the controller wants -> (v, w) the motors get: the collision monitor
+        # (guia_sim.safety) or the firmware's bumpers; None: straight to the motors.
+        self.velocity_guard: Callable[[float, float], tuple[float, float]] | None = None
 
     # ----- commands -------------------------------------------------------
     def command_setpoints(
@@ -230,10 +238,11 @@ class Robot:
         self.mode = Mode.TELEOP
 
     def stop(self) -> None:
-        """Stop now (decelerating at the limits) and clear the queue."""
+        """Stop now (braking at `stop_decel_m_s2`) and clear the queue."""
         self.queue.clear()
         self._hold_v = self._hold_w = 0.0
         self.mode = Mode.IDLE
+        self.braking = True
 
     def teleport(self, pose: Pose) -> None:
         """Carry the body to `pose` (the kidnapped robot): the odometry does not notice."""
@@ -371,19 +380,32 @@ class Robot:
         """Advance `dt_s`: controller, limits, wheels, true pose and odometry."""
         self._time_s += dt_s
         p = self.params
-        v_des, w_des = self._within_wheel_limit(*self.desired_velocity())
+        v_des, w_des = self.desired_velocity()
+        capped = False
+        if self.velocity_guard is not None:
+            # The safety layer between the controller and the motors (the collision monitor):
+            # a speed it cuts is cut with the stop's braking.
+            v_want = v_des
+            v_des, w_des = self.velocity_guard(v_des, w_des)
+            capped = abs(v_des) < abs(v_want) - 1e-9
+        v_des, w_des = self._within_wheel_limit(v_des, w_des)
         # One step straight toward the target, as long as both limits allow: the new
         # (v, w) lies between two states within the wheel limit, so it is within too.
         dv, dw = v_des - self.linear_m_s, w_des - self.angular_rad_s
+        stopping = self.braking and self.mode is Mode.IDLE
+        braking = stopping or capped and abs(v_des) < abs(self.linear_m_s)
+        accel = max(p.stop_decel_m_s2, p.max_accel_m_s2) if braking else p.max_accel_m_s2
         fraction = 1.0
-        if abs(dv) > p.max_accel_m_s2 * dt_s:
-            fraction = p.max_accel_m_s2 * dt_s / abs(dv)
+        if abs(dv) > accel * dt_s:
+            fraction = accel * dt_s / abs(dv)
         if abs(dw) > p.max_angular_accel_rad_s2 * dt_s:
             fraction = min(fraction, p.max_angular_accel_rad_s2 * dt_s / abs(dw))
         v = self.linear_m_s + fraction * dv
         w = self.angular_rad_s + fraction * dw
         if abs(v) < 1e-9 and abs(w) < 1e-9 and v_des == 0.0 and w_des == 0.0:
             v = w = 0.0
+        if v == 0.0 and w == 0.0 or not stopping:
+            self.braking = False
         # The motor controller turns the wheels for (v, w) on the nominal geometry.
         half_base = p.wheel_base_m / 2
         left, right = v - w * half_base, v + w * half_base

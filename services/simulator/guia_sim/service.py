@@ -24,10 +24,14 @@ from guia.nav.v1 import nav_pb2
 from guia.sim.v1 import sim_pb2
 from guia.sound.v1 import sound_pb2
 from guia_mesh import EVENT, STREAM, Node, keys
+from guia_safety.lease import Commanders, Lease
+from guia_safety.monitor import MonitorParams
 
 from . import convert
 from .pace import PlannerPace
 from .pacer import Pacer
+from .robot import Mode
+from .safety import SimMonitor
 from .truth import Truth
 from .world import World
 
@@ -37,6 +41,8 @@ ERR_BAD_STEP = 802
 ERR_BAD_SPEEDUP = 803
 ERR_BAD_TELEPORT = 804
 ERR_REJECTED_COMMAND = 810
+ERR_LEASE_EXPIRED = 811
+ERR_COMMANDER_GONE = 812
 MAX_STEP_S = 3600.0
 # Held for an answer, the frame goes out again this often (wall s): a stream
 # sample may be dropped on a loaded machine, and an answer to a frame never
@@ -59,6 +65,9 @@ class SimService:
         idle_period_s: float,
         pace_lead_s: float = 0.0,
         yield_sound: str = "",
+        commanders: tuple[str, ...] = (),
+        safety: MonitorParams | None = None,
+        safety_state_period_s: float = 1.0,
         monotonic: Callable[[], float] = time.monotonic,
     ) -> None:
         self.node = node
@@ -74,6 +83,14 @@ class SimService:
         self.clock_period_s = clock_period_s
         self.idle_period_s = idle_period_s
         self.pace = PlannerPace(pace_lead_s, on_change=self._pace_changed)
+        # What commands the base: the queue's lease, and who holds the base when gone.
+        self.lease = Lease()
+        self._renewed_wall = -math.inf  # when (wall) the lease was last granted or renewed
+        self.commanders = Commanders(commanders)
+        self._refused_while_held = False  # one incident per hold, not one per batch
+        # Stopped for a commander's loss: a batch that comes before the robot is at rest waits.
+        self._braking_for_loss = False
+        self._deferred: base_pb2.SetpointBatch | None = None
         self._paced = False  # held for the planner since the last clock message
         self._frame_sent_wall = 0.0  # when it last went out (sent again while held)
         self._next_pose_s = 0.0
@@ -90,6 +107,10 @@ class SimService:
         self._lag_warned = False
         self._last_clock = (monotonic(), world.time_s)
         self.truth = Truth(node, world)  # clock, sim/*, collision incidents
+        # The collision monitor between the controller and the motors (safety.py).
+        self.safety = SimMonitor(
+            node, world, self.truth, safety, state_period_s=safety_state_period_s
+        )
         pub = node.publisher
         self.pub_odom = pub(keys.BASE_ODOM, common_pb2.Pose2D, STREAM)
         self.pub_range = pub(keys.SENSORS_RANGE, base_pb2.RangeScan, STREAM)
@@ -101,6 +122,7 @@ class SimService:
         self.pub_bumpers = pub(keys.BASE_BUMPERS, base_pb2.Bumpers, EVENT)
         sub = node.subscribe
         sub(keys.BASE_SETPOINTS, base_pb2.SetpointBatch, self._on_setpoints)
+        sub(keys.BASE_LEASE, base_pb2.Lease, self._on_lease)
         sub(keys.BASE_VELOCITY, base_pb2.VelocityCommand, self._on_velocity)
         sub(keys.BASE_TELEOP, base_pb2.TeleopCommand, self._on_teleop)
         sub(keys.BASE_STOP, base_pb2.StopCommand, self._on_stop)
@@ -115,6 +137,8 @@ class SimService:
             keys.SIM_CONTROL, sim_pb2.SimControl, sim_pb2.SimControlReply, self._on_control
         )
         self._thread = threading.Thread(target=self._loop, name="sim-loop", daemon=True)
+        if commanders:
+            node.watch_alive(self._on_alive)
 
     # ----- lifetime -------------------------------------------------------
     def start(self) -> None:
@@ -150,12 +174,18 @@ class SimService:
         if self.world.beacons:
             due = min(due, self._next_beacon_s)
         due = max(due, self.world.time_s + self.world.params.dt_s)
-        limit = self.pace.limit(self._now())
-        give_up = self.pace.give_up_at()
-        if limit is not None and due > limit and give_up is not None:
-            # Held for the planner: its answer wakes the loop (`_on_answer`); else
-            # the frame goes out again, or the planner is given up.
-            return min(wake, self._frame_sent_wall + PACE_RESEND_S, give_up + 1e-3)
+        now = self._now()
+        limit = self._pace_limit(now)
+        if limit is not None and due > limit:
+            # Held for the planner: its answer or renewal wakes the loop (`_on_answer`,
+            # `_on_lease`); else the frame goes out again, or the planner is given up.
+            wakes = [wake]
+            give_up = self.pace.give_up_at()
+            if self.pace.limit(now) is not None and give_up is not None:
+                wakes += [self._frame_sent_wall + PACE_RESEND_S, give_up + 1e-3]
+            if self._lease_holds(now):
+                wakes.append(self._renewed_wall + self.lease.lease_s + 1e-3)
+            return min(wakes)
         return min(wake, self.pacer.wall_at(due))
 
     # ----- pace ------------------------------------------------------------
@@ -178,7 +208,7 @@ class SimService:
         target = self.pacer.target(now)
         paced = False
         if not world.quiet:
-            limit = self.pace.limit(now)
+            limit = self._pace_limit(now)
             if limit is not None and limit < target:
                 target, paced = limit, True
         if world.quiet:
@@ -192,11 +222,12 @@ class SimService:
         count = 0
         while world.time_s + dt <= target + 1e-9:
             world.step()
+            self._after_step()
             frames = self.pace.frames
             self._sim_outputs()
             if self.pace.frames != frames:
                 # A new sensor frame went out: from here on it waits for its answer.
-                limit = self.pace.limit(self._now())
+                limit = self._pace_limit(self._now())
                 if limit is not None and limit < target:
                     target, paced = limit, True
             count += 1
@@ -221,6 +252,51 @@ class SimService:
                 self.log.warning("cannot keep up with the speedup", behind_s=round(behind, 3))
                 self._lag_warned = True
             self.pacer.rebase(self._now(), world.time_s)
+
+    def _lease_holds(self, now: float) -> bool:
+        """The world waits at the lease's end for a renewal, for up to the lease in
+        wall time: an accelerated world then never outruns its holder's heartbeat
+        on a loaded machine, and a holder silent for a lease of real time has its
+        lease run out at exactly `lease_s` of sim time after its last renewal."""
+        return self.lease.held and now - self._renewed_wall < self.lease.lease_s
+
+    def _pace_limit(self, now: float) -> float | None:
+        """How far sim time may run: the pace's limit, and the lease's end while it holds."""
+        limit = self.pace.limit(now)
+        if self._lease_holds(now):
+            limit = self.lease.expires_s if limit is None else min(limit, self.lease.expires_s)
+        return limit
+
+    def _after_step(self) -> None:
+        """The base's own watch, each step: the lease, and the stop for a lost commander."""
+        self._check_lease()
+        if self._braking_for_loss and not self.world.robot.moving:
+            self._braking_for_loss = False
+            deferred, self._deferred = self._deferred, None
+            if deferred is not None:
+                try:
+                    self._apply_setpoints(deferred)
+                except (convert.BadCommand, ValueError) as exc:
+                    self.log.warning("a batch held for rest was refused", error=str(exc))
+
+    def _check_lease(self) -> None:
+        lease, robot = self.lease, self.world.robot
+        if not lease.held:
+            return
+        if robot.mode is not Mode.SETPOINTS:
+            lease.release()  # the queue ended: nothing left to hold
+        elif self.world.time_s > lease.expires_s:
+            lease_s = lease.lease_s
+            lease.check(self.world.time_s)
+            robot.stop()
+            self.truth.incident(
+                "lease_expired",
+                f"no renewal of the setpoint lease from {lease.holder or 'its holder'} "
+                f"for {lease_s:.2f} s: stopped the base",
+                severity=common_pb2.SEVERITY_WARNING,
+                code=ERR_LEASE_EXPIRED,
+            )
+            self._publish_progress(only_changed=True)
 
     def _run_steps(self, count: int) -> None:
         """`count` steps as fast as possible (a `sim/control` step), outputs on their cadence."""
@@ -304,6 +380,7 @@ class SimService:
         self._publish_progress(only_changed=False)
         self._publish_bumpers()
         self.truth.stats()
+        self.safety.heartbeat()
 
     def _clock_due(self) -> float:
         """When the next clock message is due (wall): on its period while anything moves;
@@ -365,6 +442,7 @@ class SimService:
         self._last_scan_version = world.scan_version
         self._frame_sent_wall = self._now()
         self.pace.frame(t, self._frame_sent_wall)
+        self.safety.scan(world.scan(), odom, t)  # the very readings published
         self.pub_range.put(scan)
         self.pub_obstacles.put(sensed)
 
@@ -410,29 +488,52 @@ class SimService:
             self._cond.notify_all()
 
     def _on_setpoints(self, msg: base_pb2.SetpointBatch) -> None:
-        def apply() -> None:
-            points = convert.setpoints_from_proto(msg)
-            self.world.robot.command_setpoints(points, batch_id=msg.batch_id, replace=msg.replace)
-            pose = self.world.odometry_pose
-            self.log.debug(
-                "setpoints",
-                t=round(self.world.time_s, 2),
-                batch=msg.batch_id,
-                n=len(points),
-                replace=msg.replace,
-                first=points[0][:2] if points else None,
-                last=points[-1][:2] if points else None,
-                at=(round(pose.x_m, 2), round(pose.y_m, 2)),
-            )
+        self._command(keys.BASE_SETPOINTS, lambda: self._apply_setpoints(msg))
 
-        self._command(keys.BASE_SETPOINTS, apply)
+    def _apply_setpoints(self, msg: base_pb2.SetpointBatch) -> None:
+        """A batch, now (the caller holds the loop's lock and catches up first)."""
+        if self._refuse_while_held(f"setpoint batch {msg.batch_id}"):
+            return
+        if self._braking_for_loss and self.world.robot.moving:
+            self._deferred = msg  # the stop ends first: the newest batch waits for rest
+            return
+        points = convert.setpoints_from_proto(msg)
+        if not (math.isfinite(msg.lease_s) and msg.lease_s >= 0):
+            raise convert.BadCommand(f"lease_s {msg.lease_s} is not a duration")
+        self.world.robot.command_setpoints(points, batch_id=msg.batch_id, replace=msg.replace)
+        if msg.lease_s > 0 or msg.replace:
+            self.lease.grant(msg.lease_s, self.world.time_s, holder="local_planner")
+            self._renewed_wall = self._now()
+        pose = self.world.odometry_pose
+        self.log.debug(
+            "setpoints",
+            t=round(self.world.time_s, 2),
+            batch=msg.batch_id,
+            n=len(points),
+            replace=msg.replace,
+            first=points[0][:2] if points else None,
+            last=points[-1][:2] if points else None,
+            at=(round(pose.x_m, 2), round(pose.y_m, 2)),
+        )
+
+    def _on_lease(self, msg: base_pb2.Lease) -> None:
+        with self._cond:
+            self._catch_up(self._now())
+            if self.lease.renew(self.world.time_s, msg.lease_s):
+                self._renewed_wall = self._now()
+            if msg.holder:
+                self.lease.holder = msg.holder
+            self._cond.notify_all()
 
     def _on_velocity(self, msg: base_pb2.VelocityCommand) -> None:
         self.log.debug("velocity", v=msg.linear_m_s, w=msg.angular_rad_s)
-        self._command(
-            keys.BASE_VELOCITY,
-            lambda: self.world.robot.command_velocity(*convert.velocity_from_proto(msg)),
-        )
+
+        def apply() -> None:
+            if not self._refuse_while_held("velocity command"):
+                self.lease.release()
+                self.world.robot.command_velocity(*convert.velocity_from_proto(msg))
+
+        self._command(keys.BASE_VELOCITY, apply)
 
     def _on_teleop(self, msg: base_pb2.TeleopCommand) -> None:
         self.log.debug("teleop", move=msg.move, fraction=msg.speed_fraction, source=msg.source)
@@ -457,6 +558,50 @@ class SimService:
 
         self._command(keys.SOUND_STARTED, make_way)
 
+    # ----- what commands the base ----------------------------------------
+    def _refuse_while_held(self, what: str) -> bool:
+        """True (and one incident per hold) while a commander seen before is gone."""
+        missing = self.commanders.missing
+        if not missing:
+            return False
+        if not self._refused_while_held:
+            self._refused_while_held = True
+            self.truth.incident(
+                "base_held",
+                f"{what} refused: {', '.join(missing)} gone; the base holds until back",
+                severity=common_pb2.SEVERITY_WARNING,
+                code=ERR_COMMANDER_GONE,
+            )
+        return True
+
+    def _on_alive(self, name: str, up: bool) -> None:
+        with self._cond:
+            self._catch_up(self._now())
+            if up:
+                if self.commanders.appeared(name):
+                    self.log.info("a commander is back: the base takes commands again", name=name)
+                    if not self.commanders.holding:
+                        self._refused_while_held = False
+                return
+            if not self.commanders.vanished(name):
+                return
+            robot = self.world.robot
+            moving = robot.moving
+            robot.stop()
+            self.lease.release()
+            self._braking_for_loss = moving
+            if name == "local_planner":
+                self.pace.gone()  # no answer will come: do not wait the give-up time for it
+            self.truth.incident(
+                "commander_gone",
+                f"{name} went away{' while the robot moved' if moving else ''}: "
+                "stopped the base; it holds until it is back",
+                severity=common_pb2.SEVERITY_WARNING,
+                code=ERR_COMMANDER_GONE,
+            )
+            self._publish_progress(only_changed=True)
+            self._cond.notify_all()
+
     def _on_preempt(self, msg: nav_pb2.Preempt) -> None:
         self.log.debug("preempt", reason=msg.reason, detail=msg.detail)
         self._command(keys.BRAIN_PREEMPT, self.world.robot.stop)
@@ -464,6 +609,7 @@ class SimService:
     def _on_set_pose(self, msg: common_pb2.Pose2D) -> None:
         def apply() -> None:
             self.world.set_pose(convert.pose_from_proto(msg))
+            self.safety.reset()
             self._publish_pose()
             self._publish_sensors()
 

@@ -16,7 +16,7 @@ from typing import Any
 
 import rerun as rr
 import rerun.blueprint as rrb
-from guia.base.v1 import base_pb2
+from guia.base.v1 import base_pb2, safety_pb2
 from guia.brain.v1 import brain_pb2
 from guia.common.v1 import common_pb2
 from guia.localizer.v1 import localizer_pb2
@@ -76,6 +76,7 @@ STREAMS: tuple[Stream, ...] = (
     Stream(keys.LOCAL_PLANNER_STATUS, nav_pb2.LocalStatus),
     Stream(keys.BRAIN_STATE, brain_pb2.BrainState),
     Stream(keys.INCIDENTS, common_pb2.Incident),
+    Stream(keys.SAFETY_MONITOR, safety_pb2.SafetyMonitorState),
     Stream(keys.SOUND_STARTED, sound_pb2.SoundStarted),
     Stream(keys.SOUND_FINISHED, sound_pb2.SoundFinished),
     Stream(keys.MAP_CHANGED, map_pb2.MapChanged),
@@ -159,6 +160,8 @@ class Bridge:
         # The last estimate and true pose drawn, for the error line between them.
         self._estimate: geo.Point | None = None
         self._truth: geo.Point | None = None
+        self._estimate_yaw = 0.0
+        self._safety_state: safety_pb2.SafetyMonitorState | None = None
         self._draw_estimate = partial(
             scene.localized_pose, robot_radius_m=robot_radius_m, sensor_radius_m=sensor_radius_m
         )
@@ -185,6 +188,7 @@ class Bridge:
             keys.MAP_SAFETY_STATE: scene.safety_state,
             keys.SIM_WORLD: scene.world,
             keys.SIM_STATS: scene.sim_stats,
+            keys.SAFETY_MONITOR: self._safety,
         }
         self.rec.send_blueprint(blueprint())
         self._log(scene.frames(), stamp_s=None)
@@ -275,9 +279,19 @@ class Bridge:
     def _localized_pose(self, msg: localizer_pb2.LocalizedPose) -> list[Entry]:
         entries = self._draw_estimate(msg)
         self._estimate = (msg.pose.x_m, msg.pose.y_m)
+        self._estimate_yaw = msg.pose.yaw_rad
+        if self._safety_state is not None:
+            entries += scene.safety_zones(self._safety_state, *self._estimate, msg.pose.yaw_rad)
         if self._truth is not None:
             entries += scene.pose_error(self._estimate, self._truth)
         return entries
+
+    def _safety(self, msg: safety_pb2.SafetyMonitorState) -> list[Entry]:
+        """The monitor's zones, drawn around the estimate (again with each estimate)."""
+        self._safety_state = msg
+        if self._estimate is None:
+            return []
+        return scene.safety_zones(msg, *self._estimate, self._estimate_yaw)
 
     def _true_pose(self, msg: common_pb2.Pose2D) -> list[Entry]:
         entries = self._draw_truth(msg)

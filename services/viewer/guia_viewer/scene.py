@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 import rerun as rr
-from guia.base.v1 import base_pb2
+from guia.base.v1 import base_pb2, safety_pb2
 from guia.brain.v1 import brain_pb2
 from guia.common.v1 import common_pb2
 from guia.localizer.v1 import localizer_pb2
@@ -47,6 +47,8 @@ FOLLOWED = (0, 90, 255)
 SETPOINT = (170, 0, 170)
 SENSED = (255, 140, 0)
 BEAM_HIT = (255, 90, 60)
+ZONE_IDLE = (150, 150, 150)
+ZONE_ACTING = (240, 30, 30)
 BEAM_MISS = (160, 160, 160)
 VISITOR = (120, 60, 20)
 INCIDENT = (255, 0, 120)
@@ -377,6 +379,27 @@ def range_scan(msg: base_pb2.RangeScan, to_map: Rigid = IDENTITY) -> list[Entry]
         Entry(
             f"{MAP}/sensors/range",
             rr.LineStrips2D(strips, colors=colors, radii=0.006, draw_order=30.0),
+        )
+    ]
+
+
+def safety_zones(
+    msg: safety_pb2.SafetyMonitorState, x_m: float, y_m: float, yaw_rad: float
+) -> list[Entry]:
+    """The collision monitor's zones around the robot at (x, y, yaw), the one holding
+    the robot in red, with what it does as a label."""
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    strips, colors, labels = [], [], []
+    for zone in msg.zones:
+        ring = [(x_m + c * p.x_m - s * p.y_m, y_m + s * p.x_m + c * p.y_m) for p in zone.polygon]
+        strips.append([*ring, ring[0]])
+        acting = msg.holding and zone.name == msg.zone
+        colors.append(ZONE_ACTING if acting else ZONE_IDLE)
+        labels.append(f"{zone.name}: holding at {msg.cap_m_s:.2f} m/s" if acting else "")
+    return [
+        Entry(
+            f"{MAP}/robot/safety_zones",
+            rr.LineStrips2D(strips, colors=colors, labels=labels, radii=0.008, draw_order=39.0),
         )
     ]
 

@@ -290,3 +290,19 @@ def test_glass_cases_and_beacons_are_drawn():
     beacons = got[("world/map/beacons", "Points2D")].archetype
     assert batch_values(beacons, "positions")[0] == pytest.approx([0.1, 4.9])
     assert batch_values(beacons, "labels")[0] == "b1"
+
+
+def test_safety_zones_go_round_the_robot_and_the_holding_one_is_red():
+    from guia.base.v1 import safety_pb2
+
+    msg = safety_pb2.SafetyMonitorState(enabled=True, holding=True, zone="stop", cap_m_s=0.0)
+    for name in ("stop", "slow"):
+        zone = msg.zones.add(name=name)
+        for x, y in ((0.0, -0.2), (0.3, -0.2), (0.3, 0.2), (0.0, 0.2)):
+            zone.polygon.add(x_m=x, y_m=y)
+    [entry] = scene.safety_zones(msg, 1.0, 2.0, math.pi / 2)
+    strips = batch_values(entry.archetype, "strips")
+    assert len(strips) == 2 and len(strips[0]) == 5  # closed
+    assert strips[0][1] == pytest.approx([1.2, 2.3])  # (0.3, -0.2) turned a quarter left
+    colors = batch_values(entry.archetype, "colors")
+    assert colors[0] != colors[1]

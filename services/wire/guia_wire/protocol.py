@@ -21,6 +21,7 @@ TELEOP = 0x04
 STOP = 0x05
 SET_POSE = 0x06
 HEARTBEAT = 0x07
+SPEED_LIMIT = 0x08
 # Up: PIC -> host. Never acked (the next one replaces a lost one).
 ACK = 0x81
 ODOMETRY = 0x82
@@ -31,7 +32,7 @@ BUMPERS = 0x86
 HELLO = 0x87
 RANGES = 0x88
 
-SEQUENCED = {SYNC, SETPOINTS, VELOCITY, TELEOP, STOP, SET_POSE}
+SEQUENCED = {SYNC, SETPOINTS, VELOCITY, TELEOP, STOP, SET_POSE, SPEED_LIMIT}
 # The header `seq` of an ACK the PIC repeats on its own period (its ACK state, not
 # the answer to a frame just received: no round-trip sample). Other ACKs: 0.
 ACK_REPEAT = 1
@@ -41,6 +42,7 @@ MAX_OBSTACLES_PER_SCAN = 30
 MAX_RANGES_PER_FRAME = 64  # 17 + 64 x 2 bytes <= 240
 MAX_RING_SENSORS = 256  # `first` is a u8
 NO_ECHO_MM = 0xFFFF
+NO_LIMIT_MM_S = 0xFFFF
 
 
 class PayloadError(ValueError):
@@ -177,6 +179,30 @@ class SetPose:
     def unpack(payload: bytes) -> SetPose:
         x, y, yaw = _unpack("<iii", payload, "SET_POSE")
         return SetPose(x / 1000.0, y / 1000.0, yaw / 1000.0)
+
+
+@dataclass(frozen=True)
+class SpeedLimit:
+    """The host's collision monitor: the PIC drives forward at most `forward_m_s`
+    and backward at most `reverse_m_s` whatever it follows (turning is never
+    capped); None: no limit. Kept until the next one or a power cycle."""
+
+    forward_m_s: float | None
+    reverse_m_s: float | None
+
+    def pack(self) -> bytes:
+        def mm(v: float | None) -> int:
+            return NO_LIMIT_MM_S if v is None else _mm(v, 0, NO_LIMIT_MM_S - 1)
+
+        return struct.pack("<HH", mm(self.forward_m_s), mm(self.reverse_m_s))
+
+    @staticmethod
+    def unpack(payload: bytes) -> SpeedLimit:
+        fwd, rev = _unpack("<HH", payload, "SPEED_LIMIT")
+        return SpeedLimit(
+            None if fwd == NO_LIMIT_MM_S else fwd / 1000.0,
+            None if rev == NO_LIMIT_MM_S else rev / 1000.0,
+        )
 
 
 @dataclass(frozen=True)
@@ -548,6 +574,7 @@ Payload = (
     | Stop
     | SetPose
     | Heartbeat
+    | SpeedLimit
     | Ack
     | Odometry
     | Progress
@@ -566,6 +593,7 @@ TYPES: dict[int, Any] = {
     STOP: Stop,
     SET_POSE: SetPose,
     HEARTBEAT: Heartbeat,
+    SPEED_LIMIT: SpeedLimit,
     ACK: Ack,
     ODOMETRY: Odometry,
     PROGRESS: Progress,

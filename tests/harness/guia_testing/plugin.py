@@ -48,6 +48,9 @@ def service(
     ) -> Service:
         name = alive_name or service_name(command)
         log = tmp_path / f"{name}-{len(started)}.log"
+        if command == "guia-brain" and not any(p.startswith("--progress-file") for p in params):
+            # Its saved tour in the test's own directory, not the checkout's out/state.
+            params = (*params, f"--progress-file={tmp_path / f'brain-{len(started)}.json'}")
         svc = Service(command, [*mesh.args(clock=clock), *params], log, env)
         started.append(svc)
         if wait_alive:

@@ -15,7 +15,7 @@ import time
 import uuid
 from collections.abc import Callable
 
-from guia.base.v1 import base_pb2
+from guia.base.v1 import base_pb2, safety_pb2
 from guia.brain.v1 import brain_pb2
 from guia.common.v1 import common_pb2
 from guia.localizer.v1 import localizer_pb2
@@ -64,6 +64,7 @@ class ConsoleClient:
         self._feed(keys.SOUND_STARTED, sound_pb2.SoundStarted, s.on_sound_started, EVENT)
         self._feed(keys.SOUND_FINISHED, sound_pb2.SoundFinished, s.on_sound_finished, EVENT)
         self._feed(keys.LOCAL_PLANNER_STATUS, nav_pb2.LocalStatus, s.on_local_status, EVENT)
+        self._feed(keys.SAFETY_MONITOR, safety_pb2.SafetyMonitorState, s.on_safety, EVENT)
         node.subscribe(keys.BRAIN_COMMAND_ACK, brain_pb2.CommandAck, self._on_ack, qos=EVENT)
 
     def _feed(self, key: str, msg_type: type, update: Callable, qos: object) -> None:

@@ -12,7 +12,7 @@ from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
 
-from guia.base.v1 import base_pb2
+from guia.base.v1 import base_pb2, safety_pb2
 from guia.brain.v1 import brain_pb2
 from guia.common.v1 import common_pb2
 from guia.localizer.v1 import localizer_pb2
@@ -50,6 +50,8 @@ class RobotStatus:
     battery: dict[str, Any] | None = None
     sound: str | None = None
     local: dict[str, Any] | None = None
+    #: The base's collision monitor (`safety/monitor`).
+    safety: dict[str, Any] | None = None
     alive: list[str] = field(default_factory=list)
     incidents: deque[dict[str, Any]] = field(init=False)
     #: Wall time (monotonic) of the last message of any kind; None before the first.
@@ -146,6 +148,19 @@ class RobotStatus:
                 self.sound = None
             self._touch(now_s)
 
+    def on_safety(self, msg: safety_pb2.SafetyMonitorState, now_s: float) -> None:
+        with self._lock:
+            self.safety = {
+                "enabled": msg.enabled,
+                "holding": msg.holding,
+                "action": _enum_word(safety_pb2.SafetyAction, msg.action, "SAFETY_ACTION_"),
+                "zone": msg.zone,
+                "reading_index": msg.reading_index,
+                "range_m": msg.range_m,
+                "cap_m_s": msg.cap_m_s,
+            }
+            self._touch(now_s)
+
     def on_local_status(self, msg: nav_pb2.LocalStatus, now_s: float) -> None:
         with self._lock:
             self.local = {
@@ -173,6 +188,7 @@ class RobotStatus:
                 "battery": dict(self.battery) if self.battery else None,
                 "sound": self.sound,
                 "local_planner": dict(self.local) if self.local else None,
+                "safety": dict(self.safety) if self.safety else None,
                 "incidents": list(self.incidents),
                 "incidents_seen": self.incidents_seen,
                 "alive": list(self.alive),
@@ -213,8 +229,25 @@ def format_lines(snapshot: dict[str, Any]) -> dict[str, str]:
         if local
         else "unknown",
         "alive": ", ".join(snapshot.get("alive") or []) or "nobody",
+        "safety": _safety_line(snapshot.get("safety")),
     }
     return lines
+
+
+def _safety_line(safety: dict[str, Any] | None) -> str:
+    """`HOLDING: stop zone 'stop', sensor 0 at 0.09 m (cap 0.00 m/s)`, or `clear`."""
+    if safety is None:
+        return "unknown"
+    if not safety["enabled"]:
+        return "off"
+    if not safety["holding"]:
+        return "clear"
+    line = f"HOLDING: {safety['action']}"
+    if safety["zone"]:
+        line += f" zone '{safety['zone']}'"
+    if safety["reading_index"] >= 0:
+        line += f", sensor {safety['reading_index']} at {safety['range_m']:.2f} m"
+    return line + f" (cap {max(0.0, safety['cap_m_s']):.2f} m/s)"
 
 
 def _pose_line(pose: dict[str, Any]) -> str:

@@ -201,6 +201,7 @@ class ConsoleApp(App[None]):
             ("battery", lines["battery"]),
             ("sound", lines["sound"]),
             ("planner", lines["local"]),
+            ("safety", lines["safety"]),
             ("teleop", teleop),
             ("link", link),
             ("alive", lines["alive"]),

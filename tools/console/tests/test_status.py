@@ -89,3 +89,21 @@ def test_localizer_state_and_the_pose_spread_are_shown():
     assert lines["localizer"] == (
         "lost · match 0.21 · 500 particles · 2 beacons · readings do not match the map"
     )
+
+
+def test_the_collision_monitor_holding_the_robot_is_shown():
+    from guia.base.v1 import safety_pb2
+
+    status = RobotStatus()
+    assert format_lines(status.to_dict())["safety"] == "unknown"
+    msg = safety_pb2.SafetyMonitorState(
+        enabled=True, action=safety_pb2.SAFETY_ACTION_NONE, reading_index=-1, cap_m_s=-1.0
+    )
+    status.on_safety(msg, 1.0)
+    assert format_lines(status.to_dict())["safety"] == "clear"
+    msg.holding, msg.action, msg.zone = True, safety_pb2.SAFETY_ACTION_STOP, "stop"
+    msg.reading_index, msg.range_m, msg.cap_m_s = 0, 0.09, 0.0
+    status.on_safety(msg, 2.0)
+    line = format_lines(status.to_dict())["safety"]
+    assert line == "HOLDING: stop zone 'stop', sensor 0 at 0.09 m (cap 0.00 m/s)"
+    assert json.dumps(status.to_dict())

@@ -2,7 +2,10 @@
 
 One thread per child blocks in `wait()` (no polling); a crash is restarted
 after a back-off that starts at `first_backoff_s` and doubles up to
-`max_backoff_s`, reset once a run lasted `healthy_s`. Children run in their
+`max_backoff_s`, reset once a run lasted `healthy_s`. A service that keeps
+crashing (`FLAPPING_RESTARTS` runs in a row shorter than `healthy_s`) is
+said so once, and its crashes are not echoed one by one until it has run
+healthy again. Children run in their
 own process group and get SIGTERM if the launcher itself dies (Linux
 PR_SET_PDEATHSIG), so nothing is left behind. That signal follows the
 *thread* that forked, so one long-lived spawner thread forks every child.
@@ -26,6 +29,9 @@ from typing import IO
 
 from .manifest import REPO, Manifest, ServiceSpec
 
+# This many short runs in a row: the service keeps crashing (said once).
+FLAPPING_RESTARTS = 3
+
 
 def _die_with_parent() -> None:
     if sys.platform.startswith("linux"):
@@ -45,6 +51,7 @@ class Child:
     last_exit: int | None = None
     started_at: float = 0.0
     backoff_s: float = 0.0
+    short_runs: int = 0  # crashes in a row, each before healthy_s
     thread: threading.Thread | None = None
     log: IO[bytes] | None = field(default=None, repr=False)
 
@@ -140,7 +147,15 @@ class Launcher:
                 return
             ran_s = time.monotonic() - child.started_at
             child.state = "crashed"
-            self.echo(f"launcher: {child.spec.name} exited with {code} after {ran_s:.1f} s")
+            child.short_runs = child.short_runs + 1 if ran_s < self.healthy_s else 0
+            if child.short_runs == FLAPPING_RESTARTS:
+                self.echo(
+                    f"launcher: {child.spec.name} keeps crashing ({child.short_runs} runs in a row"
+                    f" under {self.healthy_s:.0f} s, last exit {code}); restarting it with back-off"
+                    f" up to {self.max_backoff_s:.1f} s, quietly until it runs {self.healthy_s:.0f} s"
+                )
+            elif child.short_runs < FLAPPING_RESTARTS:
+                self.echo(f"launcher: {child.spec.name} exited with {code} after {ran_s:.1f} s")
             if not child.spec.restart:
                 self._write_state()
                 return
@@ -157,9 +172,11 @@ class Launcher:
             if self._stopping.is_set():
                 return
             child.restarts += 1
-            self.echo(
-                f"launcher: restarting {child.spec.name} (restart {child.restarts}, back-off {delay:.1f} s)"
-            )
+            if child.short_runs < FLAPPING_RESTARTS:
+                self.echo(
+                    f"launcher: restarting {child.spec.name} (restart {child.restarts},"
+                    f" back-off {delay:.1f} s)"
+                )
             self._spawn(child)
             self._write_state()
 

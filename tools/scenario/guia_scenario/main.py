@@ -5,6 +5,7 @@
         [--timeout-s S] [--report R.json] [--record R.rrd]
         [--base emulated-pic [--line-faults CORRUPT,DROP]]
         [--perfect] [--localizer mcl|odometry] [--kidnap-after-goal K [--kidnap-m M]]
+        [--kill SERVICE]  (chaos: that service SIGKILLed while the robot drives)
     just scenario --hall SEED ...        (a random hall with rotated cases instead of a map)
 
 Exit status 0 when the tour completed with no collision, 1 otherwise, 2 on
@@ -157,6 +158,13 @@ def parser() -> argparse.ArgumentParser:
         "--kidnap-m", type=_positive, default=5.0, help="how far it is carried (default 5 m)"
     )
     p.add_argument(
+        "--kill",
+        metavar="SERVICE",
+        help="chaos: SIGKILL this service (its manifest name: map, global_planner, local_planner,"
+        " brain, timer, sound, base, ...) once while the robot drives faster than 0.2 m/s, with"
+        " restarts on; the report's `chaos` says how the robot took it",
+    )
+    p.add_argument(
         "--trace-localization",
         type=Path,
         metavar="FILE",
@@ -242,6 +250,8 @@ def main(argv: list[str] | None = None) -> None:
         kidnap_m=args.kidnap_m,
         kidnap_seed=args.seed if args.seed is not None else 1,
         trace_localization=args.trace_localization,
+        kill=args.kill,
+        kill_seed=args.seed if args.seed is not None else 1,
     )
     if args.line_faults is not None:
         options.line_faults = args.line_faults

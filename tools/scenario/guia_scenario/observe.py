@@ -51,6 +51,8 @@ class Observer:
         self.pose_s: float | None = None
         self.pose_wall: float | None = None  # when it came (monotonic s)
         self.observed = Observed()
+        # The incidents of severity error (someone has to see to them), as (t, kind, detail).
+        self.errors: list[tuple[float, str, str]] = []
         self._last_safety: float | None = None
         # Charges the simulator counted before the guide started (a robot starting
         # on the charger counts one).
@@ -133,6 +135,8 @@ class Observer:
     def _on_incident(self, msg: common_pb2.Incident) -> None:
         with self.lock:
             self.observed.incidents.append((msg.stamp_s, msg.kind, f"{msg.source}: {msg.detail}"))
+            if msg.severity == common_pb2.SEVERITY_ERROR:
+                self.errors.append((msg.stamp_s, msg.kind, f"{msg.source}: {msg.detail}"))
         if self.narrator is not None:
             self.narrator.incident(msg.kind, f"{msg.source}: {msg.detail}", msg.stamp_s)
 

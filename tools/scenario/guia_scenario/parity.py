@@ -35,11 +35,16 @@ def emulated_pic_manifest(
     if base is None or base.get("impl", "base") != "simulator":
         raise ValueError("the manifest's [services.base] is not the simulator (impl = 'simulator')")
     world = dict(base.get("params", {}))
+    # The collision monitor runs in the bridge, before the line (the PIC only caps).
+    safety = {k: world.pop(k) for k in list(world) if k.startswith("safety_")}
+    if "robot_radius_m" in world:
+        safety["robot_radius_m"] = world["robot_radius_m"]
     host_end, device_end = run_dir / "pic-host", run_dir / "pic-dev"
     services["base"] = {
         "host": base.get("host", "robot"),
         "impl": "pic_bridge",
         "params": {
+            **safety,
             **(bridge or {}),
             "port": str(host_end),
             "sensor_range_m": world.get("sensor_range_m", 2.0),

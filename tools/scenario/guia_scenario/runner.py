@@ -17,6 +17,7 @@ from guia.map.v1 import map_pb2
 from guia_launcher.main import open_router
 from guia_mesh import MeshOptions, keys
 
+from .chaos import Chaos
 from .manifest import (
     REPO,
     ROBOT_MANIFEST,
@@ -71,6 +72,10 @@ class ScenarioOptions:
     kidnap_seed: int = 1
     # Write what the localizer sees (odometry, scans, truth) here (trace.py).
     trace_localization: Path | None = None
+    # Chaos (chaos.py): SIGKILL this service (its manifest name: map, brain, base, ...)
+    # once while the robot drives, at a moment drawn from `kill_seed`; restarts on.
+    kill: str | None = None
+    kill_seed: int = 1
 
 
 @dataclass
@@ -229,6 +234,64 @@ def kidnap(obs: Observer, options: ScenarioOptions) -> str:
     return f"kidnap: no free place {options.kidnap_m} m away near a wall or case{why}"
 
 
+def bring_up(
+    stack: Stack, obs: Observer, manifest: dict[str, Any], startup_timeout_s: float, log_dir: Path
+) -> None:
+    """Wait until every service of the run is up, the clock runs and a fresh pose came."""
+    wanted = {
+        _ALIVE[svc.get("impl", name)]
+        for name, svc in manifest["services"].items()
+        if svc.get("impl", name) in _ALIVE
+    }
+    deadline = time.monotonic() + startup_timeout_s
+    while not wanted <= obs.alive():
+        crashed = stack.crashed()
+        if crashed:
+            raise ScenarioError("a service died at start:\n" + "\n".join(crashed))
+        if time.monotonic() > deadline:
+            missing = sorted(wanted - obs.alive())
+            raise ScenarioError(
+                f"services not up within {startup_timeout_s} s: {missing} (logs in {log_dir})"
+            )
+        time.sleep(0.2)
+    if not obs.node.clock.wait_started(30.0):
+        raise ScenarioError("no `clock` from the simulator within 30 s")
+    # The brain needs a pose before a guide can start: wait for a localizer/pose that
+    # came 0.3 s of wall time after every service was up, so the brain's
+    # subscription had surely reached the base (a still simulator sends its pose
+    # once, then every idle_period_s of wall time; through the bridge it comes over
+    # the line, after the ground truth). In sim seconds "a while" shrank with the
+    # speedup, and at 10x the brain could miss the only pose for 2 s.
+    up_wall = time.monotonic() + 0.3
+    with obs.lock:
+        if not obs.lock.wait_for(
+            lambda: (
+                bool(obs.true_poses)
+                and obs.stats is not None
+                and obs.pose_wall is not None
+                and obs.pose_wall > up_wall
+            ),
+            timeout=30.0,
+        ):
+            raise ScenarioError(
+                "no sim/true_pose, sim/stats or fresh localizer/pose within 30 s of the clock"
+            )
+    time.sleep(0.3)
+
+
+def mesh_options(manifest: dict[str, Any], robot_id: str, endpoint: str) -> MeshOptions:
+    """The run's own session (the observer's) on its router."""
+    return MeshOptions(
+        mode="peer",
+        connect=[endpoint],
+        listen=["tcp/127.0.0.1:0"],
+        no_multicast_scouting=True,
+        cfg=["transport/link/tx/lease:1000"],
+        robot_id=robot_id,
+        clock="sim" if manifest.get("clock") == "sim" else "wall",
+    )
+
+
 def run_scenario(options: ScenarioOptions) -> ScenarioResult:
     log_dir = options.keep_logs or Path(tempfile.mkdtemp(prefix="guia-scenario-"))
     log_dir.mkdir(parents=True, exist_ok=True)
@@ -238,17 +301,26 @@ def run_scenario(options: ScenarioOptions) -> ScenarioResult:
     speedup = float(world["params"].get("speedup", 1.0))
     endpoint = f"tcp/127.0.0.1:{_free_port()}"
     robot_id = f"scn{uuid.uuid4().hex[:8]}"
-    mesh = MeshOptions(
-        mode="peer",
-        connect=[endpoint],
-        listen=["tcp/127.0.0.1:0"],
-        no_multicast_scouting=True,
-        cfg=["transport/link/tx/lease:1000"],
-        robot_id=robot_id,
-        clock="sim" if manifest.get("clock") == "sim" else "wall",
-    )
+    mesh = mesh_options(manifest, robot_id, endpoint)
+    chaos: Chaos | None = None
+    if options.kill is not None:
+        svc = manifest["services"].get(options.kill)
+        if svc is None:
+            raise ScenarioError(
+                f"--kill: no service {options.kill!r} in the run "
+                f"(it has {', '.join(sorted(manifest['services']))})"
+            )
+        chaos = Chaos(
+            options.kill,
+            _ALIVE.get(svc.get("impl", options.kill), options.kill),
+            seed=options.kill_seed,
+            speedup=speedup,
+            can_slow="pic" not in manifest["services"],
+        )
     router = open_router(endpoint, lease_ms=1000)
-    stack = Stack(manifest, robot_id=robot_id, endpoint=endpoint, log_dir=log_dir)
+    stack = Stack(
+        manifest, robot_id=robot_id, endpoint=endpoint, log_dir=log_dir, restart=chaos is not None
+    )
     wall0 = time.monotonic()
     # When the tour ended: the real-time factor counts the start-up, not the
     # shut-down nor the wait for the last sim/stats.
@@ -263,47 +335,8 @@ def run_scenario(options: ScenarioOptions) -> ScenarioResult:
             narrator.line(f"starting {len(manifest['services'])} services (logs in {log_dir})")
         stack.start()
         obs = Observer(mesh, narrator)
-        wanted = {
-            _ALIVE[svc.get("impl", name)]
-            for name, svc in manifest["services"].items()
-            if svc.get("impl", name) in _ALIVE
-        }
-        deadline = time.monotonic() + options.startup_timeout_s
-        while not wanted <= obs.alive():
-            crashed = stack.crashed()
-            if crashed:
-                raise ScenarioError("a service died at start:\n" + "\n".join(crashed))
-            if time.monotonic() > deadline:
-                missing = sorted(wanted - obs.alive())
-                raise ScenarioError(
-                    f"services not up within {options.startup_timeout_s} s: "
-                    f"{missing} (logs in {log_dir})"
-                )
-            time.sleep(0.2)
+        bring_up(stack, obs, manifest, options.startup_timeout_s, log_dir)
         clock = obs.node.clock
-        if not clock.wait_started(30.0):
-            raise ScenarioError("no `clock` from the simulator within 30 s")
-        # The brain needs a pose before a guide can start: wait for a localizer/pose that
-        # came 0.3 s of wall time after every service was up, so the brain's
-        # subscription had surely reached the base (a still simulator sends its pose
-        # once, then every idle_period_s of wall time; through the bridge it comes over
-        # the line, after the ground truth). In sim seconds "a while" shrank with the
-        # speedup, and at 10x the brain could miss the only pose for 2 s.
-        up_wall = time.monotonic() + 0.3
-        with obs.lock:
-            if not obs.lock.wait_for(
-                lambda: (
-                    bool(obs.true_poses)
-                    and obs.stats is not None
-                    and obs.pose_wall is not None
-                    and obs.pose_wall > up_wall
-                ),
-                timeout=30.0,
-            ):
-                raise ScenarioError(
-                    "no sim/true_pose, sim/stats or fresh localizer/pose within 30 s of the clock"
-                )
-        time.sleep(0.3)
         if options.trace_localization is not None:
             trace = start_trace(obs, manifest, options.trace_localization)
         if narrator is not None:
@@ -348,6 +381,11 @@ def run_scenario(options: ScenarioOptions) -> ScenarioResult:
                     error = kidnap(obs, options)
                     if error:
                         break
+            if chaos is not None and chaos.phase != "done":
+                chaos.poll(now, t_start, obs, stack)
+                if chaos.error:
+                    error = chaos.error
+                    break
             if now > t_end:
                 error = f"timeout: the tour did not end within {options.timeout_s} s of sim time"
                 break
@@ -391,4 +429,11 @@ def run_scenario(options: ScenarioOptions) -> ScenarioResult:
         observed.incidents.append((observed.sim_time_s, "scenario_error", error))
     if not math.isfinite(observed.min_clearance_m):
         observed.min_clearance_m = math.inf
-    return ScenarioResult(build_report(observed), log_dir, takeover, error)
+    report = build_report(observed)
+    if chaos is not None:
+        report["chaos"] = (
+            chaos.result.as_dict()
+            if chaos.result is not None
+            else {"service": chaos.service, "killed": chaos.phase not in ("waiting", "slowed")}
+        )
+    return ScenarioResult(report, log_dir, takeover, error)

@@ -2,7 +2,8 @@
 (`tools/launcher/guia_launcher`): the run's manifest is written to the log
 directory with a unique robot id, a Zenoh config pointing at the run's own
 router, and restarts off (a crash during a scenario is a failure, not
-something to hide)."""
+something to hide), except in a chaos run, where the launcher restarts what
+was killed as it would on the robot."""
 
 from __future__ import annotations
 
@@ -15,6 +16,9 @@ from guia_launcher.manifest import ManifestError, load
 from guia_launcher.supervisor import Launcher
 
 from .manifest import ScenarioError, dumps
+
+# With restarts on, a service that crashed this often is a failure of the run.
+RESTARTS_BEFORE_FAILING = 3
 
 
 def zenoh_config(endpoint: str) -> str:
@@ -32,7 +36,7 @@ def zenoh_config(endpoint: str) -> str:
 
 
 def run_manifest(
-    manifest: dict[str, Any], *, robot_id: str, endpoint: str, log_dir: Path
+    manifest: dict[str, Any], *, robot_id: str, endpoint: str, log_dir: Path, restart: bool = False
 ) -> dict[str, Any]:
     """The manifest as this run starts it (a new dict)."""
     m = copy.deepcopy(manifest)
@@ -43,17 +47,30 @@ def run_manifest(
         host["zenoh"] = str(zpath)
         host.pop("router", None)
     for svc in m.get("services", {}).values():
-        svc["restart"] = False
+        svc["restart"] = restart
+    brain = m.get("services", {}).get("brain")
+    if brain is not None:
+        # The run's saved tour goes with its logs (a run's robot id is its own anyway).
+        brain.setdefault("params", {})["progress_file"] = str(log_dir / "brain-progress.json")
     return m
 
 
 class Stack:
     """The run's services, started and watched by the launcher."""
 
-    def __init__(self, manifest: dict[str, Any], *, robot_id: str, endpoint: str, log_dir: Path):
+    def __init__(
+        self,
+        manifest: dict[str, Any],
+        *,
+        robot_id: str,
+        endpoint: str,
+        log_dir: Path,
+        restart: bool = False,
+    ):
         self.log_dir = log_dir
+        self.restart = restart
         self.manifest = run_manifest(
-            manifest, robot_id=robot_id, endpoint=endpoint, log_dir=log_dir
+            manifest, robot_id=robot_id, endpoint=endpoint, log_dir=log_dir, restart=restart
         )
         path = log_dir / "manifest.toml"
         path.write_text(dumps(self.manifest))
@@ -66,10 +83,14 @@ class Stack:
         self.launcher.start()
 
     def crashed(self) -> list[str]:
-        """Services that exited, each with its exit code and the end of its log."""
+        """Services that exited, each with its exit code and the end of its log
+        (with restarts on, only one that crashed again and again: the launcher
+        restarts the rest)."""
         out = []
         for st in self.launcher.status():
-            if st["state"] != "crashed":
+            restarts = st["restarts"]
+            again = isinstance(restarts, int) and restarts >= RESTARTS_BEFORE_FAILING
+            if st["state"] != "crashed" or self.restart and not again:
                 continue
             log = self.log_dir / f"{st['service']}.log"
             tail = log.read_text(errors="replace")[-1500:] if log.is_file() else ""

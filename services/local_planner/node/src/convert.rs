@@ -220,12 +220,13 @@ pub fn plan_reply(result: &nav::PlanResult) -> PlanReply {
     }
 }
 
-/// The planner's map-frame setpoints as a batch in the base's frame.
+/// The planner's map-frame setpoints as a batch in the base's frame, with
+/// its stamp and the lease it holds the base's queue by.
 pub fn batch(
     batch_id: u64,
     setpoints: &[Setpoint],
     replace: bool,
-    stamp_s: f64,
+    (stamp_s, lease_s): (f64, f64),
     odom_from_map: Rigid,
 ) -> base::SetpointBatch {
     base::SetpointBatch {
@@ -240,6 +241,7 @@ pub fn batch(
         replace,
         stamp_s,
         frame: ODOM.into(),
+        lease_s,
     }
 }
 
@@ -454,9 +456,10 @@ mod tests {
             point: Point::new(3.0, 1.0),
             max_speed_m_s: 0.3,
         }];
-        let b = batch(1, &sp, true, 0.0, l.map_from_odom.inverse());
+        let b = batch(1, &sp, true, (0.0, 0.25), l.map_from_odom.inverse());
         let q = b.setpoints[0].point.as_ref().unwrap();
         assert!((q.x_m - 3.0).abs() < 1e-12 && q.y_m.abs() < 1e-12 && b.frame == "odom");
+        assert!((b.lease_s - 0.25).abs() < 1e-12);
         let bad = base::SensedObstacles {
             frame: "base_link".into(),
             ..seen

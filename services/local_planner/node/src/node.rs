@@ -6,7 +6,7 @@ use guia_local_planner::config::Params;
 use guia_local_planner::planner::{Output, Planner, State};
 use guia_mesh::keys;
 use guia_mesh::{MeshArgs, Node, Publisher, Qos};
-use guia_proto::base::v1::{SensedObstacles, SetpointBatch, SetpointProgress, StopCommand};
+use guia_proto::base::v1::{Lease, SensedObstacles, SetpointBatch, SetpointProgress, StopCommand};
 use guia_proto::localizer::v1::LocalizedPose;
 use guia_proto::map::v1::{
     GridReply, GridRequest, LocalObstacles, MapChanged, SafetyRequest, SafetyState,
@@ -86,6 +86,11 @@ pub struct Args {
     /// goes down again from the robot.
     #[arg(long, default_value_t = 0.05)]
     pub frame_shift_m: f64,
+    /// The lease each setpoint batch carries: the base stops and clears its
+    /// queue when this planner has not renewed it (`base/lease`, three times a
+    /// lease while it drives) for this long. 0: no lease.
+    #[arg(long, default_value_t = 0.25)]
+    pub lease_s: f64,
 }
 
 impl Args {
@@ -133,6 +138,8 @@ enum Event {
 
 struct Ports {
     setpoints: Publisher<SetpointBatch>,
+    lease: Publisher<Lease>,
+    lease_s: f64,
     stop: Publisher<StopCommand>,
     status: Publisher<LocalStatus>,
     path: Publisher<Polyline>,
@@ -156,6 +163,12 @@ pub fn run(args: Args) -> Result<(), String> {
             args.cycle_s, args.grid_period_s, args.frame_shift_m
         ));
     }
+    if !(args.lease_s >= 0.0 && args.lease_s.is_finite()) {
+        return Err(format!(
+            "--lease-s={} must be a duration (0: no lease)",
+            args.lease_s
+        ));
+    }
     let node = Arc::new(Node::open("local_planner", &args.mesh).map_err(mesh_err)?);
     // Asked on some code paths only (a blockage, a safety change): declared up front.
     node.asks::<PlanRequest, PlanResult>(keys::GLOBAL_PLANNER_PLAN);
@@ -164,6 +177,10 @@ pub fn run(args: Args) -> Result<(), String> {
         setpoints: node
             .publisher(keys::BASE_SETPOINTS, Qos::Event)
             .map_err(mesh_err)?,
+        lease: node
+            .publisher(keys::BASE_LEASE, Qos::Event)
+            .map_err(mesh_err)?,
+        lease_s: args.lease_s,
         stop: node
             .publisher(keys::BASE_STOP, Qos::Event)
             .map_err(mesh_err)?,
@@ -241,11 +258,13 @@ fn event_loop(
 ) {
     let clock = node.clock();
     let mut last_grid = Instant::now();
+    let mut lease = Renewal::new(ports.lease_s);
     loop {
         // The cycle runs only while there is a goal (retries, timeouts, the
-        // hold of sensed obstacles); idle, the loop sleeps until a message.
+        // hold of sensed obstacles, the lease's renewal); idle, the loop
+        // sleeps until a message.
         let received = if planner.is_active() {
-            rx.recv_timeout(cycle)
+            rx.recv_timeout(lease.wait(&clock, cycle))
         } else {
             rx.recv().map_err(|_| flume::RecvTimeoutError::Disconnected)
         };
@@ -256,6 +275,7 @@ fn event_loop(
                 for output in planner.tick(now) {
                     execute(node, tx, ports, &mut frames, output, now, None);
                 }
+                lease.renew_if_due(&ports.lease, planner.is_active(), now);
                 continue;
             }
             Err(flume::RecvTimeoutError::Disconnected) => return,
@@ -274,12 +294,74 @@ fn event_loop(
             }
         }
         let now = clock.now_s();
+        lease.renew_if_due(&ports.lease, planner.is_active(), now);
         if last_grid.elapsed() >= grid_period {
             if let Some(grid) = planner.grid() {
                 last_grid = Instant::now();
                 put(&ports.grid, &convert::grid(grid, now));
             }
         }
+    }
+}
+
+/// The lease of the base's queue, renewed from this loop (not a thread of
+/// its own): a loop that hangs stops renewing it, and the base stops.
+///
+/// Due by mesh time, and by wall time too: an accelerated simulator holds its
+/// world at the lease's end until the renewal comes, and a follower's sim
+/// clock, extrapolated between clock messages, may have run ahead of it.
+struct Renewal {
+    lease_s: f64,
+    renewed_s: f64,
+    renewed_wall: Instant,
+}
+
+impl Renewal {
+    /// Three renewals a lease: one lost or late still leaves the queue held.
+    const PER_LEASE: f64 = 3.0;
+
+    fn new(lease_s: f64) -> Self {
+        Self {
+            lease_s,
+            renewed_s: f64::NEG_INFINITY,
+            renewed_wall: Instant::now(),
+        }
+    }
+
+    fn period_s(&self) -> f64 {
+        self.lease_s / Self::PER_LEASE
+    }
+
+    /// How long the loop may wait for a message before a renewal is due.
+    fn wait(&self, clock: &guia_mesh::Clock, cycle: Duration) -> Duration {
+        if self.lease_s <= 0.0 {
+            return cycle;
+        }
+        clock
+            .wall_timeout(Duration::from_secs_f64(self.period_s()))
+            .map_or(cycle, |w| w.min(cycle))
+    }
+
+    fn renew_if_due(&mut self, publisher: &Publisher<Lease>, driving: bool, now: f64) {
+        if self.lease_s <= 0.0 || !driving {
+            return;
+        }
+        let period = self.period_s();
+        let by_mesh = now - self.renewed_s >= period || now < self.renewed_s;
+        let by_wall = self.renewed_wall.elapsed().as_secs_f64() >= period;
+        if !(by_mesh || by_wall) {
+            return;
+        }
+        self.renewed_s = now;
+        self.renewed_wall = Instant::now();
+        put(
+            publisher,
+            &Lease {
+                holder: "local_planner".into(),
+                lease_s: self.lease_s,
+                stamp_s: now,
+            },
+        );
     }
 }
 
@@ -461,7 +543,13 @@ fn execute(
         } => match frames.for_batch() {
             Some(odom_from_map) => put(
                 &ports.setpoints,
-                &convert::batch(batch_id, &setpoints, replace, now, odom_from_map),
+                &convert::batch(
+                    batch_id,
+                    &setpoints,
+                    replace,
+                    (now, ports.lease_s),
+                    odom_from_map,
+                ),
             ),
             None => tracing::warn!(
                 batch_id,

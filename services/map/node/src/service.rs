@@ -5,7 +5,7 @@
 use guia_mesh::keys;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex, MutexGuard};
-use std::time::{Duration, SystemTime};
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use guia_map::local::Sighting;
 use guia_map::safety::Scope;
@@ -106,12 +106,20 @@ impl Shared {
     }
 }
 
+/// After start, the map is announced on `map/changed` this much later (wall).
+const ANNOUNCE_AFTER: Duration = Duration::from_millis(500);
+
 /// Runs the service until SIGINT/SIGTERM. Refuses to start on a broken map.
 pub fn run(args: Args) -> Result<(), String> {
     let config = args.config();
     config.validate().map_err(|e| e.to_string())?;
-    let (state, warnings) =
+    let (mut state, warnings) =
         MapState::open(config).map_err(|e| format!("refusing to start: {e}"))?;
+    // Versions go on from one run of the service to the next: a client that
+    // held the last run's version sees a new one after a restart.
+    state.version = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(1, |d| d.as_millis() as u64);
     let node = Node::open("map", &args.mesh).map_err(|e| e.to_string())?;
     for w in &warnings {
         tracing::warn!("{w}");
@@ -219,6 +227,19 @@ fn serve(node: &Node, state: MapState, args: &Args) -> Result<(), MeshError> {
             }
         })?;
     }
+    // Announced as a reload once the mesh has had time to match the subscribers
+    // (a restarted map service: the planners, the localizer and the viewer
+    // fetch the map again, and the safety distances are the file's again).
+    let s = shared.clone();
+    std::thread::Builder::new()
+        .name("map-announce".into())
+        .spawn(move || {
+            std::thread::sleep(ANNOUNCE_AFTER);
+            let state = s.lock();
+            tracing::info!(version = state.version, "map announced");
+            s.announce(&state, ChangeReason::Reload);
+        })
+        .map_err(|e| MeshError::Config(format!("cannot start the announce thread: {e}")))?;
     if args.reload_check_s > 0.0 {
         let s = shared.clone();
         let period = Duration::from_secs_f64(args.reload_check_s);

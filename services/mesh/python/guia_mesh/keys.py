@@ -14,6 +14,8 @@ BASE_ODOM = "base/odom"
 BASE_SET_POSE = "base/set_pose"
 #: `base/setpoints`: base.v1.SetpointBatch (event).
 BASE_SETPOINTS = "base/setpoints"
+#: `base/lease`: base.v1.Lease (event).
+BASE_LEASE = "base/lease"
 #: `base/progress`: base.v1.SetpointProgress (stream).
 BASE_PROGRESS = "base/progress"
 #: `base/velocity`: base.v1.VelocityCommand (event).
@@ -26,6 +28,8 @@ BASE_STOP = "base/stop"
 BASE_BATTERY = "base/battery"
 #: `base/bumpers`: base.v1.Bumpers (event).
 BASE_BUMPERS = "base/bumpers"
+#: `safety/monitor`: base.v1.SafetyMonitorState (event).
+SAFETY_MONITOR = "safety/monitor"
 #: `sensors/range`: base.v1.RangeScan (stream).
 SENSORS_RANGE = "sensors/range"
 #: `sensors/beacons`: base.v1.BeaconRanges (stream).
@@ -113,12 +117,14 @@ ALL = (
     BASE_ODOM,
     BASE_SET_POSE,
     BASE_SETPOINTS,
+    BASE_LEASE,
     BASE_PROGRESS,
     BASE_VELOCITY,
     BASE_TELEOP,
     BASE_STOP,
     BASE_BATTERY,
     BASE_BUMPERS,
+    SAFETY_MONITOR,
     SENSORS_RANGE,
     SENSORS_BEACONS,
     SENSORS_OBSTACLES,

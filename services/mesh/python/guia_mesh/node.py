@@ -33,7 +33,7 @@ DECLARED_KEYS_ENV = "GUIA_DECLARED_KEYS"
 class Declared:
     """One thing a node declared on the mesh (or asked): what `GUIA_DECLARED_KEYS` reports."""
 
-    kind: str  # publisher | subscriber | queryable | query | liveliness
+    kind: str  # publisher | subscriber | queryable | query | liveliness | watch (of alive/*)
     key: str  # relative: base/odom, alive/brain
     type: str = ""  # the message's full name (a query's or queryable's request)
     reply: str = ""  # a query's or queryable's reply
@@ -385,6 +385,27 @@ class Node:
             if reply.ok is not None:
                 names.add(str(reply.ok.key_expr).removeprefix(prefix))
         return names
+
+    def watch_alive(self, callback: Callable[[str, bool], None]) -> Any:
+        """Call `callback(name, up)` as services' tokens (`alive/<name>`) come and go.
+
+        The tokens already up come first (history). A SIGKILLed service's token
+        goes when its session's connection closes: at once, not after a timeout.
+        """
+        prefix = self.key(keys.ALIVE) + "/"
+        self._record("watch", f"{keys.ALIVE}/*")
+        log = self.log
+
+        def on_token(sample: zenoh.Sample) -> None:
+            name = str(sample.key_expr).removeprefix(prefix)
+            try:
+                callback(name, sample.kind == zenoh.SampleKind.PUT)
+            except Exception as exc:  # a handler's bug is logged, the service goes on
+                log.error("liveliness handler failed", name=name, error=repr(exc))
+
+        sub = self.session.liveliness().declare_subscriber(prefix + "*", on_token, history=True)
+        self._closers.append(sub.undeclare)
+        return sub
 
     # -- incidents -------------------------------------------------------------
 

@@ -18,6 +18,9 @@ pub const BASE_SET_POSE: &str = "base/set_pose";
 /// `base/setpoints`: base.v1.SetpointBatch (event).
 pub const BASE_SETPOINTS: &str = "base/setpoints";
 
+/// `base/lease`: base.v1.Lease (event).
+pub const BASE_LEASE: &str = "base/lease";
+
 /// `base/progress`: base.v1.SetpointProgress (stream).
 pub const BASE_PROGRESS: &str = "base/progress";
 
@@ -35,6 +38,9 @@ pub const BASE_BATTERY: &str = "base/battery";
 
 /// `base/bumpers`: base.v1.Bumpers (event).
 pub const BASE_BUMPERS: &str = "base/bumpers";
+
+/// `safety/monitor`: base.v1.SafetyMonitorState (event).
+pub const SAFETY_MONITOR: &str = "safety/monitor";
 
 /// `sensors/range`: base.v1.RangeScan (stream).
 pub const SENSORS_RANGE: &str = "sensors/range";
@@ -162,12 +168,14 @@ pub const ALL: &[&str] = &[
     BASE_ODOM,
     BASE_SET_POSE,
     BASE_SETPOINTS,
+    BASE_LEASE,
     BASE_PROGRESS,
     BASE_VELOCITY,
     BASE_TELEOP,
     BASE_STOP,
     BASE_BATTERY,
     BASE_BUMPERS,
+    SAFETY_MONITOR,
     SENSORS_RANGE,
     SENSORS_BEACONS,
     SENSORS_OBSTACLES,
