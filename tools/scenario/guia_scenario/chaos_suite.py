@@ -159,7 +159,7 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         p.error(f"--services: {', '.join(unknown)} not among {', '.join(SERVICES)}")
     args.jsonl.parent.mkdir(parents=True, exist_ok=True)
-    rows = []
+    rows: list[dict] = []
     total = len(services) * args.seeds
     with args.jsonl.open("w") as out:
         for service in services:
