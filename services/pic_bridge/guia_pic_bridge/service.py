@@ -52,6 +52,11 @@ ERR_COMMAND_LOST = 703
 ERR_BAD_COMMAND = 704
 ERR_LEASE_EXPIRED = 705
 ERR_COMMANDER_GONE = 706
+# After a stop for a lost commander the robot stays at rest this long (s, by its
+# odometry) before the bridge passes a new queue on: a stop is a stop.
+SETTLE_S = 0.3
+# Slower than this by odometry, the robot is at rest (m/s).
+AT_REST_M_S = 0.01
 ODOM = "odom"
 ACCEPTED_FRAMES = ("", ODOM)
 SENSOR_KINDS = {"ultrasonic": SENSOR_KIND_ULTRASONIC, INFRARED: SENSOR_KIND_INFRARED}
@@ -86,6 +91,16 @@ class BridgeService:
         self.commanders = Commanders(commanders)
         self._refused_while_held = False
         self._lease_batch = 0  # the batch the lease was granted with
+        # A lease runs out when it is late by the bridge's clock and by the wall's: on
+        # the robot the two are one; on an accelerated emulated PIC's sim clock, a
+        # loaded machine's delays must not stop a live planner.
+        self._renewed_wall = -math.inf
+        # Stopped for a commander's loss: the newest batch waits until the robot has
+        # been at rest SETTLE_S (`_rest_since`: since when, by odometry).
+        self._settling = False
+        self._rest_since: float | None = None
+        self._deferred: SetpointBatch | None = None
+        self._odom_at: tuple[float, float, float] | None = None  # x, y, t
         self._guard = threading.Lock()  # lease and commanders: mesh and tick threads
         self._odom = node.publisher(keys.BASE_ODOM, Pose2D, STREAM)
         self._progress = node.publisher(keys.BASE_PROGRESS, SetpointProgress, STREAM)
@@ -192,10 +207,15 @@ class BridgeService:
             return
         if self._refuse_while_held(f"setpoint batch {batch.batch_id}"):
             return
+        with self._guard:
+            if self._settling:
+                self._deferred = batch  # the stop ends first: the newest batch waits for it
+                return
         if batch.lease_s > 0 or batch.replace:
             with self._guard:
                 self.lease.grant(batch.lease_s, self.link.clock(), holder="local_planner")
                 self._lease_batch = batch.batch_id
+                self._renewed_wall = time.monotonic()
         frames = setpoint_frames(batch.batch_id, 0, points, batch.replace, self.setpoints_per_frame)
         with self._plan_lock:
             self._plan.batch(batch.batch_id, points, batch.replace)
@@ -206,7 +226,8 @@ class BridgeService:
 
     def _on_lease(self, msg: Lease) -> None:
         with self._guard:
-            self.lease.renew(self.link.clock(), msg.lease_s)
+            if self.lease.renew(self.link.clock(), msg.lease_s):
+                self._renewed_wall = time.monotonic()
             if msg.holder:
                 self.lease.holder = msg.holder
 
@@ -233,12 +254,31 @@ class BridgeService:
                 return
             if not self.commanders.vanished(name):
                 return
+            self._settling, self._rest_since = True, None
         self._stop(f"{name} gone")
         self.node.incident(
             "commander_gone",
             f"{name} went away: stopped the base; it holds until it is back",
             code=ERR_COMMANDER_GONE,
         )
+
+    def _settle(self, odom: p.Odometry, now: float) -> None:
+        """After a commander's loss: at rest for SETTLE_S, the held batch goes on."""
+        last, self._odom_at = self._odom_at, (odom.x_m, odom.y_m, now)
+        with self._guard:
+            if not self._settling or last is None or now <= last[2]:
+                return
+            speed = math.hypot(odom.x_m - last[0], odom.y_m - last[1]) / (now - last[2])
+            if speed >= AT_REST_M_S:
+                self._rest_since = None
+                return
+            self._rest_since = self._rest_since if self._rest_since is not None else now
+            if now - self._rest_since < SETTLE_S:
+                return
+            self._settling = False
+            deferred, self._deferred = self._deferred, None
+        if deferred is not None:
+            self._on_setpoints(deferred)
 
     def _on_velocity(self, cmd: VelocityCommand) -> None:
         if not (math.isfinite(cmd.linear_m_s) and math.isfinite(cmd.angular_rad_s)):
@@ -312,7 +352,8 @@ class BridgeService:
                     )
             with self._guard:
                 holder, lease_s = self.lease.holder, self.lease.lease_s
-                expired = self.lease.check(now)
+                late = time.monotonic() - self._renewed_wall > lease_s
+                expired = late and self.lease.check(now)
             if expired:
                 self._send_stop("lease")
                 self.node.incident(
@@ -391,6 +432,7 @@ class BridgeService:
         self.safety.telemetry(msg)
         if isinstance(msg, p.Odometry):
             self._last_odometry = msg
+            self._settle(msg, self.link.clock())
             self._odom.put(
                 Pose2D(x_m=msg.x_m, y_m=msg.y_m, yaw_rad=msg.yaw_rad, stamp_s=now, frame=ODOM)
             )

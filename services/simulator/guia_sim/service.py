@@ -43,6 +43,9 @@ ERR_BAD_TELEPORT = 804
 ERR_REJECTED_COMMAND = 810
 ERR_LEASE_EXPIRED = 811
 ERR_COMMANDER_GONE = 812
+# After a stop for a lost commander the robot stays at rest this long (sim s)
+# before it takes a new queue: a stop is a stop, whoever comes back at once.
+SETTLE_S = 0.3
 MAX_STEP_S = 3600.0
 # Held for an answer, the frame goes out again this often (wall s): a stream
 # sample may be dropped on a loaded machine, and an answer to a frame never
@@ -88,8 +91,10 @@ class SimService:
         self._renewed_wall = -math.inf  # when (wall) the lease was last granted or renewed
         self.commanders = Commanders(commanders)
         self._refused_while_held = False  # one incident per hold, not one per batch
-        # Stopped for a commander's loss: a batch that comes before the robot is at rest waits.
+        # Stopped for a commander's loss: a batch that comes before the robot has been at
+        # rest for SETTLE_S waits (the newest one); `_rest_since` is when it came to rest.
         self._braking_for_loss = False
+        self._rest_since: float | None = None
         self._deferred: base_pb2.SetpointBatch | None = None
         self._paced = False  # held for the planner since the last clock message
         self._frame_sent_wall = 0.0  # when it last went out (sent again while held)
@@ -216,6 +221,7 @@ class SimService:
             count = int((target - world.time_s) / dt + 1e-9)
             if count > 0:
                 world.skip_quiet(count)
+            self._after_step()  # a batch held for the settle after a stop may be due
             self._sim_outputs()
             return
         started = self._now()
@@ -270,7 +276,15 @@ class SimService:
     def _after_step(self) -> None:
         """The base's own watch, each step: the lease, and the stop for a lost commander."""
         self._check_lease()
-        if self._braking_for_loss and not self.world.robot.moving:
+        if not self._braking_for_loss:
+            return
+        t = self.world.time_s
+        if self.world.robot.moving:
+            self._rest_since = None
+            return
+        if self._rest_since is None:
+            self._rest_since = t
+        if t - self._rest_since >= SETTLE_S - 1e-9:
             self._braking_for_loss = False
             deferred, self._deferred = self._deferred, None
             if deferred is not None:
@@ -494,8 +508,8 @@ class SimService:
         """A batch, now (the caller holds the loop's lock and catches up first)."""
         if self._refuse_while_held(f"setpoint batch {msg.batch_id}"):
             return
-        if self._braking_for_loss and self.world.robot.moving:
-            self._deferred = msg  # the stop ends first: the newest batch waits for rest
+        if self._braking_for_loss:
+            self._deferred = msg  # the stop ends first: the newest batch waits for it
             return
         points = convert.setpoints_from_proto(msg)
         if not (math.isfinite(msg.lease_s) and msg.lease_s >= 0):
@@ -589,7 +603,7 @@ class SimService:
             moving = robot.moving
             robot.stop()
             self.lease.release()
-            self._braking_for_loss = moving
+            self._braking_for_loss, self._rest_since = moving, None
             if name == "local_planner":
                 self.pace.gone()  # no answer will come: do not wait the give-up time for it
             self.truth.incident(

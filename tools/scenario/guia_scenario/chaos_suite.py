@@ -76,6 +76,7 @@ def run_one(service: str, seed: int, *, visitors: int, speedup: float, log_dir: 
         "min_clearance_m": r.get("min_clearance_m"),
         "error": result.error,
         "logs": str(result.log_dir),
+        "speeds": chaos.get("speeds", []),
     }
 
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 import tempfile
 import time
@@ -69,6 +70,7 @@ class MapSoak:
     collisions: int = 0
     given_up: int = 0
     errors: list[str] = field(default_factory=list)
+    interrupted: bool = False
     first_km_memory: dict[str, int] = field(default_factory=dict)
     end_memory: dict[str, int] = field(default_factory=dict)
 
@@ -101,6 +103,7 @@ def soak_map(world: str, km: float, args: argparse.Namespace, log_dir: Path) -> 
         ),
         keep_logs=log_dir,
     )
+    log_dir.mkdir(parents=True, exist_ok=True)
     manifest = prepare(options, log_dir)
     endpoint = f"tcp/127.0.0.1:{_free_port()}"
     robot_id = f"soak{uuid.uuid4().hex[:8]}"
@@ -114,51 +117,59 @@ def soak_map(world: str, km: float, args: argparse.Namespace, log_dir: Path) -> 
         bring_up(stack, obs, manifest, options.startup_timeout_s, log_dir)
         clock = obs.node.clock
         seen_errors = 0
-        while result.km < km:
-            ack = obs.start_guide()
-            if not ack.accepted:
-                raise ScenarioError(f"the brain refused start_guide: {ack.reason}")
-            result.tours += 1
-            t0 = clock.now()
-            # The new guide's state first (the last one's said finished), then its end.
-            with obs.lock:
-                obs.lock.wait_for(
-                    lambda: obs.state is not None and not obs.state.tour_finished, timeout=10.0
-                )
-            while True:
+        try:
+            while result.km < km:
+                ack = obs.start_guide()
+                if not ack.accepted:
+                    raise ScenarioError(f"the brain refused start_guide: {ack.reason}")
+                result.tours += 1
+                t0 = clock.now()
+                # The new guide's state first (the last one's said finished), then its end.
                 with obs.lock:
-                    state = obs.state
-                    stats = obs.stats
-                if state is not None and state.tour_finished:
-                    break
-                if clock.now() - t0 > TOUR_TIMEOUT_S:
-                    result.errors.append(f"tour {result.tours}: not finished in {TOUR_TIMEOUT_S} s")
-                    obs.command(stop=brain_pb2.StopAll(reason="soak: tour stuck"))
-                    break
-                crashed = stack.crashed()
-                if crashed:
-                    raise ScenarioError("a service keeps crashing:\n" + "\n".join(crashed))
-                km_now = (stats.distance_m if stats is not None else 0.0) / 1000
-                if not result.first_km_memory and km_now >= 1.0:
-                    result.first_km_memory = memory(stack)
-                time.sleep(0.2)
-            with obs.lock:
-                state, stats = obs.state, obs.stats
-                errors = obs.errors[seen_errors:]
-                seen_errors = len(obs.errors)
-            if state is not None:
-                result.completed += int(state.tour_completed)
-                result.given_up += sum(1 for g in state.goals if g.status == "unreachable")
-            if stats is not None:
-                result.km = stats.distance_m / 1000
-                result.collisions = int(stats.collisions)
-            result.errors += [f"{t:.0f} s {kind}: {detail}" for t, kind, detail in errors]
-            done = "completed" if state is not None and state.tour_completed else "NOT completed"
-            print(
-                f"  {world}: tour {result.tours} {done}, {result.km:.2f} of {km:.1f} km,"
-                f" {result.collisions} collisions, {result.interventions} interventions",
-                flush=True,
-            )
+                    obs.lock.wait_for(
+                        lambda: obs.state is not None and not obs.state.tour_finished, timeout=10.0
+                    )
+                while True:
+                    with obs.lock:
+                        state = obs.state
+                        stats = obs.stats
+                    if state is not None and state.tour_finished:
+                        break
+                    if clock.now() - t0 > TOUR_TIMEOUT_S:
+                        result.errors.append(
+                            f"tour {result.tours}: not finished in {TOUR_TIMEOUT_S} s"
+                        )
+                        obs.command(stop=brain_pb2.StopAll(reason="soak: tour stuck"))
+                        break
+                    crashed = stack.crashed()
+                    if crashed:
+                        raise ScenarioError("a service keeps crashing:\n" + "\n".join(crashed))
+                    km_now = (stats.distance_m if stats is not None else 0.0) / 1000
+                    if not result.first_km_memory and km_now >= 1.0:
+                        result.first_km_memory = memory(stack)
+                    time.sleep(0.2)
+                with obs.lock:
+                    state, stats = obs.state, obs.stats
+                    errors = obs.errors[seen_errors:]
+                    seen_errors = len(obs.errors)
+                if state is not None:
+                    result.completed += int(state.tour_completed)
+                    result.given_up += sum(1 for g in state.goals if g.status == "unreachable")
+                if stats is not None:
+                    result.km = stats.distance_m / 1000
+                    result.collisions = int(stats.collisions)
+                result.errors += [f"{t:.0f} s {kind}: {detail}" for t, kind, detail in errors]
+                done = (
+                    "completed" if state is not None and state.tour_completed else "NOT completed"
+                )
+                print(
+                    f"  {world}: tour {result.tours} {done}, {result.km:.2f} of {km:.2f} km,"
+                    f" {result.collisions} collisions, {result.interventions} interventions",
+                    flush=True,
+                )
+        except KeyboardInterrupt:  # Ctrl-C (or SIGTERM): the figures so far
+            result.interrupted = True
+            print(f"  {world}: interrupted at {result.km:.2f} km", flush=True)
         result.end_memory = memory(stack)
         if not result.first_km_memory:
             result.first_km_memory = dict(result.end_memory)
@@ -194,14 +205,17 @@ def main(argv: list[str] | None = None) -> int:
     logs = args.logs or Path(tempfile.mkdtemp(prefix="guia-soak-"))
     share = args.km / len(worlds)
     start = time.monotonic()
-    results = []
+    results: list[MapSoak] = []
+    signal.signal(signal.SIGTERM, lambda *_: signal.raise_signal(signal.SIGINT))
     for world in worlds:
-        print(f"soak: {world}, {share:.1f} km (logs in {logs / world})", flush=True)
+        print(f"soak: {world}, {share:.2f} km (logs in {logs / world})", flush=True)
         try:
             results.append(soak_map(world, share, args, logs / world))
         except ScenarioError as err:
             print(f"guia-soak: {world}: {err}", file=sys.stderr)
             return 2
+        if results[-1].interrupted:
+            break
     km = sum(r.km for r in results)
     collisions = sum(r.collisions for r in results)
     interventions = sum(r.interventions for r in results)
@@ -220,6 +234,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"wall time {time.monotonic() - start:.0f} s")
     figures = {
         "km": round(km, 3),
+        "interrupted": any(r.interrupted for r in results),
         "collisions": collisions,
         "interventions": interventions,
         "interventions_per_km": round(interventions / km, 3) if km > 0 else None,
