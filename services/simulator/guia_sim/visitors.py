@@ -54,6 +54,9 @@ class RandomMode:
     inside_fraction: float = 0.1
     surround_fraction: float = 0.05
     range_m: float = 2.0
+    # The rest appear at least this far from the robot's rim (the seed: 5 cm, closer
+    # than any base can brake; a moved chair does not teleport in front of it).
+    min_gap_m: float = 0.05
 
 
 @dataclass(frozen=True)
@@ -355,7 +358,8 @@ class Crowd:
             return
         for _ in range(5):
             radius = 0.1 + 0.2 * self.rng.random()
-            distance = rr + radius + 0.05 + self.rng.random() * max(0.0, mode.range_m - radius)
+            gap = max(0.05, mode.min_gap_m)
+            distance = rr + radius + gap + self.rng.random() * max(0.0, mode.range_m - radius)
             angle = 2 * math.pi * self.rng.random()
             x, y = rx + distance * math.cos(angle), ry + distance * math.sin(angle)
             if not self._touches_robot(x, y, radius, robot, 0.02):

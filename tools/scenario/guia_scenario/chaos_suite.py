@@ -42,7 +42,15 @@ BACK_WITHIN_S = 2.0
 COMMANDERS = ("local_planner", "brain")
 
 
-def run_one(service: str, seed: int, *, visitors: int, speedup: float, log_dir: Path) -> dict:
+def run_one(
+    service: str,
+    seed: int,
+    *,
+    visitors: int,
+    speedup: float,
+    log_dir: Path,
+    line_faults: tuple[float, float] = (0.0, 0.0),
+) -> dict:
     d = REPO / "maps" / "museo"
     options = ScenarioOptions(
         overrides=Overrides(
@@ -59,6 +67,7 @@ def run_one(service: str, seed: int, *, visitors: int, speedup: float, log_dir: 
         base=SERVICES.get(service, "simulator"),
         kill=service,
         kill_seed=seed,
+        line_faults=line_faults,
     )
     result = run_scenario(options)
     r = result.report
@@ -152,9 +161,20 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", type=int, default=3, help="seeds 1..N per service (default 3)")
     p.add_argument("--visitors", type=int, default=5)
     p.add_argument("--speedup", type=float, default=10.0, help="away from the kill (default 10)")
+    p.add_argument(
+        "--line-faults",
+        default="0,0",
+        metavar="CORRUPT,DROP",
+        help="the emulated PIC's line faults for the bridge's runs (default 0,0: the crash alone;"
+        " the scenario runner's 0.05,0.02 is a line no museo tour with visitors completes on yet)",
+    )
     p.add_argument("--jsonl", type=Path, default=REPO / "out" / "chaos.jsonl")
     p.add_argument("--logs", type=Path, default=REPO / "out" / "chaos-logs")
     args = p.parse_args(argv)
+    try:
+        corrupt, drop = (float(v) for v in args.line_faults.split(","))
+    except ValueError:
+        p.error(f"--line-faults: {args.line_faults!r} is not CORRUPT,DROP (two fractions)")
     services = [s.strip() for s in args.services.split(",") if s.strip()]
     unknown = [s for s in services if s not in SERVICES]
     if unknown:
@@ -175,6 +195,7 @@ def main(argv: list[str] | None = None) -> int:
                     visitors=args.visitors,
                     speedup=args.speedup,
                     log_dir=args.logs / f"{service}-{seed}",
+                    line_faults=(corrupt, drop),
                 )
                 rows.append(row)
                 out.write(json.dumps(row) + "\n")

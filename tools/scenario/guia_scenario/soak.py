@@ -99,7 +99,10 @@ def soak_map(world: str, km: float, args: argparse.Namespace, log_dir: Path) -> 
             visitors=args.visitors,
             random_obstacles=args.random_obstacles,
             speedup=args.speedup,
-            settings=[f"localizer.seed={args.seed}"],
+            settings=[
+                f"localizer.seed={args.seed}",
+                f"base.random_obstacle_min_gap_m={args.random_obstacle_gap_m}",
+            ],
         ),
         keep_logs=log_dir,
     )
@@ -191,6 +194,13 @@ def main(argv: list[str] | None = None) -> int:
         type=float,
         default=0.02,
         help="the seed's random obstacles: chance per period (default 0.02)",
+    )
+    p.add_argument(
+        "--random-obstacle-gap-m",
+        type=float,
+        default=0.5,
+        help="they appear at least this far from the robot's rim (default 0.5; the seed's 0.05"
+        " puts one where no base can brake)",
     )
     p.add_argument("--speedup", type=float, default=20.0)
     p.add_argument("--seed", type=int, default=1)
