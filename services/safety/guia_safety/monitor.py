@@ -14,7 +14,8 @@ wedges the robot: it can turn away, or back off, and go on.
 - **approach**: a point on the robot's straight course (its disc, inflated
   by `contact_margin_m`, would touch it) caps the speed at
   `distance to contact / approach_time_s`: the time to contact never falls
-  under `approach_time_s` (Nav2's APPROACH, on a straight course);
+  under `approach_time_s` (Nav2's APPROACH, on a straight course), and a cap
+  under `APPROACH_MIN_M_S` is a stop (at rest, not creeping on);
 - **no scan**: no readings for `scan_timeout_s`: both directions held at 0.
 
 A missed echo does not clear a point at once: a sensor's last echo is kept
@@ -58,13 +59,20 @@ class RangeReading:
     beam_width_rad: float = 0.0
 
 
+# An approach cap under this is 0: the robot comes to rest (at 1 s, some 5 cm
+# short of the inflated rim's contact) rather than creeping on for ever.
+APPROACH_MIN_M_S = 0.05
+
+
 def default_zones(robot_radius_m: float = 0.19) -> tuple[Zone, ...]:
     """The zones of deploy/sim and deploy/robot for a disc of `robot_radius_m`: stop
-    0.11 m beyond the rim ahead and behind (0.01 m wider than the body), slow to 0.3
-    m/s within 0.5 m of the rim (0.11 m wider a side), approach at 1 s within 1.2 m."""
+    0.05 m beyond the rim ahead and behind (0.01 m wider than the body: no deeper
+    than the planners' least clearance, or it wedges the robot in a door they
+    pass at a few cm; the approach has slowed it by then), slow to 0.3 m/s within
+    0.5 m of the rim (0.11 m wider a side), approach at 1 s within 1.2 m."""
     r = robot_radius_m
     return (
-        Zone("stop", Action.STOP, rectangle(-(r + 0.11), r + 0.11, r + 0.01)),
+        Zone("stop", Action.STOP, rectangle(-(r + 0.05), r + 0.05, r + 0.01)),
         Zone("slow", Action.SLOW, rectangle(-(r + 0.5), r + 0.5, r + 0.11), max_speed_m_s=0.3),
         Zone(
             "approach",
@@ -266,9 +274,10 @@ class CollisionMonitor:
                 if abs(py) >= rc:
                     continue  # beside the straight course: never touched going straight
                 to_contact = max(0.0, abs(px) - math.sqrt(rc * rc - py * py))
-                cap = Cap(
-                    to_contact / zone.approach_time_s, Action.APPROACH, zone.name, index, range_m
-                )
+                speed = to_contact / zone.approach_time_s
+                # Slower than this is a stop: the approach ends at rest, not in a creep.
+                speed = speed if speed >= APPROACH_MIN_M_S else 0.0
+                cap = Cap(speed, Action.APPROACH, zone.name, index, range_m)
             if best is None or cap.tighter(best):
                 best = cap
         return best

@@ -32,11 +32,11 @@ def test_nothing_near_lets_everything_through():
 
 def test_stop_zone_holds_forward_and_allows_turning_and_backing_off():
     m = monitor()
-    seen(m, (0.0, 0.08))
+    seen(m, (0.0, 0.04))
     d = m.limit(0.4, 0.2, pose=HOME, stamp_s=0.0)
     assert d.linear_m_s == 0.0 and d.angular_rad_s == 0.2
     assert d.stopped and d.action is Action.STOP and d.zone == "stop" and d.acting.reading == 0
-    assert d.acting.range_m == pytest.approx(0.08)
+    assert d.acting.range_m == pytest.approx(0.04)
     # Turning in place and backing off: through untouched.
     assert m.limit(0.0, 1.5, pose=HOME, stamp_s=0.0).angular_rad_s == 1.5
     back = m.limit(-0.3, -0.5, pose=HOME, stamp_s=0.0)
@@ -52,7 +52,7 @@ def test_a_reading_behind_holds_reverse_only():
 
 def test_stopped_robot_turned_away_goes_on():
     m = monitor()
-    seen(m, (0.0, 0.08))
+    seen(m, (0.0, 0.04))
     assert m.limit(0.3, 0.0, pose=HOME, stamp_s=0.0).stopped
     # Turned 90 degrees left in place (the odometry says so), before any new scan:
     # the point is now on its right, beside the course.

@@ -47,6 +47,7 @@ class Observer:
         self.acks: dict[int, brain_pb2.CommandAck] = {}
         self.stats: sim_pb2.SimStats | None = None
         self.true_poses: list[tuple[float, float, float]] = []
+        self.true_yaw = 0.0  # of the latest true pose
         # Stamp of the last localizer/pose seen (the brain needs one to start a guide).
         self.pose_s: float | None = None
         self.pose_wall: float | None = None  # when it came (monotonic s)
@@ -106,6 +107,7 @@ class Observer:
     def _on_true_pose(self, msg: common_pb2.Pose2D) -> None:
         with self.lock:
             self.true_poses.append((msg.stamp_s, msg.x_m, msg.y_m))
+            self.true_yaw = msg.yaw_rad
             if len(self.true_poses) > 20_000:
                 del self.true_poses[:10_000]
             truths = self.observed.truths
@@ -124,6 +126,8 @@ class Observer:
             self.lock.notify_all()
 
     def _on_localizer(self, msg: localizer_pb2.LocalizerState) -> None:
+        if msg.mode == localizer_pb2.LOCALIZER_MODE_UNSPECIFIED:
+            return  # not started yet (no odometry): no mode to change from or to
         mode = _mode_name(msg.mode)
         with self.lock:
             changes = self.observed.localizer

@@ -9,7 +9,8 @@ them): a guide started again as soon as the last one finished, visitors
 walking about and the seed's random obstacles appearing, the battery
 draining and the brain going to charge when it must. Counted over the run:
 collisions, interventions (a goal given up, a tour that did not complete, an
-incident of severity error: each one a person has to see to), and each
+incident of severity error, a robot lost for 20 s whose pose the soak then
+sets as a staff member would: each one a person has to see to), and each
 service's resident memory (VmRSS) at the end of the first kilometre and at
 the end. The last line is JSON: `km`, `collisions`, `interventions_per_km`,
 `memory_growth_ratio` (the largest service's end over first-km memory, the
@@ -29,6 +30,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from guia.brain.v1 import brain_pb2
+from guia.common.v1 import common_pb2
+from guia.localizer.v1 import localizer_pb2
 from guia_launcher.main import open_router
 
 from .manifest import REPO, Overrides, ScenarioError
@@ -38,6 +41,10 @@ from .stack import Stack
 
 # A guide that has not finished within this much sim time is stuck (an intervention).
 TOUR_TIMEOUT_S = 1800.0
+# A robot lost this long (sim s) waits for a person: the soak plays the staff member
+# who sets its pose (an intervention), as the console would.
+LOST_HELP_S = 20.0
+LOST_MODES = (localizer_pb2.LOCALIZER_MODE_LOST, localizer_pb2.LOCALIZER_MODE_RELOCALIZING)
 
 
 def rss_kib(pid: int) -> int | None:
@@ -88,6 +95,15 @@ class MapSoak:
         return worst
 
 
+def help_the_lost_robot(obs: Observer) -> None:
+    """What a staff member does for a lost robot: set its pose (the true one)."""
+    here = obs.true_pose()
+    if here is None:
+        return
+    pose = common_pb2.Pose2D(x_m=here[1], y_m=here[2], yaw_rad=obs.true_yaw, frame="map")
+    obs.command(set_pose=brain_pb2.SetPose(pose=pose))
+
+
 def soak_map(world: str, km: float, args: argparse.Namespace, log_dir: Path) -> MapSoak:
     d = REPO / "maps" / world
     options = ScenarioOptions(
@@ -120,6 +136,7 @@ def soak_map(world: str, km: float, args: argparse.Namespace, log_dir: Path) -> 
         bring_up(stack, obs, manifest, options.startup_timeout_s, log_dir)
         clock = obs.node.clock
         seen_errors = 0
+        lost_since: float | None = None
         try:
             while result.km < km:
                 ack = obs.start_guide()
@@ -147,6 +164,13 @@ def soak_map(world: str, km: float, args: argparse.Namespace, log_dir: Path) -> 
                     crashed = stack.crashed()
                     if crashed:
                         raise ScenarioError("a service keeps crashing:\n" + "\n".join(crashed))
+                    now = clock.now()
+                    lost = state is not None and state.localization in LOST_MODES
+                    lost_since = (lost_since or now) if lost else None
+                    if lost_since is not None and now - lost_since > LOST_HELP_S:
+                        result.errors.append(f"{now:.0f} s lost for {LOST_HELP_S:.0f} s: pose set")
+                        help_the_lost_robot(obs)
+                        lost_since = None
                     km_now = (stats.distance_m if stats is not None else 0.0) / 1000
                     if not result.first_km_memory and km_now >= 1.0:
                         result.first_km_memory = memory(stack)
@@ -216,7 +240,10 @@ def main(argv: list[str] | None = None) -> int:
     share = args.km / len(worlds)
     start = time.monotonic()
     results: list[MapSoak] = []
-    signal.signal(signal.SIGTERM, lambda *_: signal.raise_signal(signal.SIGINT))
+    # Ctrl-C and SIGTERM end the soak with the figures so far (a background job's
+    # SIGINT may have been set to be ignored: take it back).
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
     for world in worlds:
         print(f"soak: {world}, {share:.2f} km (logs in {logs / world})", flush=True)
         try:
