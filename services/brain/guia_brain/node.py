@@ -36,6 +36,9 @@ from .ports import PLAN_OK, PlanOutcome, PortError, StateReport, Tour
 from .safety import Obstacle
 from .tour import TourGoal
 
+# At start the brain waits this long (wall s) for the mesh clock (a sim clock's first message).
+CLOCK_WAIT_S = 10.0
+
 _SEVERITY = {
     "info": common_pb2.SEVERITY_INFO,
     "warning": common_pb2.SEVERITY_WARNING,
@@ -519,6 +522,10 @@ class BrainNode:
             self.node.log.info("incident", source=msg.source, kind=msg.kind, detail=msg.detail)
 
     def run(self) -> None:
+        # Nothing is handled before the mesh clock runs: an alarm or a resume timed on
+        # a sim clock not yet followed (0) would be due at once when it comes.
+        if not self.node.clock.wait_started(CLOCK_WAIT_S):
+            self.node.log.warning(f"no mesh clock in {CLOCK_WAIT_S:.0f} s: starting on it anyway")
         self._worker.start()
         self.ports.republish_state_every(self.brain.cfg.cycle_s * 2)
         self._tick_every(self.brain.cfg.cycle_s)

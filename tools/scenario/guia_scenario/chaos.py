@@ -156,11 +156,11 @@ class Chaos:
                 if self.alive_name in obs.alive() and self._restarts(stack) > 0:
                     self.t_back = obs.node.clock.now()
                 elif time.monotonic() - self.wall_kill > BACK_TIMEOUT_S:
-                    self._finish(obs, stack, now)
+                    self.finish(obs, stack, now)
                     return
             settled = self.t_back is not None and now >= self.t_back + SETTLE_S
             if settled and now >= self.t_kill + WATCH_S:
-                self._finish(obs, stack, now)
+                self.finish(obs, stack, now)
 
     def _restarts(self, stack) -> int:  # type: ignore[no-untyped-def]
         return int(
@@ -169,7 +169,8 @@ class Chaos:
             )
         )
 
-    def _finish(self, obs, stack, now: float) -> None:  # type: ignore[no-untyped-def]
+    def finish(self, obs, stack, now: float) -> None:  # type: ignore[no-untyped-def]
+        """The figures of the kill (the run's loop calls it too, if the tour ended first)."""
         with obs.lock:
             poses = [p for p in obs.true_poses if p[0] >= self.t_kill - 0.5]
         before = [(t, v) for t, v in speed_series(poses) if t <= self.t_kill + 1e-9]

@@ -405,6 +405,8 @@ def run_scenario(options: ScenarioOptions) -> ScenarioResult:
                 error = "a service died:\n" + "\n".join(crashed)
                 break
             time.sleep(0.05)
+        if chaos is not None and chaos.phase == "killed":
+            chaos.finish(obs, stack, clock.now())  # the tour ended before the watch did
         observed = obs.snapshot()
         observed.sim_time_s = (clock.now() if t_done is None else t_done) - t_start
     except ScenarioError as err:
