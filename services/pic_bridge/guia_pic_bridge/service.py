@@ -35,7 +35,7 @@ from guia.base.v1.base_pb2 import (
 from guia.common.v1.common_pb2 import SEVERITY_ERROR, SEVERITY_INFO, Pose2D
 from guia.nav.v1.nav_pb2 import Preempt
 from guia_mesh import EVENT, STREAM, Node, keys
-from guia_safety.lease import Commanders
+from guia_safety.lease import Commanders, Settle
 from guia_safety.lease import Lease as SetpointLease
 from guia_safety.monitor import MonitorParams
 from guia_wire import protocol as p
@@ -52,9 +52,6 @@ ERR_COMMAND_LOST = 703
 ERR_BAD_COMMAND = 704
 ERR_LEASE_EXPIRED = 705
 ERR_COMMANDER_GONE = 706
-# After a stop for a lost commander the robot stays at rest this long (s, by its
-# odometry) before the bridge passes a new queue on: a stop is a stop.
-SETTLE_S = 0.3
 # Slower than this by odometry, the robot is at rest (m/s).
 AT_REST_M_S = 0.01
 ODOM = "odom"
@@ -95,11 +92,9 @@ class BridgeService:
         # the robot the two are one; on an accelerated emulated PIC's sim clock, a
         # loaded machine's delays must not stop a live planner.
         self._renewed_wall = -math.inf
-        # Stopped for a commander's loss: the newest batch waits until the robot has
-        # been at rest SETTLE_S (`_rest_since`: since when, by odometry).
-        self._settling = False
-        self._rest_since: float | None = None
-        self._deferred: SetpointBatch | None = None
+        # Stopped for a commander's loss: the newest batch waits for 0.3 s at rest (by
+        # odometry: `_odom_at` is the last odometry's x, y, t).
+        self.settle: Settle[SetpointBatch] = Settle()
         self._odom_at: tuple[float, float, float] | None = None  # x, y, t
         self._guard = threading.Lock()  # lease and commanders: mesh and tick threads
         self._odom = node.publisher(keys.BASE_ODOM, Pose2D, STREAM)
@@ -208,9 +203,8 @@ class BridgeService:
         if self._refuse_while_held(f"setpoint batch {batch.batch_id}"):
             return
         with self._guard:
-            if self._settling:
-                self._deferred = batch  # the stop ends first: the newest batch waits for it
-                return
+            if self.settle.hold(batch):
+                return  # the stop ends first: the newest batch waits for it
         if batch.lease_s > 0 or batch.replace:
             with self._guard:
                 self.lease.grant(batch.lease_s, self.link.clock(), holder="local_planner")
@@ -254,7 +248,7 @@ class BridgeService:
                 return
             if not self.commanders.vanished(name):
                 return
-            self._settling, self._rest_since = True, None
+            self.settle.start()
         self._stop(f"{name} gone")
         self.node.incident(
             "commander_gone",
@@ -263,20 +257,13 @@ class BridgeService:
         )
 
     def _settle(self, odom: p.Odometry, now: float) -> None:
-        """After a commander's loss: at rest for SETTLE_S, the held batch goes on."""
+        """After a commander's loss: at rest long enough, the held batch goes on."""
         last, self._odom_at = self._odom_at, (odom.x_m, odom.y_m, now)
+        if last is None or now <= last[2]:
+            return
+        speed = math.hypot(odom.x_m - last[0], odom.y_m - last[1]) / (now - last[2])
         with self._guard:
-            if not self._settling or last is None or now <= last[2]:
-                return
-            speed = math.hypot(odom.x_m - last[0], odom.y_m - last[1]) / (now - last[2])
-            if speed >= AT_REST_M_S:
-                self._rest_since = None
-                return
-            self._rest_since = self._rest_since if self._rest_since is not None else now
-            if now - self._rest_since < SETTLE_S:
-                return
-            self._settling = False
-            deferred, self._deferred = self._deferred, None
+            deferred = self.settle.observe(speed >= AT_REST_M_S, now)
         if deferred is not None:
             self._on_setpoints(deferred)
 

@@ -12,6 +12,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Generic, TypeVar
+
+B = TypeVar("B")
 
 
 class Lease:
@@ -98,3 +101,39 @@ class Commanders:
     @property
     def holding(self) -> bool:
         return bool(self.missing)
+
+
+class Settle(Generic[B]):
+    """After a stop for a lost commander: a stop is a stop. The newest batch that
+    comes meanwhile waits (`hold`) until the robot has been at rest `settle_s`
+    (`observe` gives it back then), however fast the commander is back."""
+
+    def __init__(self, settle_s: float = 0.3) -> None:
+        self.settle_s = settle_s
+        self.active = False
+        self._rest_since: float | None = None
+        self._deferred: B | None = None
+
+    def start(self) -> None:
+        self.active, self._rest_since = True, None
+
+    def hold(self, batch: B) -> bool:
+        """True when `batch` must wait (it is kept, replacing an older one)."""
+        if self.active:
+            self._deferred = batch
+        return self.active
+
+    def observe(self, moving: bool, now_s: float) -> B | None:
+        """The robot's motion now; the held batch once it has been at rest long enough."""
+        if not self.active:
+            return None
+        if moving:
+            self._rest_since = None
+            return None
+        if self._rest_since is None:
+            self._rest_since = now_s
+        if now_s - self._rest_since < self.settle_s - 1e-9:
+            return None
+        self.active = False
+        deferred, self._deferred = self._deferred, None
+        return deferred

@@ -1,7 +1,7 @@
 import math
 
 import pytest
-from guia_safety.lease import Commanders, Lease
+from guia_safety.lease import Commanders, Lease, Settle
 
 
 def test_a_lease_runs_out_once_unless_renewed() -> None:
@@ -49,3 +49,16 @@ def test_a_commander_holds_the_base_only_after_it_was_seen() -> None:
     assert watch.appeared("brain")  # back
     assert not watch.holding
     assert not watch.appeared("brain")  # already there
+
+
+def test_a_batch_held_after_a_stop_goes_on_once_at_rest_long_enough() -> None:
+    settle: Settle[str] = Settle(0.3)
+    assert not settle.hold("a") and settle.observe(False, 0.0) is None  # not stopping
+    settle.start()
+    assert settle.hold("a") and settle.hold("b")  # the newest one waits
+    assert settle.observe(True, 0.1) is None  # still braking
+    assert settle.observe(False, 0.2) is None  # at rest from 0.2
+    assert settle.observe(True, 0.3) is None  # moved again: the rest starts over
+    assert settle.observe(False, 0.4) is None
+    assert settle.observe(False, 0.7) == "b"
+    assert not settle.active and settle.observe(False, 1.0) is None

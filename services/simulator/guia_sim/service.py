@@ -24,7 +24,7 @@ from guia.nav.v1 import nav_pb2
 from guia.sim.v1 import sim_pb2
 from guia.sound.v1 import sound_pb2
 from guia_mesh import EVENT, STREAM, Node, keys
-from guia_safety.lease import Commanders, Lease
+from guia_safety.lease import Commanders, Lease, Settle
 from guia_safety.monitor import MonitorParams
 
 from . import convert
@@ -43,9 +43,6 @@ ERR_BAD_TELEPORT = 804
 ERR_REJECTED_COMMAND = 810
 ERR_LEASE_EXPIRED = 811
 ERR_COMMANDER_GONE = 812
-# After a stop for a lost commander the robot stays at rest this long (sim s)
-# before it takes a new queue: a stop is a stop, whoever comes back at once.
-SETTLE_S = 0.3
 MAX_STEP_S = 3600.0
 # Held for an answer, the frame goes out again this often (wall s): a stream
 # sample may be dropped on a loaded machine, and an answer to a frame never
@@ -91,11 +88,8 @@ class SimService:
         self._renewed_wall = -math.inf  # when (wall) the lease was last granted or renewed
         self.commanders = Commanders(commanders)
         self._refused_while_held = False  # one incident per hold, not one per batch
-        # Stopped for a commander's loss: a batch that comes before the robot has been at
-        # rest for SETTLE_S waits (the newest one); `_rest_since` is when it came to rest.
-        self._braking_for_loss = False
-        self._rest_since: float | None = None
-        self._deferred: base_pb2.SetpointBatch | None = None
+        # Stopped for a commander's loss: the newest batch waits for 0.3 s at rest.
+        self.settle: Settle[base_pb2.SetpointBatch] = Settle()
         self._paced = False  # held for the planner since the last clock message
         self._frame_sent_wall = 0.0  # when it last went out (sent again while held)
         self._next_pose_s = 0.0
@@ -276,22 +270,12 @@ class SimService:
     def _after_step(self) -> None:
         """The base's own watch, each step: the lease, and the stop for a lost commander."""
         self._check_lease()
-        if not self._braking_for_loss:
-            return
-        t = self.world.time_s
-        if self.world.robot.moving:
-            self._rest_since = None
-            return
-        if self._rest_since is None:
-            self._rest_since = t
-        if t - self._rest_since >= SETTLE_S - 1e-9:
-            self._braking_for_loss = False
-            deferred, self._deferred = self._deferred, None
-            if deferred is not None:
-                try:
-                    self._apply_setpoints(deferred)
-                except (convert.BadCommand, ValueError) as exc:
-                    self.log.warning("a batch held for rest was refused", error=str(exc))
+        deferred = self.settle.observe(self.world.robot.moving, self.world.time_s)
+        if deferred is not None:
+            try:
+                self._apply_setpoints(deferred)
+            except (convert.BadCommand, ValueError) as exc:
+                self.log.warning("a batch held for rest was refused", error=str(exc))
 
     def _check_lease(self) -> None:
         lease, robot = self.lease, self.world.robot
@@ -508,9 +492,8 @@ class SimService:
         """A batch, now (the caller holds the loop's lock and catches up first)."""
         if self._refuse_while_held(f"setpoint batch {msg.batch_id}"):
             return
-        if self._braking_for_loss:
-            self._deferred = msg  # the stop ends first: the newest batch waits for it
-            return
+        if self.settle.hold(msg):
+            return  # the stop ends first: the newest batch waits for it
         points = convert.setpoints_from_proto(msg)
         if not (math.isfinite(msg.lease_s) and msg.lease_s >= 0):
             raise convert.BadCommand(f"lease_s {msg.lease_s} is not a duration")
@@ -603,7 +586,8 @@ class SimService:
             moving = robot.moving
             robot.stop()
             self.lease.release()
-            self._braking_for_loss, self._rest_since = moving, None
+            if moving:
+                self.settle.start()
             if name == "local_planner":
                 self.pace.gone()  # no answer will come: do not wait the give-up time for it
             self.truth.incident(
