@@ -10,9 +10,11 @@
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
 
 pub mod cli;
+pub mod coastal;
 pub mod planner;
 pub mod search;
 pub mod visgraph;
 
-pub use planner::{plan, GraphCache, Outcome, PlanParams, Status};
+pub use coastal::{Coastal, Landmarks};
+pub use planner::{plan, plan_with, GraphCache, Outcome, PlanParams, Status};
 pub use visgraph::{Space, VisGraph};

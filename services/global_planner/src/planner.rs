@@ -9,6 +9,7 @@ use std::time::Instant;
 use guia_map::geom::Point;
 use guia_map::Inflation;
 
+use crate::coastal::Coastal;
 use crate::search::{self, Query};
 use crate::visgraph::{Space, VisGraph};
 
@@ -116,8 +117,23 @@ impl PlanParams {
 
 /// Plans from `start` to `goal`, asking `graph_for(safety)` for the graph of
 /// each safety distance it tries. A failing `graph_for` ends the plan with
-/// `MapUnavailable`.
-pub fn plan<F>(start: Point, goal: Point, params: &PlanParams, mut graph_for: F) -> Outcome
+/// `MapUnavailable`. The shortest path.
+pub fn plan<F>(start: Point, goal: Point, params: &PlanParams, graph_for: F) -> Outcome
+where
+    F: FnMut(f64) -> Result<Arc<VisGraph>, String>,
+{
+    plan_with(start, goal, params, None, graph_for)
+}
+
+/// [`plan`], and with `coastal` the path of least coastal cost instead of
+/// the shortest (see [`crate::coastal`]); `cost_m` is still its length.
+pub fn plan_with<F>(
+    start: Point,
+    goal: Point,
+    params: &PlanParams,
+    coastal: Option<&Coastal>,
+    mut graph_for: F,
+) -> Outcome
 where
     F: FnMut(f64) -> Result<Arc<VisGraph>, String>,
 {
@@ -133,7 +149,10 @@ where
         reason: String::new(),
     };
     let finite = |p: &Point| p.x.is_finite() && p.y.is_finite();
-    if let Err(why) = params.validate() {
+    if let Err(why) = params
+        .validate()
+        .and_then(|()| coastal.map_or(Ok(()), Coastal::validate))
+    {
         out.reason = why;
         return out;
     }
@@ -155,7 +174,7 @@ where
                 break;
             }
         };
-        let query = search::query(&graph, &start, &goal);
+        let query = query(&graph, &start, &goal, coastal);
         last_graph = Some(graph);
         match query {
             Query::Path(path, cost) => {
@@ -196,7 +215,7 @@ where
         replans += 1;
     }
     if let (Status::StartBlocked, Some(graph)) = (out.status, last_graph) {
-        escape(&graph, start, goal, &mut out);
+        escape(&graph, start, goal, coastal, &mut out);
     }
     out.plan_ms = ms(t0);
     out
@@ -208,7 +227,13 @@ where
 /// the path begins with the shortest way out of the inflation, then goes on
 /// from there. Deeper than that, or with no path from there, it stays
 /// `StartBlocked` with its reason.
-fn escape(graph: &VisGraph, start: Point, goal: Point, out: &mut Outcome) {
+fn escape(
+    graph: &VisGraph,
+    start: Point,
+    goal: Point,
+    coastal: Option<&Coastal>,
+    out: &mut Outcome,
+) {
     let Some(out_at) = graph.space.nearest_free(&start, out.safety_m) else {
         out.reason.push_str(&format!(
             "; no free point within the safety distance {:.3} m of the start",
@@ -216,7 +241,7 @@ fn escape(graph: &VisGraph, start: Point, goal: Point, out: &mut Outcome) {
         ));
         return;
     };
-    if let Query::Path(path, cost) = search::query(graph, &out_at, &goal) {
+    if let Query::Path(path, cost) = query(graph, &out_at, &goal, coastal) {
         out.status = Status::Ok;
         out.cost_m = cost + (out_at - start).norm();
         out.path = std::iter::once(start).chain(path).collect();
@@ -226,6 +251,19 @@ fn escape(graph: &VisGraph, start: Point, goal: Point, out: &mut Outcome) {
             out_at.x,
             out_at.y
         );
+    }
+}
+
+/// The shortest path on the graph, or with `coastal` the better of it and
+/// the coastal one (its length then the path's).
+fn query(graph: &VisGraph, start: &Point, goal: &Point, coastal: Option<&Coastal>) -> Query {
+    match (search::query(graph, start, goal), coastal) {
+        (Query::Path(path, _), Some(c)) => {
+            let path = c.better_path(&graph.space, path);
+            let len = path.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+            Query::Path(path, len)
+        }
+        (q, _) => q,
     }
 }
 

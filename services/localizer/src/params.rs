@@ -266,7 +266,7 @@ impl Default for Params {
             odom_cal_window_m: 1.0,
             odom_cal_anchor_scans: 5,
             odom_cal_forget: 0.995,
-            odom_cal_gain: 0.0,
+            odom_cal_gain: 1.0,
             odom_cal_max: 0.05,
             odom_cal_particle_std: 0.0,
             odom_cal_walk_std: 0.0,

@@ -68,7 +68,10 @@ fn calibration_converges_and_the_worst_error_falls() {
             ..Params::default()
         };
         let (err_cal, cal) = drive(seed, on, realism, 120.0);
-        let off = Params::default();
+        let off = Params {
+            odom_cal_gain: 0.0,
+            ..Params::default()
+        };
         let (err_off, _) = drive(seed, off, realism, 120.0);
         let (p95_cal, p95_off) = (quantile(&err_cal, 0.95), quantile(&err_off, 0.95));
         eprintln!(

@@ -13,6 +13,7 @@ use guia_proto::common::v1 as pc;
 use guia_proto::map::v1 as pm;
 use guia_proto::nav::v1 as pn;
 
+use guia_global_planner::coastal::{Coastal, Landmarks};
 use guia_global_planner::planner::{self, GraphCache, Outcome, PlanParams, Status};
 use guia_global_planner::visgraph::{Space, VisGraph};
 
@@ -38,6 +39,17 @@ pub struct Args {
     /// How long to wait for the map service, seconds.
     #[arg(long, default_value_t = 2.0)]
     pub map_timeout_s: f64,
+    /// Coastal navigation: the extra cost of a metre driven where the range
+    /// sensors see nothing, in metres of path (0: the shortest path).
+    #[arg(long, default_value_t = 0.0)]
+    pub coastal_weight: f64,
+    /// Coastal navigation: a wall or (not glass) case is seen within this
+    /// distance of the robot's centre, metres.
+    #[arg(long, default_value_t = 1.6)]
+    pub coastal_reach_m: f64,
+    /// Coastal navigation: the planning grid's cell, metres.
+    #[arg(long, default_value_t = 0.2)]
+    pub coastal_grid_m: f64,
 }
 
 /// The map's polygons for one (radius, safety), as the map service sent them.
@@ -60,6 +72,8 @@ struct Cache {
     /// Version of the map the cache was built from (0: unknown).
     version: u64,
     safety: Option<pm::SafetyState>,
+    /// The seen surfaces (walls, cases not of glass) and their coastal cost.
+    coastal: Option<(Vec<Vec<Point>>, Arc<Coastal>)>,
 }
 
 fn p(pt: &pc::Point2) -> Point {
@@ -120,6 +134,62 @@ impl Shared {
         let (_, _, safety) = self.fetch(radius_m, 0.0)?;
         self.cache().safety = Some(safety.clone());
         Ok(safety)
+    }
+
+    /// The coastal cost on the current map (`None` when it is off), built
+    /// again only when the map's own obstacles change.
+    fn coastal(&self) -> Result<Option<Arc<Coastal>>, String> {
+        if self.args.coastal_weight <= 0.0 {
+            return Ok(None);
+        }
+        let timeout = Duration::from_secs_f64(self.args.map_timeout_s.max(0.05));
+        let reply: pm::ObstaclesReply = self
+            .node
+            .query(
+                keys::MAP_OBSTACLES,
+                &pm::ObstaclesRequest {
+                    include_local: false,
+                },
+                timeout,
+            )
+            .map_err(|e| format!("map service: {e}"))?;
+        if let Some(e) = reply.error.as_ref().filter(|e| e.code != 0) {
+            return Err(format!("map service error {}: {}", e.code, e.reason));
+        }
+        let info = reply.info.unwrap_or_default();
+        let seen: Vec<Vec<Point>> = reply
+            .obstacles
+            .iter()
+            .filter(|o| !o.glass)
+            .filter_map(|o| o.polygon.as_ref())
+            .map(|poly| poly.points.iter().map(p).collect())
+            .collect();
+        if let Some((known, c)) = &self.cache().coastal {
+            if *known == seen {
+                return Ok(Some(c.clone()));
+            }
+        }
+        let (lo, hi) = (
+            Point::new(0.0, 0.0),
+            Point::new(info.width_m, info.height_m),
+        );
+        let walls = Some((
+            Point::new(info.wall_m, info.wall_m),
+            Point::new(info.width_m - info.wall_m, info.height_m - info.wall_m),
+        ));
+        let coastal = Arc::new(Coastal {
+            landmarks: Landmarks::new(&seen, walls, lo, hi, self.args.coastal_grid_m / 2.0)?,
+            reach_m: self.args.coastal_reach_m,
+            weight: self.args.coastal_weight,
+            grid_m: self.args.coastal_grid_m,
+        });
+        tracing::info!(
+            version = info.version,
+            surfaces = seen.len(),
+            "coastal cost built"
+        );
+        self.cache().coastal = Some((seen, coastal.clone()));
+        Ok(Some(coastal))
     }
 
     fn graph(
@@ -260,7 +330,11 @@ impl Shared {
             .filter_map(|o| o.center.as_ref().map(|c| (p(c), o.radius_m.max(0.0))))
             .filter(|(c, r)| c.x.is_finite() && c.y.is_finite() && r.is_finite())
             .collect();
-        let outcome = planner::plan(p(start), p(goal), &params, |s| {
+        let coastal = match self.coastal() {
+            Ok(c) => c,
+            Err(why) => return fail(Status::MapUnavailable, why),
+        };
+        let outcome = planner::plan_with(p(start), p(goal), &params, coastal.as_deref(), |s| {
             self.graph(radius_m, s, &extra)
         });
         tracing::info!(
@@ -296,6 +370,16 @@ pub fn run(args: Args) -> Result<(), String> {
             "--reduce-percent={} must be in (0, 100)",
             args.reduce_percent
         ));
+    }
+    for (flag, v, zero_ok) in [
+        ("--coastal-weight", args.coastal_weight, true),
+        ("--coastal-reach-m", args.coastal_reach_m, false),
+        ("--coastal-grid-m", args.coastal_grid_m, false),
+    ] {
+        if !(v.is_finite() && (v > 0.0 || (zero_ok && v == 0.0))) {
+            let bound = if zero_ok { ">= 0" } else { "> 0" };
+            return Err(format!("{flag}={v} must be a number {bound}"));
+        }
     }
     let node = Node::open("global_planner", &args.mesh).map_err(|e| e.to_string())?;
     let shared = serve(node, args).map_err(|e| e.to_string())?;
