@@ -13,9 +13,13 @@ Not met yet (issue 17 stays open): the kidnapped robot is noticed (in 2-3 s,
 standing) and stays stopped, but is not found again while standing (its ring
 sees one to three echoes);
 and on the museum floor the ultrasonic ring
-(2 m) sees a wall or case in about one scan in six, and across its open rooms
-the pose is dead reckoning: p95 0.12-0.18 m, max 0.4-0.9 m. That tour's pose
-error is recorded and printed, its bound expected to fail (`xfail`); every
+(2 m) sees nothing across its open rooms. The global planner's coastal
+navigation keeps the way within reach of the walls where that costs little,
+which took the pose error from p95 0.14 m, max 0.44 m to p95 0.04-0.05 m,
+max 0.07-0.20 m (seeds 1-4), but the goals in open floor (a glass case in the
+middle of a room) are still reached blind, and some seeds pass the 0.15 m
+max. That tour's pose error is recorded and printed, its bound expected to
+fail (`xfail`, not strict: seed 1 passes); every
 other assertion of it (completed, no collision, every goal reached) holds.
 
 `just test` runs seed 1 of each; `just localization` runs seeds 1 to 10 of

@@ -10,6 +10,7 @@
 
 use std::sync::Arc;
 
+use guia_global_planner::coastal::{Coastal, Landmarks};
 use guia_global_planner::planner::{self, PlanParams, Status};
 use guia_map::geom::{self, Point};
 use guia_map::{inflate, Map, Obstacle, ObstacleKind};
@@ -325,4 +326,66 @@ fn museum_tour_plans_at_the_seed_defaults() {
         Ok(graph.clone())
     });
     assert_eq!(out.status, Status::Ok, "{}", out.reason);
+}
+
+#[test]
+fn coastal_paths_keep_clearance_and_never_cost_more_than_the_shortest() {
+    // Random floors, every obstacle seen (some glass: not seen): the coastal
+    // plan reaches what the shortest plan reaches, keeps the same clearance
+    // from the raw obstacles, and costs no more by the coastal cost.
+    let mut rng = ChaCha8Rng::seed_from_u64(1999);
+    let size = (16.0, 10.0);
+    let (mut detours, mut plans) = (0, 0);
+    for case in 0..40 {
+        let map = random_map(&mut rng, size, 2..8);
+        let seen: Vec<Vec<Point>> = map
+            .obstacles
+            .iter()
+            .filter(|_| rng.gen_bool(0.7))
+            .map(|o| o.points.clone())
+            .collect();
+        let (lo, hi) = (Point::new(0.0, 0.0), Point::new(size.0, size.1));
+        let walls = Some((Point::new(WALL, WALL), Point::new(size.0 - WALL, size.1 - WALL)));
+        let coastal = Coastal {
+            landmarks: Landmarks::new(&seen, walls, lo, hi, 0.1).unwrap(),
+            reach_m: 1.4,
+            weight: 3.0,
+            grid_m: 0.2,
+        };
+        let (radius, safety) = (0.2, rng.gen_range(0.0..0.35));
+        let inf = inflate(&map, &[], radius, safety);
+        let graph = Arc::new(planner::graph_of(&inf));
+        let params = PlanParams {
+            radius_m: radius,
+            safety_m: safety,
+            min_safety_m: 0.0,
+            reduce_percent: 20.0,
+            max_replan: 0,
+        };
+        for _ in 0..5 {
+            let s = Point::new(rng.gen_range(0.0..size.0), rng.gen_range(0.0..size.1));
+            let g = Point::new(rng.gen_range(0.0..size.0), rng.gen_range(0.0..size.1));
+            let shortest = planner::plan(s, g, &params, |_| Ok(graph.clone()));
+            let out = planner::plan_with(s, g, &params, Some(&coastal), |_| Ok(graph.clone()));
+            assert_eq!(out.status, shortest.status, "case {case}: {}", out.reason);
+            if out.status != Status::Ok || out.reason.contains("leaves it first") {
+                continue;
+            }
+            plans += 1;
+            assert_eq!((out.path[0], out.path[out.path.len() - 1]), (s, g));
+            let c = clearance(&map, &out.path);
+            assert!(c >= radius + safety - 1e-4, "case {case}: clearance {c}");
+            let len: f64 = out.path.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+            assert!((len - out.cost_m).abs() < 1e-9);
+            assert!(len >= shortest.cost_m - 1e-9);
+            assert!(
+                coastal.cost(&out.path) <= coastal.cost(&shortest.path) + 1e-9,
+                "case {case}"
+            );
+            if coastal.path_blind_m(&out.path) < coastal.path_blind_m(&shortest.path) - 0.5 {
+                detours += 1;
+            }
+        }
+    }
+    assert!(plans > 60 && detours > 10, "{plans} plans, {detours} less blind");
 }

@@ -45,7 +45,7 @@ pub struct Args {
     pub coastal_weight: f64,
     /// Coastal navigation: a wall or (not glass) case is seen within this
     /// distance of the robot's centre, metres.
-    #[arg(long, default_value_t = 1.6)]
+    #[arg(long, default_value_t = 1.4)]
     pub coastal_reach_m: f64,
     /// Coastal navigation: the planning grid's cell, metres.
     #[arg(long, default_value_t = 0.2)]
