@@ -345,7 +345,10 @@ fn coastal_paths_keep_clearance_and_never_cost_more_than_the_shortest() {
             .map(|o| o.points.clone())
             .collect();
         let (lo, hi) = (Point::new(0.0, 0.0), Point::new(size.0, size.1));
-        let walls = Some((Point::new(WALL, WALL), Point::new(size.0 - WALL, size.1 - WALL)));
+        let walls = Some((
+            Point::new(WALL, WALL),
+            Point::new(size.0 - WALL, size.1 - WALL),
+        ));
         let coastal = Coastal {
             landmarks: Landmarks::new(&seen, walls, lo, hi, 0.1).unwrap(),
             reach_m: 1.4,
@@ -387,5 +390,8 @@ fn coastal_paths_keep_clearance_and_never_cost_more_than_the_shortest() {
             }
         }
     }
-    assert!(plans > 60 && detours > 10, "{plans} plans, {detours} less blind");
+    assert!(
+        plans > 60 && detours > 10,
+        "{plans} plans, {detours} less blind"
+    );
 }

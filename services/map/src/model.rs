@@ -97,13 +97,15 @@ pub struct Loaded<T> {
     pub warnings: Vec<Warning>,
 }
 
-fn read(path: &Path) -> Result<String, FileError> {
-    std::fs::read_to_string(path).map_err(|e| FileError {
+/// Reads and decodes a map, tour or sounds file (its declared encoding).
+pub fn read(path: &Path) -> Result<String, FileError> {
+    let bytes = std::fs::read(path).map_err(|e| FileError {
         file: path.display().to_string(),
         line: 0,
         element: "file".into(),
         message: format!("cannot read: {e}"),
-    })
+    })?;
+    xml::decode(&bytes, &path.display().to_string())
 }
 
 /// Loads and validates a map file.

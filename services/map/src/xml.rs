@@ -1,7 +1,8 @@
 //! A small element tree read with quick-xml, keeping the line of every
 //! element so errors name file, line and element. Only what the seed's map
 //! and tour files use: elements and attributes (text, comments, the DOCTYPE
-//! and the XML declaration are skipped).
+//! and the XML declaration are skipped). Files are decoded first by
+//! [`decode`]: the encoding their byte order mark or XML declaration names.
 
 use quick_xml::events::{BytesStart, Event};
 use quick_xml::Reader;
@@ -60,6 +61,113 @@ impl Lines {
             Err(i) => i,
         }
     }
+}
+
+/// Decodes the bytes of an XML file as XML 1.0 (appendix F) says: by its
+/// byte order mark (UTF-8, UTF-16 LE or BE), else by the first bytes of a
+/// UTF-16 declaration without one, else by the `encoding` its declaration
+/// names (UTF-8 when none: what a 2006 Java editor on a Spanish desktop
+/// writes is `ISO-8859-1`). ISO-8859-1 is each byte as its code point (as
+/// expat reads it); any other label is decoded with `encoding_rs`. Bytes
+/// that are not of the encoding, an unknown label, or a UTF-16 label on a
+/// file that is not, are an error naming the file, the line and the
+/// encoding.
+pub fn decode(bytes: &[u8], file: &str) -> Result<String, FileError> {
+    let fail = |line: usize, message: String| FileError {
+        file: file.to_string(),
+        line,
+        element: "xml".into(),
+        message,
+    };
+    let line_at = |bytes: &[u8], at: usize| {
+        bytes[..at.min(bytes.len())]
+            .iter()
+            .filter(|&&b| b == b'\n')
+            .count()
+            + 1
+    };
+    let utf16 = |body: &[u8], enc: &'static encoding_rs::Encoding| {
+        enc.decode_without_bom_handling_and_without_replacement(body)
+            .map(|t| t.into_owned())
+            .ok_or_else(|| {
+                fail(
+                    0,
+                    format!("not valid {} (an odd or unpaired code unit)", enc.name()),
+                )
+            })
+    };
+    match bytes {
+        [0xEF, 0xBB, 0xBF, rest @ ..] => {
+            return utf8(rest, file, "UTF-8 (it starts with a UTF-8 byte order mark)")
+        }
+        [0xFF, 0xFE, rest @ ..] => return utf16(rest, encoding_rs::UTF_16LE),
+        [0xFE, 0xFF, rest @ ..] => return utf16(rest, encoding_rs::UTF_16BE),
+        [0x3C, 0x00, 0x3F, 0x00, ..] => return utf16(bytes, encoding_rs::UTF_16LE),
+        [0x00, 0x3C, 0x00, 0x3F, ..] => return utf16(bytes, encoding_rs::UTF_16BE),
+        _ => {}
+    }
+    let label = declared_encoding(bytes);
+    let Some(label) = label else {
+        return utf8(bytes, file, "UTF-8 (its XML declaration names no encoding)");
+    };
+    let lower = label.to_ascii_lowercase();
+    match lower.as_str() {
+        "utf-8" | "utf8" => utf8(bytes, file, "UTF-8, as its XML declaration says"),
+        "iso-8859-1" | "iso_8859-1" | "iso8859-1" | "latin1" | "latin-1" | "l1" | "cp819" | "iso-ir-100" => {
+            Ok(bytes.iter().map(|&b| char::from(b)).collect())
+        }
+        "us-ascii" | "ascii" => match bytes.iter().position(|&b| b >= 0x80) {
+            Some(at) => Err(fail(
+                line_at(bytes, at),
+                format!("byte 0x{:02X} is not US-ASCII, which its XML declaration names", bytes[at]),
+            )),
+            None => Ok(bytes.iter().map(|&b| char::from(b)).collect()),
+        },
+        _ if lower.starts_with("utf-16") || lower.starts_with("ucs-2") => Err(fail(
+            1,
+            format!("its XML declaration names {label}, but the file has neither a UTF-16 byte order mark nor UTF-16 bytes"),
+        )),
+        _ => {
+            let enc = encoding_rs::Encoding::for_label(label.as_bytes()).ok_or_else(|| {
+                fail(1, format!("unknown encoding \"{label}\" in the XML declaration (UTF-8, UTF-16, ISO-8859-1, windows-1252 and the other WHATWG labels are read)"))
+            })?;
+            enc.decode_without_bom_handling_and_without_replacement(bytes)
+                .map(|t| t.into_owned())
+                .ok_or_else(|| fail(0, format!("bytes that are not {label}, which its XML declaration names")))
+        }
+    }
+}
+
+/// Strict UTF-8, or an error naming the line and the first bad byte.
+fn utf8(bytes: &[u8], file: &str, why: &str) -> Result<String, FileError> {
+    String::from_utf8(bytes.to_vec()).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        FileError {
+            file: file.to_string(),
+            line: bytes[..at].iter().filter(|&&b| b == b'\n').count() + 1,
+            element: "xml".into(),
+            message: format!(
+                "byte 0x{:02X} is not valid {why}; name the file's encoding in its declaration, e.g. <?xml version=\"1.0\" encoding=\"ISO-8859-1\"?>",
+                bytes[at]
+            ),
+        }
+    })
+}
+
+/// The `encoding` pseudo-attribute of an ASCII-compatible XML declaration.
+fn declared_encoding(bytes: &[u8]) -> Option<String> {
+    let head = bytes.strip_prefix(b"<?xml")?;
+    let end = head.windows(2).take(1024).position(|w| w == b"?>")?;
+    let decl = std::str::from_utf8(&head[..end]).ok()?;
+    let at = decl.find("encoding")?;
+    let rest = decl[at + "encoding".len()..]
+        .trim_start()
+        .strip_prefix('=')?
+        .trim_start();
+    let quote = rest.chars().next().filter(|c| *c == '"' || *c == '\'')?;
+    let value = &rest[1..];
+    let close = value.find(quote)?;
+    Some(value[..close].to_string())
 }
 
 /// Parses `text` (from `file`) into its root element.
@@ -272,6 +380,94 @@ fn parse_flag(raw: &str) -> Option<bool> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    const DOC: &str = "<?xml version=\"1.0\" encoding=\"ENC\"?>\n<mapa id=\"Año_ñandú\"/>\n";
+
+    fn doc(enc: &str) -> String {
+        DOC.replace("ENC", enc)
+    }
+
+    fn root_id(text: &str) -> String {
+        parse(text, "m.xml")
+            .unwrap()
+            .attr("id")
+            .unwrap()
+            .to_string()
+    }
+
+    #[test]
+    fn latin1_utf16_and_windows_1252_files_read_as_their_declaration_says() {
+        let latin1: Vec<u8> = doc("ISO-8859-1").chars().map(|c| c as u32 as u8).collect();
+        assert_eq!(root_id(&decode(&latin1, "m.xml").unwrap()), "Año_ñandú");
+        let utf16le = |t: &str| {
+            t.encode_utf16()
+                .flat_map(u16::to_le_bytes)
+                .collect::<Vec<u8>>()
+        };
+        let utf16be = |t: &str| {
+            t.encode_utf16()
+                .flat_map(u16::to_be_bytes)
+                .collect::<Vec<u8>>()
+        };
+        let text = doc("UTF-16");
+        for bytes in [
+            [vec![0xFF, 0xFE], utf16le(&text)].concat(),
+            [vec![0xFE, 0xFF], utf16be(&text)].concat(),
+            utf16le(&text),
+            utf16be(&text),
+        ] {
+            assert_eq!(root_id(&decode(&bytes, "m.xml").unwrap()), "Año_ñandú");
+        }
+        let bom8 = [vec![0xEF, 0xBB, 0xBF], doc("UTF-8").into_bytes()].concat();
+        assert_eq!(root_id(&decode(&bom8, "m.xml").unwrap()), "Año_ñandú");
+        let mut cp1252: Vec<u8> = doc("windows-1252")
+            .chars()
+            .map(|c| c as u32 as u8)
+            .collect();
+        let at = cp1252.iter().position(|&b| b == b'_').unwrap();
+        cp1252.insert(at, 0x80);
+        assert_eq!(root_id(&decode(&cp1252, "m.xml").unwrap()), "Año€_ñandú");
+        let undeclared = "<mapa id=\"Año\"/>";
+        assert_eq!(
+            root_id(&decode(undeclared.as_bytes(), "m.xml").unwrap()),
+            "Año"
+        );
+    }
+
+    #[test]
+    fn bytes_not_of_the_encoding_are_an_error_naming_file_line_and_encoding() {
+        // Latin-1 bytes in a file that declares UTF-8 (or nothing).
+        let latin1: Vec<u8> = doc("UTF-8").chars().map(|c| c as u32 as u8).collect();
+        let e = decode(&latin1, "m.xml").unwrap_err();
+        assert_eq!((e.file.as_str(), e.line), ("m.xml", 2));
+        assert!(
+            e.message.contains("0xF1") && e.message.contains("ISO-8859-1"),
+            "{e}"
+        );
+        let e = decode(
+            &latin1[latin1.iter().position(|&b| b == b'\n').unwrap() + 1..],
+            "m.xml",
+        )
+        .unwrap_err();
+        assert!(e.message.contains("names no encoding"), "{e}");
+        let ascii: Vec<u8> = doc("US-ASCII").chars().map(|c| c as u32 as u8).collect();
+        assert!(decode(&ascii, "m.xml")
+            .unwrap_err()
+            .message
+            .contains("US-ASCII"));
+        let e = decode(doc("klingon").as_bytes(), "m.xml").unwrap_err();
+        assert!(e.message.contains("unknown encoding \"klingon\""), "{e}");
+        let e = decode(doc("UTF-16").as_bytes(), "m.xml").unwrap_err();
+        assert!(
+            e.message.contains("neither a UTF-16 byte order mark"),
+            "{e}"
+        );
+        let odd = [0xFF, 0xFE, b'<', 0x00, 0x00, 0xD8];
+        assert!(decode(&odd, "m.xml")
+            .unwrap_err()
+            .message
+            .contains("UTF-16LE"));
+    }
 
     #[test]
     fn lines_and_nesting() {
