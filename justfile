@@ -96,6 +96,14 @@ demo *args: setup build
 console *args: setup
     {{py}} -m guia_console.main "$@"
 
+# A seed-format map to Nav2's map_server files: just export-nav2 MAP.xml OUT_DIR [--resolution M] (map.yaml + map.pgm)
+export-nav2 *args: setup
+    {{py}} -m guia_nav2.main export "$@"
+
+# A Nav2 occupancy map to a seed-format map: just import-nav2 map.yaml OUT.xml (contours traced and simplified)
+import-nav2 *args: setup
+    {{py}} -m guia_nav2.main import "$@"
+
 # The map editor, served on localhost: just edit-map [PATH]
 edit-map *args: setup
     {{py}} -m guia_map_editor.main "$@"
