@@ -15,11 +15,11 @@
 //! worse than the shortest path by the coastal cost, nor ever through an
 //! obstacle.
 
-use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
 use guia_map::geom::{self, Point};
 
+use crate::search::Open;
 use crate::visgraph::Space;
 
 /// Slack (metres of blind travel) a pulled segment may add over the grid
@@ -119,30 +119,6 @@ pub struct Coastal {
     pub weight: f64,
     /// The planning grid's cell (metres).
     pub grid_m: f64,
-}
-
-#[derive(PartialEq)]
-struct Open {
-    f: f64,
-    g: f64,
-    cell: usize,
-}
-
-impl Eq for Open {}
-
-impl Ord for Open {
-    fn cmp(&self, other: &Self) -> Ordering {
-        other
-            .f
-            .total_cmp(&self.f)
-            .then_with(|| self.g.total_cmp(&other.g))
-    }
-}
-
-impl PartialOrd for Open {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
-    }
 }
 
 /// 8-connected moves.
@@ -277,12 +253,14 @@ impl Coastal {
                 heap.push(Open {
                     f: cost + (goal - centre(c)).norm(),
                     g: cost,
-                    cell: c,
+                    node: c,
                 });
             }
         }
         while let Some(Open {
-            g: at_cost, cell, ..
+            g: at_cost,
+            node: cell,
+            ..
         }) = heap.pop()
         {
             if at_cost > best[cell] {
@@ -300,7 +278,7 @@ impl Coastal {
                     heap.push(Open {
                         f: cand,
                         g: cand,
-                        cell: goal_node,
+                        node: goal_node,
                     });
                 }
             }
@@ -324,7 +302,7 @@ impl Coastal {
                     heap.push(Open {
                         f: cand + (goal - there).norm(),
                         g: cand,
-                        cell: next,
+                        node: next,
                     });
                 }
             }

@@ -19,18 +19,19 @@ pub enum Query {
     NoPath,
 }
 
+/// An entry of an A* open list: a min-heap on `f`, ties to the larger `g`
+/// (deeper first). Also the coastal grid's (`crate::coastal`).
 #[derive(PartialEq)]
-struct Open {
-    f: f64,
-    g: f64,
-    node: u32,
+pub(crate) struct Open<N> {
+    pub f: f64,
+    pub g: f64,
+    pub node: N,
 }
 
-impl Eq for Open {}
+impl<N: PartialEq> Eq for Open<N> {}
 
-impl Ord for Open {
+impl<N: PartialEq> Ord for Open<N> {
     fn cmp(&self, other: &Self) -> Ordering {
-        // Min-heap on f, ties to the larger g (deeper first).
         other
             .f
             .total_cmp(&self.f)
@@ -38,7 +39,7 @@ impl Ord for Open {
     }
 }
 
-impl PartialOrd for Open {
+impl<N: PartialEq> PartialOrd for Open<N> {
     fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
         Some(self.cmp(other))
     }
@@ -114,7 +115,7 @@ pub fn query(graph: &VisGraph, start: &Point, goal: &Point) -> Query {
             path.reverse();
             return Query::Path(path, g);
         }
-        let mut relax = |next: u32, len: f64, heap: &mut BinaryHeap<Open>| {
+        let mut relax = |next: u32, len: f64, heap: &mut BinaryHeap<Open<u32>>| {
             let cand = g + len;
             if cand < best[next as usize] {
                 best[next as usize] = cand;

@@ -198,6 +198,17 @@ fn reference(inf: &guia_map::Inflation, s: Point, g: Point) -> Option<f64> {
     None
 }
 
+/// One attempt at the given radius and safety (no replans).
+fn no_replan(radius: f64, safety: f64) -> PlanParams {
+    PlanParams {
+        radius_m: radius,
+        safety_m: safety,
+        min_safety_m: 0.0,
+        reduce_percent: 20.0,
+        max_replan: 0,
+    }
+}
+
 fn check_random_maps(
     seed: u64,
     cases: usize,
@@ -213,13 +224,7 @@ fn check_random_maps(
         let safety = rng.gen_range(0.0..0.35);
         let inf = inflate(&map, &[], radius, safety);
         let graph = Arc::new(planner::graph_of(&inf));
-        let params = PlanParams {
-            radius_m: radius,
-            safety_m: safety,
-            min_safety_m: 0.0,
-            reduce_percent: 20.0,
-            max_replan: 0,
-        };
+        let params = no_replan(radius, safety);
         for _ in 0..queries {
             let s = Point::new(rng.gen_range(0.0..size.0), rng.gen_range(0.0..size.1));
             let g = Point::new(rng.gen_range(0.0..size.0), rng.gen_range(0.0..size.1));
@@ -358,13 +363,7 @@ fn coastal_paths_keep_clearance_and_never_cost_more_than_the_shortest() {
         let (radius, safety) = (0.2, rng.gen_range(0.0..0.35));
         let inf = inflate(&map, &[], radius, safety);
         let graph = Arc::new(planner::graph_of(&inf));
-        let params = PlanParams {
-            radius_m: radius,
-            safety_m: safety,
-            min_safety_m: 0.0,
-            reduce_percent: 20.0,
-            max_replan: 0,
-        };
+        let params = no_replan(radius, safety);
         for _ in 0..5 {
             let s = Point::new(rng.gen_range(0.0..size.0), rng.gen_range(0.0..size.1));
             let g = Point::new(rng.gen_range(0.0..size.0), rng.gen_range(0.0..size.1));
