@@ -79,13 +79,6 @@ pub fn decode(bytes: &[u8], file: &str) -> Result<String, FileError> {
         element: "xml".into(),
         message,
     };
-    let line_at = |bytes: &[u8], at: usize| {
-        bytes[..at.min(bytes.len())]
-            .iter()
-            .filter(|&&b| b == b'\n')
-            .count()
-            + 1
-    };
     let utf16 = |body: &[u8], enc: &'static encoding_rs::Encoding| {
         enc.decode_without_bom_handling_and_without_replacement(body)
             .map(|t| t.into_owned())
@@ -138,13 +131,22 @@ pub fn decode(bytes: &[u8], file: &str) -> Result<String, FileError> {
     }
 }
 
+/// The line (1-based) of byte `at`.
+fn line_at(bytes: &[u8], at: usize) -> usize {
+    bytes[..at.min(bytes.len())]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+        + 1
+}
+
 /// Strict UTF-8, or an error naming the line and the first bad byte.
 fn utf8(bytes: &[u8], file: &str, why: &str) -> Result<String, FileError> {
     String::from_utf8(bytes.to_vec()).map_err(|e| {
         let at = e.utf8_error().valid_up_to();
         FileError {
             file: file.to_string(),
-            line: bytes[..at].iter().filter(|&&b| b == b'\n').count() + 1,
+            line: line_at(bytes, at),
             element: "xml".into(),
             message: format!(
                 "byte 0x{:02X} is not valid {why}; name the file's encoding in its declaration, e.g. <?xml version=\"1.0\" encoding=\"ISO-8859-1\"?>",

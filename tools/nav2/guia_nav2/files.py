@@ -20,6 +20,7 @@ import numpy as np
 import yaml
 from guia_map_editor.fileformats import write_map
 from guia_map_editor.model import MapDoc, Obstacle
+from guia_map_editor.storage import atomic_write
 from guia_sim.mapfile import MapError, load_map
 
 from .occupancy import polygons, rasterize
@@ -44,7 +45,8 @@ def _write_atomic(path: Path, data: bytes) -> Path:
 
 
 def _commit(pairs: list[tuple[Path, bytes]]) -> None:
-    """Writes every file or none: all to temporary files first, then renamed."""
+    """Writes every file or none: all to temporary files first, then renamed (the
+    export's pair; one file goes through the editor's `atomic_write`)."""
     written: list[tuple[Path, Path]] = []
     try:
         for path, data in pairs:
@@ -225,10 +227,8 @@ def import_nav2(yaml_path: Path, out_path: Path) -> MapDoc:
             f" Nav2's origin ({origin[0]}, {origin[1]}) is this map's (0, 0). "
         ],
     )
-    data = write_map(doc)
     try:
-        out_path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(out_path, write_map(doc))
     except OSError as exc:
-        raise Nav2Error(f"{out_path.parent}: cannot create: {exc.strerror}") from None
-    _commit([(out_path, data)])
+        raise Nav2Error(f"{out_path}: cannot write: {exc.strerror}") from None
     return doc

@@ -19,6 +19,7 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
+from guia_map_editor.geometry import self_crossings, signed_area
 
 Point = tuple[float, float]
 
@@ -230,41 +231,6 @@ def _simplify_loop(loop: list[Point], tol: float) -> list[Point]:
     return first[:-1] + second[:-1]
 
 
-def _is_simple(poly: list[Point]) -> bool:
-    n = len(poly)
-    if n < 3:
-        return False
-
-    def orient(p: Point, q: Point, r: Point) -> float:
-        return (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])
-
-    def meet(a: Point, b: Point, c: Point, d: Point) -> bool:
-        o1, o2, o3, o4 = orient(a, b, c), orient(a, b, d), orient(c, d, a), orient(c, d, b)
-        if o1 * o2 < 0 and o3 * o4 < 0:
-            return True
-
-        def on(p: Point, q: Point, r: Point) -> bool:
-            return min(p[0], q[0]) <= r[0] <= max(p[0], q[0]) and min(p[1], q[1]) <= r[1] <= max(
-                p[1], q[1]
-            )
-
-        return (
-            (o1 == 0 and on(a, b, c))
-            or (o2 == 0 and on(a, b, d))
-            or (o3 == 0 and on(c, d, a))
-            or (o4 == 0 and on(c, d, b))
-        )
-
-    for i in range(n):
-        a, b = poly[i], poly[(i + 1) % n]
-        for j in range(i + 2, n):
-            if i == 0 and j == n - 1:
-                continue
-            if meet(a, b, poly[j], poly[(j + 1) % n]):
-                return False
-    return True
-
-
 def polygons(occupied: np.ndarray, resolution: float) -> Outline:
     """The wall band and obstacle polygons (metres, ccw) of an occupancy grid."""
     rings = wall_rings(occupied)
@@ -281,17 +247,9 @@ def polygons(occupied: np.ndarray, resolution: float) -> Outline:
             for loop in _trace(piece):
                 corners = [(c * resolution, r * resolution) for c, r in loop]
                 exact = _drop_collinear(corners)
-                if _area(exact) <= 0:
+                if signed_area(exact) <= 0:
                     continue
                 simple = _simplify_loop(exact, tol)
-                out.append(simple if _area(simple) > 0 and _is_simple(simple) else exact)
+                kept = len(simple) >= 3 and signed_area(simple) > 0 and not self_crossings(simple)
+                out.append(simple if kept else exact)
     return Outline(wall_m=rings * resolution, polygons=out)
-
-
-def _area(poly: list[Point]) -> float:
-    n = len(poly)
-    if n < 3:
-        return 0.0
-    return 0.5 * sum(
-        poly[i][0] * poly[(i + 1) % n][1] - poly[(i + 1) % n][0] * poly[i][1] for i in range(n)
-    )

@@ -72,8 +72,9 @@ struct Cache {
     /// Version of the map the cache was built from (0: unknown).
     version: u64,
     safety: Option<pm::SafetyState>,
-    /// The seen surfaces (walls, cases not of glass) and their coastal cost.
-    coastal: Option<(Vec<Vec<Point>>, Arc<Coastal>)>,
+    /// The map version they were last checked at, the seen surfaces (walls,
+    /// cases not of glass) and their coastal cost.
+    coastal: Option<(u64, Vec<Vec<Point>>, Arc<Coastal>)>,
 }
 
 fn p(pt: &pc::Point2) -> Point {
@@ -136,11 +137,20 @@ impl Shared {
         Ok(safety)
     }
 
-    /// The coastal cost on the current map (`None` when it is off), built
-    /// again only when the map's own obstacles change.
+    /// The coastal cost on the current map (`None` when it is off): asked of
+    /// the map service again only when the map's version moved, built again
+    /// only when the map's own obstacles changed.
     fn coastal(&self) -> Result<Option<Arc<Coastal>>, String> {
         if self.args.coastal_weight <= 0.0 {
             return Ok(None);
+        }
+        {
+            let cache = self.cache();
+            if let Some((checked, _, c)) = &cache.coastal {
+                if cache.version != 0 && *checked == cache.version {
+                    return Ok(Some(c.clone()));
+                }
+            }
         }
         let timeout = Duration::from_secs_f64(self.args.map_timeout_s.max(0.05));
         let reply: pm::ObstaclesReply = self
@@ -164,9 +174,13 @@ impl Shared {
             .filter_map(|o| o.polygon.as_ref())
             .map(|poly| poly.points.iter().map(p).collect())
             .collect();
-        if let Some((known, c)) = &self.cache().coastal {
-            if *known == seen {
-                return Ok(Some(c.clone()));
+        {
+            let mut cache = self.cache();
+            if let Some((checked, known, c)) = &mut cache.coastal {
+                if *known == seen {
+                    *checked = info.version;
+                    return Ok(Some(c.clone()));
+                }
             }
         }
         let (lo, hi) = (
@@ -188,7 +202,7 @@ impl Shared {
             surfaces = seen.len(),
             "coastal cost built"
         );
-        self.cache().coastal = Some((seen, coastal.clone()));
+        self.cache().coastal = Some((info.version, seen, coastal.clone()));
         Ok(Some(coastal))
     }
 
